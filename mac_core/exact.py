@@ -1,0 +1,265 @@
+"""Exact ground truth for a tabular MDP and a policy (DESIGN §3): what the theory talks about.
+
+Conventions. `pi` is an (S, A) array of action probabilities, `theta` an (S, A) array of softmax logits.
+Everything is about the chain started from `mdp.initial`: states it can never reach (a cell walled in,
+the goal cell, which the continuing task never occupies) get d = 0 and V = 0 and are left out of the
+mixing time. Linear systems are solved directly, never iterated, except J* (relative value iteration).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mdp import TabularMDP
+
+
+def softmax(theta: np.ndarray) -> np.ndarray:
+    """Row-wise softmax π(a|s) = exp θ[s,a] / Σ_b exp θ[s,b] (stable for large logits)."""
+    z = np.asarray(theta, dtype=np.float64)
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def uniform_policy(mdp: TabularMDP) -> np.ndarray:
+    return np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)
+
+
+def policy_chain(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """P_π(s, s') = Σ_a π(a|s) P(s, a, s') and r_π(s) = Σ_a π(a|s) R(s, a)."""
+    pi = _check_pi(mdp, pi)
+    return np.einsum("sa,sat->st", pi, mdp.P), (pi * mdp.R).sum(axis=1)
+
+
+def stationary_distribution(mdp: TabularMDP, pi: np.ndarray) -> np.ndarray:
+    """d_π with d P_π = d, Σ d = 1, of the chain started from `mdp.initial`."""
+    P_pi, _ = policy_chain(mdp, pi)
+    return _stationary(mdp, P_pi)
+
+
+def average_reward(mdp: TabularMDP, pi: np.ndarray) -> float:
+    """J(π) = d_π · r_π, the long-run average reward."""
+    P_pi, r_pi = policy_chain(mdp, pi)
+    return float(_stationary(mdp, P_pi) @ r_pi)
+
+
+def differential_values(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V, Q): (I − P_π) V = r_π − J·1 with d·V = 0; Q(s,a) = R(s,a) − J + Σ_s' P(s,a,s') V(s')."""
+    return _solve_values(mdp, pi)[2:4]
+
+
+def policy_gradient(mdp: TabularMDP, theta: np.ndarray) -> np.ndarray:
+    """Exact ∇_θ J for the tabular softmax: ∂J/∂θ[s,a] = d(s) π(a|s) (Q(s,a) − V(s))."""
+    pi = softmax(theta)
+    d, _, V, Q = _solve_values(mdp, pi)
+    return d[:, None] * pi * (Q - V[:, None])
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Exact quantities of one policy, computed together (one stationary solve, one value solve)."""
+
+    J: float
+    """Average reward J(θ)."""
+    d: np.ndarray
+    """Stationary distribution (S,)."""
+    V: np.ndarray
+    """Differential value (S,), with d·V = 0."""
+    Q: np.ndarray
+    """Differential action value (S, A)."""
+    grad: np.ndarray
+    """Exact policy gradient ∇J (S, A) for softmax logits."""
+
+    @property
+    def grad_norm(self) -> float:
+        return float(np.linalg.norm(self.grad))
+
+
+def diagnose(mdp: TabularMDP, theta: np.ndarray) -> Diagnostics:
+    """J, d, V, Q and ∇J of the softmax policy with logits `theta`, in one go."""
+    pi = softmax(theta)
+    d, J, V, Q = _solve_values(mdp, pi)
+    return Diagnostics(J=J, d=d, V=V, Q=Q, grad=d[:, None] * pi * (Q - V[:, None]))
+
+
+# -- the critic: TD(0) fixed point and an error that ignores constants --------------------------------
+def td_fixed_point(mdp: TabularMDP, pi: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """ω* solving A ω = b, A = Φᵀ D (Φ − P_π Φ), b = Φᵀ D (r_π − J·1).
+
+    With one-hot (or any constant-spanning) features A is singular: constants are in its null space, so
+    the critic is defined only up to a constant; the minimum-norm solution is returned.
+    """
+    P_pi, r_pi = policy_chain(mdp, pi)
+    d = _stationary(mdp, P_pi)
+    J = float(d @ r_pi)
+    phi = np.asarray(phi, dtype=np.float64)
+    A = phi.T @ (d[:, None] * (phi - P_pi @ phi))
+    b = phi.T @ (d * (r_pi - J))
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def critic_error(mdp: TabularMDP, pi: np.ndarray, phi: np.ndarray, omega: np.ndarray, V=None, d=None) -> float:
+    """‖Φω − V‖ in the d-weighted norm after removing the d-weighted mean (constants don't count)."""
+    if V is None or d is None:
+        d, _, V, _ = _solve_values(mdp, pi)
+    e = np.asarray(phi) @ np.asarray(omega) - V
+    e = e - d @ e
+    return float(np.sqrt(d @ (e * e)))
+
+
+# -- mixing ------------------------------------------------------------------------------------------
+def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 10_000) -> int | None:
+    """τ_mix(ε) = min{t : max_s ‖P_π^t(s,·) − d_π‖_TV ≤ ε}, or None if the chain has not mixed by `cap`.
+
+    Periodic chains never mix and slow ones may not by the cap: both give None, never a hang. The
+    distance is non-increasing in t (row by row), so repeated squaring brackets τ in (2^(k-1), 2^k] and a
+    binary search over products of the stored powers finishes it; rows already within ε are dropped.
+    """
+    if not (0 < eps < 1):
+        raise ValueError("eps must be in (0, 1)")
+    P_pi, _ = policy_chain(mdp, pi)
+    reach = mdp.reachable
+    d = _stationary(mdp, P_pi)[reach]
+    # float32 halves the cost of the products; distances come out within ~1e-5 of float64
+    P_pi = P_pi[np.ix_(reach, reach)].astype(np.float32)
+    d32 = d.astype(np.float32)
+
+    def tv(M):
+        return 0.5 * np.abs(M - d32).sum(axis=1, dtype=np.float64)
+
+    if tv(np.eye(len(d))).max() <= eps:
+        return 0
+    powers = [P_pi]  # powers[k] = P^(2^k)
+    if tv(P_pi).max() <= eps:
+        return 1
+    while True:
+        if 2 ** (len(powers) - 1) >= cap:
+            return None
+        powers.append(powers[-1] @ powers[-1])
+        if tv(powers[-1]).max() <= eps:
+            break
+    k = len(powers) - 1
+    lo = 2 ** (k - 1)  # distance at lo is > eps, at 2^k it is <= eps
+    X = powers[k - 1]
+    X = X[tv(X) > eps]
+    for j in range(k - 2, -1, -1):
+        cand = X @ powers[j]
+        dist = tv(cand)
+        if dist.max() > eps:
+            lo += 2**j
+            X = cand[dist > eps]
+    tau = lo + 1
+    return tau if tau <= cap else None
+
+
+def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """(t, max_s ‖P_π^t(s,·) − d_π‖_TV) for t from 0 to t_max, at up to `points` evenly spaced times."""
+    t_max = int(t_max)
+    P_pi, _ = policy_chain(mdp, pi)
+    reach = mdp.reachable
+    d = _stationary(mdp, P_pi)[reach]
+    P_pi = P_pi[np.ix_(reach, reach)]
+    stride = max(1, -(-t_max // points))
+    step = np.linalg.matrix_power(P_pi, stride)
+    ts = np.arange(0, t_max + 1, stride)
+    out = np.empty(len(ts))
+    M = np.eye(len(d))
+    for i in range(len(ts)):
+        out[i] = 0.5 * np.abs(M - d).sum(axis=1).max()
+        M = M @ step
+    return ts, out
+
+
+# -- the optimum --------------------------------------------------------------------------------------
+def optimal_average_reward(mdp: TabularMDP, tol: float = 1e-10, max_iter: int = 200_000) -> tuple[float, np.ndarray]:
+    """(J*, an optimal deterministic policy as an (S, A) 0/1 array), by relative value iteration.
+
+    RVI runs on the aperiodic transform P̃ = ½(I + P), R̃ = ½R (same optimal policies, gain halved), so it
+    converges on periodic chains too; it stops when the bounds min(T̃h − h) ≤ J̃* ≤ max(T̃h − h) meet.
+    """
+    reach = mdp.reachable
+    idx = np.flatnonzero(reach)
+    remap = -np.ones(mdp.n_states, dtype=np.int64)
+    remap[idx] = np.arange(len(idx))
+    prob = mdp.out_prob[idx]
+    nxt = remap[mdp.out_next[idx]]
+    nxt[prob == 0] = 0  # padding entries (probability 0) may point anywhere
+    R = mdp.R[idx]
+    h = np.zeros(len(idx))
+    lo = hi = 0.0
+    for _ in range(max_iter):
+        q = 0.5 * R + 0.5 * (prob * h[nxt]).sum(axis=2) + 0.5 * h[:, None]
+        Th = q.max(axis=1)
+        diff = Th - h
+        lo, hi = diff.min(), diff.max()
+        h = Th - Th[0]
+        if hi - lo <= tol * max(1.0, abs(hi)):
+            break
+    q = 0.5 * R + 0.5 * (prob * h[nxt]).sum(axis=2) + 0.5 * h[:, None]
+    policy = np.zeros((mdp.n_states, mdp.n_actions))
+    policy[idx, q.argmax(axis=1)] = 1.0
+    policy[~reach, 0] = 1.0
+    return float(lo + hi), policy
+
+
+# -- internals ----------------------------------------------------------------------------------------
+def _check_pi(mdp, pi):
+    pi = np.asarray(pi, dtype=np.float64)
+    if pi.shape != (mdp.n_states, mdp.n_actions):
+        raise ValueError(f"pi must have shape {(mdp.n_states, mdp.n_actions)}, got {pi.shape}")
+    return pi
+
+
+def _stationary(mdp: TabularMDP, P_pi: np.ndarray) -> np.ndarray:
+    reach = mdp.reachable
+    Pr = P_pi[np.ix_(reach, reach)]
+    n = Pr.shape[0]
+    M = np.eye(n) - Pr.T
+    M[-1, :] = 1.0
+    rhs = np.zeros(n)
+    rhs[-1] = 1.0
+    d = None
+    try:
+        d = np.linalg.solve(M, rhs)
+        if not np.all(np.isfinite(d)) or np.abs(Pr.T @ d - d).max() > 1e-8 or d.min() < -1e-8:
+            d = None
+    except np.linalg.LinAlgError:
+        pass
+    if d is None:  # several closed classes: the Cesàro limit from the initial distribution
+        d = _cesaro(Pr, mdp.initial[reach])
+    d = np.clip(d, 0.0, None)
+    out = np.zeros(mdp.n_states)
+    out[reach] = d / d.sum()
+    return out
+
+
+def _cesaro(P, mu, iters=100_000, tol=1e-13):
+    lazy = 0.5 * (np.eye(len(mu)) + P)  # same stationary laws, aperiodic
+    x = mu.copy()
+    for _ in range(iters):
+        y = x @ lazy
+        if np.abs(y - x).sum() < tol:
+            return y
+        x = y
+    return x
+
+
+def _solve_values(mdp: TabularMDP, pi: np.ndarray):
+    """(d, J, V, Q) with (I − P_π + 1dᵀ) V = r_π − J·1 on the reachable states (this also gives d·V = 0)."""
+    pi = _check_pi(mdp, pi)
+    P_pi, r_pi = policy_chain(mdp, pi)
+    d = _stationary(mdp, P_pi)
+    J = float(d @ r_pi)
+    reach = mdp.reachable
+    Pr = P_pi[np.ix_(reach, reach)]
+    dr = d[reach]
+    Z = np.eye(len(dr)) - Pr + np.outer(np.ones(len(dr)), dr)
+    V = np.zeros(mdp.n_states)
+    try:
+        V[reach] = np.linalg.solve(Z, r_pi[reach] - J)
+    except np.linalg.LinAlgError:
+        V[reach] = np.linalg.lstsq(Z, r_pi[reach] - J, rcond=None)[0]
+    Q = mdp.R - J + mdp.P @ V
+    return d, J, V, Q

@@ -1,0 +1,301 @@
+"""Grid-world maps: text <-> `GridSpec`, validation with clear messages, presets.
+
+Cell kinds (one table, used by the parser, the MDP builder, the UI and the docs):
+
+| char      | kind    | meaning                                                                  |
+|-----------|---------|--------------------------------------------------------------------------|
+| `S`       | start   | where the agent starts, and where it returns after a goal or a trap      |
+| `G`       | goal    | the step that lands here earns `goal_reward` and returns the agent to S  |
+| `.` / `F` | free    | an ordinary cell (`F` is FrozenLake's spelling; read as `.`)             |
+| `#`       | wall    | not a state; moving into it (or off the border) keeps the agent in place |
+| `H`       | trap    | the step that lands here earns `trap_reward` and returns the agent to S  |
+| `~`       | sticky  | a move out of this cell fails (agent stays) with probability `stick`     |
+
+The task is continuing (average reward): there are no episodes, the goal and traps send the agent back
+to the start (DESIGN §2, and what the paper's code does with `reset_to_start`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import asdict, dataclass, field, replace
+
+MAX_SIZE = 30
+"""Largest number of rows or columns a grid may have."""
+
+CELL_KINDS = {
+    "S": "start",
+    "G": "goal",
+    ".": "free",
+    "#": "wall",
+    "H": "trap",
+    "~": "sticky",
+}
+"""Canonical cell characters and their kind names."""
+
+ALIASES = {"F": "."}
+"""Other spellings accepted on input (FrozenLake's `F` for a free cell)."""
+
+# Action order of the paper: 0 stay, 1 up, 2 down, 3 left, 4 right, as (d_row, d_col).
+MOVES = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
+ACTION_NAMES = ("stay", "up", "down", "left", "right")
+
+
+class GridError(ValueError):
+    """A map or a grid parameter is invalid; the message says what and where (1-based row/column)."""
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """A grid world: the map plus the parameters of its dynamics and rewards."""
+
+    rows: tuple[str, ...]
+    """The map, one string per row, using the characters of `CELL_KINDS` (validated)."""
+    slip: float = 0.0
+    """Probability in [0, 1] that the chosen action is replaced by a uniformly random one (of all five)."""
+    goal_reward: float = 1.0
+    """Reward for the step that lands on the goal, in [-100, 100]; the agent then returns to the start."""
+    trap_reward: float = -1.0
+    """Reward for the step that lands on a trap `H`, in [-100, 100]; the agent then returns to the start."""
+    stick: float = 0.9
+    """Probability in [0, 1) that a move out of a sticky cell `~` fails and the agent stays."""
+    name: str = field(default="", compare=False)
+    """A label for display only."""
+
+    def __post_init__(self):
+        rows = tuple(self.rows)
+        object.__setattr__(self, "rows", rows)
+        _validate(self)
+
+    # -- text and JSON -------------------------------------------------------------------------
+    @classmethod
+    def from_text(cls, text: str, **params) -> GridSpec:
+        """Parse a text map (one row a line; blank lines and surrounding spaces ignored)."""
+        if not isinstance(text, str):
+            raise GridError("the map must be text")
+        lines = [line.strip() for line in text.strip().splitlines()]
+        lines = [line for line in lines if line]
+        if not lines:
+            raise GridError("the map is empty: write one row of cells per line, e.g. 'S..' and '..G'")
+        lines = ["".join(ALIASES.get(c, c) for c in line) for line in lines]
+        return cls(rows=tuple(lines), **params)
+
+    def to_text(self) -> str:
+        return "\n".join(self.rows)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["rows"] = list(self.rows)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GridSpec:
+        if not isinstance(d, dict) or "rows" not in d:
+            raise GridError("a grid JSON object needs a 'rows' list")
+        known = {"rows", "slip", "goal_reward", "trap_reward", "stick", "name"}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise GridError(f"unknown grid field(s): {', '.join(unknown)}")
+        rows = d["rows"]
+        if isinstance(rows, str):
+            rows = rows.splitlines()
+        if not isinstance(rows, (list, tuple)) or not all(isinstance(r, str) for r in rows):
+            raise GridError("'rows' must be a list of strings")
+        params = {k: d[k] for k in known - {"rows"} if k in d}
+        for k in ("slip", "goal_reward", "trap_reward", "stick"):
+            if k in params and (isinstance(params[k], bool) or not isinstance(params[k], (int, float))):
+                raise GridError(f"{k} must be a number, got {params[k]!r}")
+        return cls.from_text("\n".join(rows), **params)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1)
+
+    @classmethod
+    def from_json(cls, text: str) -> GridSpec:
+        try:
+            d = json.loads(text)
+        except (json.JSONDecodeError, TypeError) as e:
+            raise GridError(f"not valid JSON: {e}") from None
+        return cls.from_dict(d)
+
+    # -- geometry ------------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.rows), len(self.rows[0])
+
+    def cell(self, r: int, c: int) -> str:
+        return self.rows[r][c]
+
+    def find(self, char: str) -> list[tuple[int, int]]:
+        return [(r, c) for r, row in enumerate(self.rows) for c, ch in enumerate(row) if ch == char]
+
+    @property
+    def start(self) -> tuple[int, int]:
+        return self.find("S")[0]
+
+    def with_cell(self, r: int, c: int, char: str) -> GridSpec:
+        """A copy with one cell changed (validated like any grid)."""
+        char = ALIASES.get(char, char)
+        rows = list(self.rows)
+        rows[r] = rows[r][:c] + char + rows[r][c + 1 :]
+        return replace(self, rows=tuple(rows))
+
+    def shortest_path(self) -> int | None:
+        """Fewest steps from S to the goal avoiding walls and traps (None if there is no path)."""
+        return _bfs(self.rows)
+
+
+def _bfs(rows) -> int | None:
+    n_r, n_c = len(rows), len(rows[0])
+    start = next((r, c) for r in range(n_r) for c in range(n_c) if rows[r][c] == "S")
+    dist = {start: 0}
+    queue = deque([start])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in MOVES[1:]:
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < n_r and 0 <= cc < n_c) or (rr, cc) in dist:
+                continue
+            ch = rows[rr][cc]
+            if ch == "G":
+                return dist[(r, c)] + 1
+            if ch in "#H":
+                continue
+            dist[(rr, cc)] = dist[(r, c)] + 1
+            queue.append((rr, cc))
+    return None
+
+
+def _check_number(name, value, lo, hi, hi_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise GridError(f"{name} must be a number, got {value!r}")
+    if value != value or not (lo <= value <= hi) or (hi_open and value >= hi):
+        bound = f"[{lo}, {hi})" if hi_open else f"[{lo}, {hi}]"
+        raise GridError(f"{name} must be in {bound}, got {value!r}")
+
+
+def _validate(spec: GridSpec) -> None:
+    rows = spec.rows
+    if not rows or not all(isinstance(r, str) for r in rows) or not any(rows):
+        raise GridError("the map is empty: write one row of cells per line, e.g. 'S..' and '..G'")
+    width = len(rows[0])
+    for i, row in enumerate(rows):
+        if len(row) != width:
+            raise GridError(
+                f"ragged rows: row {i + 1} has {len(row)} cells but row 1 has {width}; every row must have the same length"
+            )
+    if len(rows) > MAX_SIZE or width > MAX_SIZE:
+        raise GridError(f"the grid is {len(rows)}×{width}; the largest allowed is {MAX_SIZE}×{MAX_SIZE}")
+    for i, row in enumerate(rows):
+        for j, ch in enumerate(row):
+            if ch not in CELL_KINDS:
+                allowed = " ".join(f"'{k}' {v}" for k, v in CELL_KINDS.items())
+                raise GridError(f"unknown character {ch!r} at row {i + 1}, column {j + 1}; allowed: {allowed}")
+    starts = spec.find("S")
+    if not starts:
+        raise GridError("no start: put one 'S' on the map")
+    if len(starts) > 1:
+        where = ", ".join(f"(row {r + 1}, column {c + 1})" for r, c in starts)
+        raise GridError(f"several starts at {where}; the map needs exactly one 'S'")
+    if not spec.find("G"):
+        raise GridError("no goal: put at least one 'G' on the map")
+    _check_number("slip", spec.slip, 0.0, 1.0)
+    _check_number("stick", spec.stick, 0.0, 1.0, hi_open=True)
+    _check_number("goal_reward", spec.goal_reward, -100.0, 100.0)
+    _check_number("trap_reward", spec.trap_reward, -100.0, 100.0)
+    if _bfs(rows) is None:
+        r, c = starts[0]
+        raise GridError(
+            f"the goal cannot be reached from the start (row {r + 1}, column {c + 1}) without crossing walls or traps"
+        )
+
+
+def empty_grid(n_rows: int, n_cols: int | None = None) -> GridSpec:
+    """An open grid with the start top-left and the goal bottom-right (the paper's layout)."""
+    n_cols = n_rows if n_cols is None else n_cols
+    if not (1 <= n_rows <= MAX_SIZE and 1 <= n_cols <= MAX_SIZE) or n_rows * n_cols < 2:
+        raise GridError(f"a grid needs 1..{MAX_SIZE} rows and columns and at least two cells")
+    rows = [["."] * n_cols for _ in range(n_rows)]
+    rows[0][0] = "S"
+    rows[-1][-1] = "G"
+    return GridSpec(rows=tuple("".join(r) for r in rows), name=f"{n_rows}x{n_cols}")
+
+
+def _preset(name, text, **params):
+    return GridSpec.from_text(text, name=name, **params)
+
+
+PRESETS: dict[str, GridSpec] = {
+    "paper-6x6": replace(empty_grid(6), name="paper-6x6"),
+    "paper-10x10": replace(empty_grid(10), name="paper-10x10"),
+    "two-rooms": _preset(
+        "two-rooms",
+        """
+        S...#....
+        ....#....
+        .........
+        ....#....
+        ....#...G
+        """,
+    ),
+    "four-rooms": _preset(
+        "four-rooms",
+        """
+        S....#.....
+        .....#.....
+        ...........
+        .....#.....
+        .....#.....
+        ##.####.###
+        .....#.....
+        .....#.....
+        ...........
+        .....#.....
+        .....#....G
+        """,
+    ),
+    "maze": _preset(
+        "maze",
+        """
+        S.#.....#.
+        .##.###.#.
+        ....#...#.
+        ###.#.###.
+        ....#.....
+        .####.###.
+        .#....#...
+        .#.####.##
+        ...#......
+        ##...###.G
+        """,
+    ),
+    "bottleneck": _preset(
+        "bottleneck",
+        """
+        S......#......
+        .......#......
+        .......~......
+        .......#......
+        .......#.....G
+        """,
+        stick=0.9,
+    ),
+    "frozenlake-4x4": _preset("frozenlake-4x4", "SFFF\nFHFH\nFFFH\nHFFG", trap_reward=0.0),
+    "frozenlake-8x8": _preset(
+        "frozenlake-8x8",
+        """
+        SFFFFFFF
+        FFFFFFFF
+        FFFHFFFF
+        FFFFFHFF
+        FFFHFFFF
+        FHHFFFHF
+        FHFFHFHF
+        FFFHFFFG
+        """,
+        trap_reward=0.0,
+    ),
+}
+"""Named grids. `paper-6x6` / `paper-10x10` are exactly the paper's experiment (start top-left, goal
+bottom-right, no walls, no slip); the FrozenLake maps are gymnasium's (holes give 0, as there)."""

@@ -1,0 +1,202 @@
+"""`TabularMDP`: the model as arrays, built once and read by sampling, exact maths and the fast kernel.
+
+Besides `P[s, a, s']` and the expected reward `R[s, a]`, the MDP keeps its *outcome tables*
+(`out_prob`, `out_next`, `out_reward`, each (S, A, K)): the joint law of (next state, reward) after
+(s, a), as gymnasium's toy_text `P[s][a] = [(prob, next, reward, done), ...]`. Samplers draw an outcome
+from these, so a slippery step onto the goal pays its reward only when it really lands there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grid import MOVES, GridSpec
+
+_TOL = 1e-9
+
+
+class TabularMDP:
+    """A finite MDP with a continuing task.
+
+    Attributes: `P` (S, A, S'), `R` (S, A), `initial` (S,), outcome tables `out_prob`, `out_next`,
+    `out_reward` (S, A, K), `reachable` (S,) bool (reachable from `initial`), and for drawing: `shape` (rows, cols) or None, `coords` (S, 2) int (row, col)
+    or None, `kinds` (S,) cell characters or None, `name`, `grid` (the GridSpec it came from, or None).
+    """
+
+    def __init__(self, P, R, initial, *, outcomes=None, shape=None, coords=None, kinds=None, name="", grid=None):
+        P = np.array(P, dtype=np.float64)
+        R = np.array(R, dtype=np.float64)
+        initial = np.array(initial, dtype=np.float64)
+        if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] < 1 or P.shape[1] < 1:
+            raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
+        n_s, n_a = P.shape[:2]
+        if R.shape != (n_s, n_a):
+            raise ValueError(f"R must have shape {(n_s, n_a)}, got {R.shape}")
+        if initial.shape != (n_s,):
+            raise ValueError(f"initial must have shape {(n_s,)}, got {initial.shape}")
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(R)) and np.all(np.isfinite(initial))):
+            raise ValueError("P, R and initial must be finite")
+        if np.any(P < -_TOL) or np.any(np.abs(P.sum(axis=2) - 1) > 1e-8):
+            bad = np.argwhere(np.abs(P.sum(axis=2) - 1) > 1e-8)
+            raise ValueError(f"each row P[s, a, :] must be a probability vector (first bad row: {bad[:1].tolist()})")
+        if np.any(initial < -_TOL) or abs(initial.sum() - 1) > 1e-8:
+            raise ValueError("initial must be a probability vector")
+        self.P, self.R, self.initial = P, R, initial
+        if outcomes is None:
+            outcomes = _outcomes_from_P(P, R)
+        self.out_prob, self.out_next, self.out_reward = (np.ascontiguousarray(x) for x in outcomes)
+        self.shape = shape
+        self.coords = None if coords is None else np.asarray(coords, dtype=np.int64)
+        self.kinds = None if kinds is None else np.asarray(kinds)
+        self.name = name
+        self.grid = grid
+        self.reachable = _reachable(P, initial)
+        for x in (self.P, self.R, self.initial, self.out_prob, self.out_next, self.out_reward, self.reachable):
+            x.setflags(write=False)
+
+    @property
+    def n_states(self) -> int:
+        return self.P.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        return self.P.shape[1]
+
+    @property
+    def start_state(self) -> int:
+        """The most likely initial state (the grid's S)."""
+        return int(np.argmax(self.initial))
+
+    def __repr__(self):
+        return f"TabularMDP(name={self.name!r}, S={self.n_states}, A={self.n_actions})"
+
+    # -- builders ------------------------------------------------------------------------------
+    @classmethod
+    def from_grid(cls, spec: GridSpec | str) -> TabularMDP:
+        """Build the continuing-task MDP of a grid (DESIGN §2). States: non-wall cells, row-major."""
+        if isinstance(spec, str):
+            spec = GridSpec.from_text(spec)
+        n_r, n_c = spec.shape
+        cells = [(r, c) for r in range(n_r) for c in range(n_c) if spec.rows[r][c] != "#"]
+        index = {cell: i for i, cell in enumerate(cells)}
+        n_s, n_a = len(cells), len(MOVES)
+        start = index[spec.start]
+        table: list[list[dict]] = [[{} for _ in range(n_a)] for _ in range(n_s)]
+
+        def land(s, r, c):
+            """(next state, reward) of a move that targets cell (r, c) from state s."""
+            if not (0 <= r < n_r and 0 <= c < n_c) or spec.rows[r][c] == "#":
+                return s, 0.0
+            ch = spec.rows[r][c]
+            if ch == "G":
+                return start, float(spec.goal_reward)
+            if ch == "H":
+                return start, float(spec.trap_reward)
+            return index[(r, c)], 0.0
+
+        for s, (r, c) in enumerate(cells):
+            sticky = spec.rows[r][c] == "~"
+            for a in range(n_a):
+                # effective action: a with prob 1 - slip, else uniform over all five
+                for b in range(n_a):
+                    pb = (1.0 - spec.slip) * (a == b) + spec.slip / n_a
+                    if pb == 0.0:
+                        continue
+                    dr, dc = MOVES[b]
+                    moves = [(1.0, land(s, r + dr, c + dc))]
+                    if sticky and b != 0:
+                        moves = [(spec.stick, (s, 0.0)), (1.0 - spec.stick, moves[0][1])]
+                    for p, key in moves:
+                        if p > 0.0:
+                            table[s][a][key] = table[s][a].get(key, 0.0) + pb * p
+        kinds = np.array([spec.rows[r][c] for r, c in cells])
+        initial = np.zeros(n_s)
+        initial[start] = 1.0
+        return cls._from_table(table, initial, shape=(n_r, n_c), coords=cells, kinds=kinds, name=spec.name, grid=spec)
+
+    @classmethod
+    def from_gymnasium(cls, env) -> TabularMDP:
+        """Read a toy_text env's `unwrapped.P`; terminal transitions go to the initial distribution.
+
+        Works for FrozenLake-v1, CliffWalking-v1, Taxi-v4 and any env with the same convention.
+        """
+        u = env.unwrapped
+        if not hasattr(u, "P"):
+            raise ValueError("the environment has no tabular model `unwrapped.P` (toy_text convention)")
+        n_s, n_a = int(u.observation_space.n), int(u.action_space.n)
+        initial = getattr(u, "initial_state_distrib", None)
+        if initial is None:
+            initial = np.full(n_s, 1.0 / n_s)
+        initial = np.asarray(initial, dtype=np.float64)
+        initial = initial / initial.sum()
+        restart = [(s0, p0) for s0, p0 in enumerate(initial) if p0 > 0]
+        table: list[list[dict]] = [[{} for _ in range(n_a)] for _ in range(n_s)]
+        for s in range(n_s):
+            for a in range(n_a):
+                for prob, nxt, rew, done in u.P[s][a]:
+                    targets = restart if done else [(int(nxt), 1.0)]
+                    for s2, p2 in targets:
+                        key = (int(s2), float(rew))
+                        table[s][a][key] = table[s][a].get(key, 0.0) + float(prob) * p2
+        shape = coords = kinds = None
+        desc = getattr(u, "desc", None)
+        if desc is not None:
+            desc = np.asarray(desc)
+            shape = desc.shape
+            coords = [divmod(s, shape[1]) for s in range(n_s)]
+            kinds = np.array([ch.decode() if isinstance(ch, bytes) else str(ch) for ch in desc.ravel()])
+        elif hasattr(u, "shape") and int(np.prod(u.shape)) == n_s:
+            shape = tuple(u.shape)
+            coords = [divmod(s, shape[1]) for s in range(n_s)]
+        name = getattr(env.spec, "id", "") if getattr(env, "spec", None) else type(u).__name__
+        return cls._from_table(table, initial, shape=shape, coords=coords, kinds=kinds, name=name)
+
+    @classmethod
+    def _from_table(cls, table, initial, **kw) -> TabularMDP:
+        n_s, n_a = len(table), len(table[0])
+        k = max(len(t) for row in table for t in row)
+        out_prob = np.zeros((n_s, n_a, k))
+        out_next = np.zeros((n_s, n_a, k), dtype=np.int64)
+        out_reward = np.zeros((n_s, n_a, k))
+        P = np.zeros((n_s, n_a, n_s))
+        R = np.zeros((n_s, n_a))
+        for s in range(n_s):
+            for a in range(n_a):
+                items = sorted(table[s][a].items())
+                total = sum(p for _, p in items)
+                for i, ((s2, rew), p) in enumerate(items):
+                    p = p / total  # removes rounding drift so rows sum to one
+                    out_prob[s, a, i], out_next[s, a, i], out_reward[s, a, i] = p, s2, rew
+                    P[s, a, s2] += p
+                    R[s, a] += p * rew
+                # pad with copies of the first outcome at probability 0 (never sampled)
+                out_next[s, a, len(items) :] = out_next[s, a, 0]
+        return cls(P, R, initial, outcomes=(out_prob, out_next, out_reward), **kw)
+
+
+def _reachable(P, initial):
+    """States reachable from the support of `initial` under some sequence of actions."""
+    adj = (P > 0).any(axis=1)
+    seen = initial > 0
+    frontier = seen.copy()
+    while frontier.any():
+        new = adj[frontier].any(axis=0) & ~seen
+        seen |= new
+        frontier = new
+    return seen
+
+
+def _outcomes_from_P(P, R):
+    """Outcome tables when only P and R are given: the reward of (s, a) is R[s, a] whatever s' is."""
+    n_s, n_a, _ = P.shape
+    k = max(1, int((P > 0).sum(axis=2).max()))
+    out_prob = np.zeros((n_s, n_a, k))
+    out_next = np.zeros((n_s, n_a, k), dtype=np.int64)
+    out_reward = np.repeat(R[:, :, None], k, axis=2).copy()
+    for s in range(n_s):
+        for a in range(n_a):
+            nz = np.flatnonzero(P[s, a] > 0)
+            out_prob[s, a, : len(nz)] = P[s, a, nz] / P[s, a, nz].sum()
+            out_next[s, a, : len(nz)] = nz
+            out_next[s, a, len(nz) :] = nz[0]
+    return out_prob, out_next, out_reward
