@@ -122,12 +122,15 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     P_pi, _ = policy_chain(mdp, pi)
     reach = mdp.reachable
     d = _stationary(mdp, P_pi)[reach]
-    # float32 halves the cost of the products; distances come out within ~1e-5 of float64
-    P_pi = P_pi[np.ix_(reach, reach)].astype(np.float32)
-    d32 = d.astype(np.float32)
+    # On big chains float32 halves the cost of the products (distances then agree with float64 to ~1e-5,
+    # so only a chain whose distance is that close to eps at the crossing could come out one step off);
+    # small chains, where time does not matter, stay in float64.
+    dtype = np.float32 if len(d) > _MIX_FLOAT32_ABOVE else np.float64
+    P_pi = P_pi[np.ix_(reach, reach)].astype(dtype)
+    d_t = d.astype(dtype)
 
     def tv(M):
-        return 0.5 * np.abs(M - d32).sum(axis=1, dtype=np.float64)
+        return 0.5 * np.abs(M - d_t).sum(axis=1, dtype=np.float64)
 
     if tv(np.eye(len(d))).max() <= eps:
         return 0
@@ -154,6 +157,10 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     return tau if tau <= cap else None
 
 
+_MIX_FLOAT32_ABOVE = 400
+"""`mixing_time` multiplies in float32 above this many reachable states (30×30 grids), float64 below."""
+
+
 def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """(t, max_s ‖P_π^t(s,·) − d_π‖_TV) for t from 0 to t_max, at up to `points` evenly spaced times."""
     t_max = int(t_max)
@@ -174,34 +181,77 @@ def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> 
 
 # -- the optimum --------------------------------------------------------------------------------------
 def optimal_average_reward(mdp: TabularMDP, tol: float = 1e-10, max_iter: int = 200_000) -> tuple[float, np.ndarray]:
-    """(J*, an optimal deterministic policy as an (S, A) 0/1 array), by relative value iteration.
+    """(J*, an optimal deterministic policy as an (S, A) 0/1 array), by relative value iteration (DESIGN §3).
 
     RVI runs on the aperiodic transform P̃ = ½(I + P), R̃ = ½R (same optimal policies, gain halved), so it
-    converges on periodic chains too; it stops when the bounds min(T̃h − h) ≤ J̃* ≤ max(T̃h − h) meet.
+    converges on periodic chains too. For *any* h the gain is bracketed by the bounds
+    min(T̃h − h) ≤ J̃* ≤ max(T̃h − h) (Puterman, Thm 8.5.5), and RVI stops when they meet; the answer is
+    therefore certified whatever h was. To get there fast, every few sweeps h is replaced by the exact
+    bias of the current greedy policy (one linear solve: a Howard policy-iteration step). On grids the
+    greedy policy is optimal after a handful of such steps, the bounds then meet to round-off, and J*
+    is exact to ~1e-15 instead of after thousands of slowly contracting sweeps. If the greedy policy is
+    multichain (its bias equation is singular), the step is skipped and plain RVI carries on.
     """
     reach = mdp.reachable
     idx = np.flatnonzero(reach)
+    n = len(idx)
     remap = -np.ones(mdp.n_states, dtype=np.int64)
-    remap[idx] = np.arange(len(idx))
+    remap[idx] = np.arange(n)
     prob = mdp.out_prob[idx]
     nxt = remap[mdp.out_next[idx]]
     nxt[prob == 0] = 0  # padding entries (probability 0) may point anywhere
     R = mdp.R[idx]
-    h = np.zeros(len(idx))
+    h = np.zeros(n)
     lo = hi = 0.0
-    for _ in range(max_iter):
+    gap = _HOWARD_EVERY
+    next_eval = gap
+    for it in range(1, max_iter + 1):
         q = 0.5 * R + 0.5 * (prob * h[nxt]).sum(axis=2) + 0.5 * h[:, None]
         Th = q.max(axis=1)
         diff = Th - h
         lo, hi = diff.min(), diff.max()
-        h = Th - Th[0]
         if hi - lo <= tol * max(1.0, abs(hi)):
             break
+        h = Th - Th[0]
+        if it == next_eval:
+            h_pi = _bias(prob, nxt, R, q.argmax(axis=1))
+            if h_pi is not None:
+                h, gap = h_pi, _HOWARD_EVERY
+            else:
+                gap *= 2  # values have not spread far enough yet; back off so failed solves stay few
+            next_eval = it + gap
     q = 0.5 * R + 0.5 * (prob * h[nxt]).sum(axis=2) + 0.5 * h[:, None]
     policy = np.zeros((mdp.n_states, mdp.n_actions))
     policy[idx, q.argmax(axis=1)] = 1.0
     policy[~reach, 0] = 1.0
     return float(lo + hi), policy
+
+
+_HOWARD_EVERY = 16
+"""RVI sweeps between two policy-evaluation steps in `optimal_average_reward`. Value information must
+first spread from the rewards (before that the greedy policy is 'stay' almost everywhere: multichain,
+singular), so after a failed evaluation the gap doubles; measured: 2-4 solves on the presets and on 30×30."""
+
+
+def _bias(prob, nxt, R, pol):
+    """Bias h (h[0] = 0) of the deterministic policy `pol`: (I − P_pol) h + g·1 = r_pol; None if singular."""
+    n = len(pol)
+    rows = np.arange(n)
+    P_pol = np.zeros((n, n))
+    np.add.at(P_pol, (np.repeat(rows, prob.shape[2]), nxt[rows, pol].ravel()), prob[rows, pol].ravel())
+    r = R[rows, pol]
+    M = np.eye(n) - P_pol
+    M[:, 0] = 1.0  # h[0] = 0, so column 0 carries the unknown gain g instead
+    try:
+        x = np.linalg.solve(M, r)
+    except np.linalg.LinAlgError:
+        return None
+    g = x[0]
+    h = x.copy()
+    h[0] = 0.0
+    if not np.all(np.isfinite(h)) or np.abs(h - P_pol @ h + g - r).max() > 1e-9 * max(1.0, np.abs(h).max()):
+        return None  # multichain: no constant-gain solution
+    return h
 
 
 # -- internals ----------------------------------------------------------------------------------------
@@ -213,6 +263,13 @@ def _check_pi(mdp, pi):
 
 
 def _stationary(mdp: TabularMDP, P_pi: np.ndarray) -> np.ndarray:
+    """Stationary law of the chain started from `mdp.initial` (its Cesàro limit), zero off the reachable set.
+
+    Fast path: one linear solve, valid when the chain has a single closed class (every softmax policy on a
+    grid, DESIGN §2). That is checked, not assumed: every reachable state must lead to a state that d
+    charges. Otherwise (several closed classes, e.g. a deterministic policy that stays put) the limit is
+    computed exactly from the closed classes and the absorption probabilities (`_multichain_limit`).
+    """
     reach = mdp.reachable
     Pr = P_pi[np.ix_(reach, reach)]
     n = Pr.shape[0]
@@ -227,23 +284,63 @@ def _stationary(mdp: TabularMDP, P_pi: np.ndarray) -> np.ndarray:
             d = None
     except np.linalg.LinAlgError:
         pass
-    if d is None:  # several closed classes: the Cesàro limit from the initial distribution
-        d = _cesaro(Pr, mdp.initial[reach])
+    if d is None or not _all_reach(Pr > 0, int(np.argmax(d))):
+        d = _multichain_limit(Pr, mdp.initial[reach])
     d = np.clip(d, 0.0, None)
     out = np.zeros(mdp.n_states)
     out[reach] = d / d.sum()
     return out
 
 
-def _cesaro(P, mu, iters=100_000, tol=1e-13):
-    lazy = 0.5 * (np.eye(len(mu)) + P)  # same stationary laws, aperiodic
-    x = mu.copy()
-    for _ in range(iters):
-        y = x @ lazy
-        if np.abs(y - x).sum() < tol:
-            return y
-        x = y
-    return x
+def _all_reach(adj: np.ndarray, target: int) -> bool:
+    """Can every state reach `target` along edges adj[s, s'] (breadth-first search backwards)?"""
+    seen = np.zeros(len(adj), dtype=bool)
+    seen[target] = True
+    frontier = seen.copy()
+    while frontier.any():
+        new = adj[:, frontier].any(axis=1) & ~seen
+        seen |= new
+        frontier = new
+    return bool(seen.all())
+
+
+def _multichain_limit(P: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Exact Cesàro limit lim (1/T) Σ_t μ P^t of a chain with possibly several closed classes.
+
+    Closed classes come from the transitive closure (repeated squaring of the 0/1 reachability matrix);
+    the mass that μ sends into each class is μ on the class plus what the transient states pass on,
+    μ_T (I − P_TT)⁻¹ P_T,C; within a class it is spread by that class's own stationary law.
+    """
+    n = len(mu)
+    reach = ((P > 0) | np.eye(n, dtype=bool)).astype(np.float64)
+    while True:  # at most ⌈log2 n⌉ + 1 squarings
+        nxt = ((reach @ reach) > 0).astype(np.float64)
+        if np.array_equal(nxt, reach):
+            break
+        reach = nxt
+    reach = reach > 0
+    recurrent = ~(reach & ~reach.T).any(axis=1)  # s is recurrent iff every state it reaches leads back
+    trans = np.flatnonzero(~recurrent)
+    entry = np.where(recurrent, mu, 0.0)  # law of the first recurrent state visited
+    if len(trans):
+        visits = np.linalg.solve((np.eye(len(trans)) - P[np.ix_(trans, trans)]).T, mu[trans])
+        entry[recurrent] += visits @ P[np.ix_(trans, np.flatnonzero(recurrent))]
+    d = np.zeros(n)
+    left = recurrent.copy()
+    while left.any():
+        s = int(np.flatnonzero(left)[0])
+        cls = np.flatnonzero(reach[s] & recurrent)
+        left[cls] = False
+        weight = entry[cls].sum()
+        if weight <= 0:
+            continue
+        k = len(cls)
+        A = np.eye(k) - P[np.ix_(cls, cls)].T
+        A[-1, :] = 1.0
+        rhs = np.zeros(k)
+        rhs[-1] = 1.0
+        d[cls] = weight * np.linalg.solve(A, rhs)
+    return d
 
 
 def _solve_values(mdp: TabularMDP, pi: np.ndarray):

@@ -18,6 +18,7 @@ to the start (DESIGN §2, and what the paper's code does with `reset_to_start`).
 from __future__ import annotations
 
 import json
+import numbers
 from collections import deque
 from dataclasses import asdict, dataclass, field, replace
 
@@ -64,9 +65,16 @@ class GridSpec:
     """A label for display only."""
 
     def __post_init__(self):
-        rows = tuple(self.rows)
+        rows = self.rows
+        if isinstance(rows, str):  # a whole map as one string: split it into lines (tuple("S.G") would not)
+            rows = [line.strip() for line in rows.strip().splitlines() if line.strip()]
+        rows = tuple(rows)
+        if all(isinstance(r, str) for r in rows):
+            rows = tuple("".join(ALIASES.get(c, c) for c in r) for r in rows)
         object.__setattr__(self, "rows", rows)
         _validate(self)
+        for k in ("slip", "goal_reward", "trap_reward", "stick"):  # numpy scalars -> float, so JSON works
+            object.__setattr__(self, k, float(getattr(self, k)))
 
     # -- text and JSON -------------------------------------------------------------------------
     @classmethod
@@ -82,6 +90,7 @@ class GridSpec:
         return cls(rows=tuple(lines), **params)
 
     def to_text(self) -> str:
+        """The map as text (canonical characters: `F` comes back as `.`); `from_text` reads it back."""
         return "\n".join(self.rows)
 
     def to_dict(self) -> dict:
@@ -135,7 +144,12 @@ class GridSpec:
         return self.find("S")[0]
 
     def with_cell(self, r: int, c: int, char: str) -> GridSpec:
-        """A copy with one cell changed (validated like any grid)."""
+        """A copy with cell (r, c) (0-based) set to `char` (validated like any grid)."""
+        n_r, n_c = self.shape
+        if not (0 <= r < n_r and 0 <= c < n_c):
+            raise GridError(f"cell (row {r + 1}, column {c + 1}) is outside the {n_r}×{n_c} grid")
+        if not isinstance(char, str) or len(char) != 1:
+            raise GridError(f"a cell is one character, got {char!r}")
         char = ALIASES.get(char, char)
         rows = list(self.rows)
         rows[r] = rows[r][:c] + char + rows[r][c + 1 :]
@@ -168,7 +182,7 @@ def _bfs(rows) -> int | None:
 
 
 def _check_number(name, value, lo, hi, hi_open=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise GridError(f"{name} must be a number, got {value!r}")
     if value != value or not (lo <= value <= hi) or (hi_open and value >= hi):
         bound = f"[{lo}, {hi})" if hi_open else f"[{lo}, {hi}]"
@@ -177,7 +191,9 @@ def _check_number(name, value, lo, hi, hi_open=False):
 
 def _validate(spec: GridSpec) -> None:
     rows = spec.rows
-    if not rows or not all(isinstance(r, str) for r in rows) or not any(rows):
+    if not all(isinstance(r, str) for r in rows):
+        raise GridError("the map's rows must be strings (one per row)")
+    if not rows or not any(rows):
         raise GridError("the map is empty: write one row of cells per line, e.g. 'S..' and '..G'")
     width = len(rows[0])
     for i, row in enumerate(rows):
@@ -270,16 +286,22 @@ PRESETS: dict[str, GridSpec] = {
         ##...###.G
         """,
     ),
+    # Two 7×7 rooms joined only by a 3-cell corridor along the bottom (its middle cell sticky), start and
+    # goal in the top corners, far from the corridor. Uniform policy: τ_mix = 242, against 64 for the open
+    # 10×10 with the same 100 states (tests/test_grid.py checks the ratio). J* = 1/29: the 28-step path
+    # plus stick/(1 − stick) = 1 expected extra step on the sticky cell.
     "bottleneck": _preset(
         "bottleneck",
         """
-        S......#......
-        .......#......
-        .......~......
-        .......#......
-        .......#.....G
+        S......###......G
+        .......###.......
+        .......###.......
+        .......###.......
+        .......###.......
+        .......###.......
+        ........~........
         """,
-        stick=0.9,
+        stick=0.5,
     ),
     "frozenlake-4x4": _preset("frozenlake-4x4", "SFFF\nFHFH\nFFFH\nHFFG", trap_reward=0.0),
     "frozenlake-8x8": _preset(
@@ -298,4 +320,6 @@ PRESETS: dict[str, GridSpec] = {
     ),
 }
 """Named grids. `paper-6x6` / `paper-10x10` are exactly the paper's experiment (start top-left, goal
-bottom-right, no walls, no slip); the FrozenLake maps are gymnasium's (holes give 0, as there)."""
+bottom-right, no walls, no slip); `two-rooms` has one door, `four-rooms` four; the `maze` is solvable in
+26 steps; `bottleneck` mixes slowly (above); the FrozenLake maps are gymnasium's `desc` (holes give 0,
+as there; no slip, i.e. `is_slippery=False`, and the paper's five actions instead of FrozenLake's four)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import MOVES, GridSpec
+from .grid import ALIASES, MOVES, PRESETS, GridSpec
 
 _TOL = 1e-9
 
@@ -36,14 +36,20 @@ class TabularMDP:
             raise ValueError(f"initial must have shape {(n_s,)}, got {initial.shape}")
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(R)) and np.all(np.isfinite(initial))):
             raise ValueError("P, R and initial must be finite")
-        if np.any(P < -_TOL) or np.any(np.abs(P.sum(axis=2) - 1) > 1e-8):
-            bad = np.argwhere(np.abs(P.sum(axis=2) - 1) > 1e-8)
-            raise ValueError(f"each row P[s, a, :] must be a probability vector (first bad row: {bad[:1].tolist()})")
+        bad = np.argwhere((P < -_TOL).any(axis=2) | (np.abs(P.sum(axis=2) - 1) > 1e-8))
+        if len(bad):
+            s, a = bad[0].tolist()
+            raise ValueError(
+                f"each row P[s, a, :] must be a probability vector; P[{s}, {a}, :] has sum {P[s, a].sum():.12g}"
+                f" and minimum {P[s, a].min():.3g}"
+            )
         if np.any(initial < -_TOL) or abs(initial.sum() - 1) > 1e-8:
             raise ValueError("initial must be a probability vector")
         self.P, self.R, self.initial = P, R, initial
         if outcomes is None:
             outcomes = _outcomes_from_P(P, R)
+        else:
+            outcomes = _check_outcomes(P, R, outcomes)
         self.out_prob, self.out_next, self.out_reward = (np.ascontiguousarray(x) for x in outcomes)
         self.shape = shape
         self.coords = None if coords is None else np.asarray(coords, dtype=np.int64)
@@ -73,9 +79,14 @@ class TabularMDP:
     # -- builders ------------------------------------------------------------------------------
     @classmethod
     def from_grid(cls, spec: GridSpec | str) -> TabularMDP:
-        """Build the continuing-task MDP of a grid (DESIGN §2). States: non-wall cells, row-major."""
+        """Build the continuing-task MDP of a grid (DESIGN §2). States: non-wall cells, row-major.
+
+        `spec` is a GridSpec, a preset name (`PRESETS`) or map text. Landing on `G` (or `H`) earns the
+        goal (trap) reward and puts the agent on `S`, so the goal and trap cells are states that are never
+        occupied (`reachable` is False there). Actions 0 stay, 1 up, 2 down, 3 left, 4 right.
+        """
         if isinstance(spec, str):
-            spec = GridSpec.from_text(spec)
+            spec = PRESETS[spec] if spec in PRESETS else GridSpec.from_text(spec)
         n_r, n_c = spec.shape
         cells = [(r, c) for r in range(n_r) for c in range(n_c) if spec.rows[r][c] != "#"]
         index = {cell: i for i, cell in enumerate(cells)}
@@ -140,11 +151,12 @@ class TabularMDP:
                         table[s][a][key] = table[s][a].get(key, 0.0) + float(prob) * p2
         shape = coords = kinds = None
         desc = getattr(u, "desc", None)
-        if desc is not None:
-            desc = np.asarray(desc)
+        if desc is not None and np.asarray(desc).size == n_s:  # FrozenLake: one cell a state. (Taxi's desc
+            desc = np.asarray(desc)  # is a 7×11 picture of its 500 states: not a layout, so not used.)
             shape = desc.shape
             coords = [divmod(s, shape[1]) for s in range(n_s)]
-            kinds = np.array([ch.decode() if isinstance(ch, bytes) else str(ch) for ch in desc.ravel()])
+            chars = (ch.decode() if isinstance(ch, bytes) else str(ch) for ch in desc.ravel())
+            kinds = np.array([ALIASES.get(ch, ch) for ch in chars])
         elif hasattr(u, "shape") and int(np.prod(u.shape)) == n_s:
             shape = tuple(u.shape)
             coords = [divmod(s, shape[1]) for s in range(n_s)]
@@ -184,6 +196,31 @@ def _reachable(P, initial):
         seen |= new
         frontier = new
     return seen
+
+
+def _check_outcomes(P, R, outcomes):
+    """Outcome tables must be (S, A, K) laws whose marginals are exactly P and R."""
+    out_prob, out_next, out_reward = (np.asarray(x) for x in outcomes)
+    n_s, n_a, _ = P.shape
+    if (
+        out_prob.ndim != 3
+        or out_prob.shape[:2] != (n_s, n_a)
+        or not (out_prob.shape == out_next.shape == out_reward.shape)
+    ):
+        raise ValueError(f"outcome tables must all have shape ({n_s}, {n_a}, K)")
+    out_prob = out_prob.astype(np.float64)
+    out_next = out_next.astype(np.int64)
+    out_reward = out_reward.astype(np.float64)
+    if out_next.min() < 0 or out_next.max() >= n_s:
+        raise ValueError("out_next has a state index out of range")
+    if np.any(out_prob < 0) or np.any(np.abs(out_prob.sum(axis=2) - 1) > 1e-8):
+        raise ValueError("each out_prob[s, a, :] must be a probability vector")
+    P_out = np.zeros_like(P)
+    s_idx, a_idx = np.indices(out_next.shape)[:2]
+    np.add.at(P_out, (s_idx, a_idx, out_next), out_prob)
+    if np.abs(P_out - P).max() > 1e-8 or np.abs((out_prob * out_reward).sum(axis=2) - R).max() > 1e-8:
+        raise ValueError("the outcome tables disagree with P or R")
+    return out_prob, out_next, out_reward
 
 
 def _outcomes_from_P(P, R):
