@@ -1,0 +1,135 @@
+"""Benchmarks that print figures (DESIGN §6: commands, not timed assertions). `python -m mac_core bench`.
+
+- samples/s of the reference (`learners.run`) and the compiled kernel (`kernels.run_fast`) on paper-10x10,
+  T_max 16, tabular, constant-step SGD, MAC and vanilla (kernel alone, and including drawing the uniforms);
+- numba: first compile in a fresh cache directory (a subprocess with NUMBA_CACHE_DIR), then start-up with
+  that cache;
+- exact diagnostics on a 30×30 open grid: J and ∇J (`exact.diagnose`), τ_mix (`exact.mixing_time`), best of 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+_WARMUP = (
+    "import time; t0 = time.perf_counter(); import mac_core.kernels as k; t1 = time.perf_counter(); "
+    "k.warmup(); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
+)
+
+
+def _time_reference(mdp, cfg, phi, samples):
+    from . import learners as L
+
+    st = L.init_state(mdp, cfg, phi)
+    u = np.random.default_rng(0).random(2 * samples + 4 * L.uniforms_needed(cfg))
+    t0 = time.perf_counter()
+    L.run(mdp, cfg, phi, st, u, 0, samples, 10**12)
+    return st.samples / (time.perf_counter() - t0)
+
+
+def _time_fast(mdp, cfg, phi, samples, block=1 << 22):
+    from . import kernels as K
+    from . import learners as L
+
+    st = L.init_state(mdp, cfg, phi)
+    tables = L.outcome_tables(mdp)
+    rng = np.random.default_rng(0)
+    K.run_fast(mdp, cfg, phi, st, rng.random(1000), 0, 100, 10**12, tables)  # compiled / loaded
+    st = L.init_state(mdp, cfg, phi)
+    kernel = 0.0
+    t0 = time.perf_counter()
+    u, pos = rng.random(block), 0
+    while st.samples < samples:
+        t1 = time.perf_counter()
+        pos = K.run_fast(mdp, cfg, phi, st, u, pos, samples, 10**12, tables)
+        kernel += time.perf_counter() - t1
+        if len(u) - pos < L.uniforms_needed(cfg):  # refill only when an iteration might not fit
+            u, pos = np.concatenate([u[pos:], rng.random(block)]), 0
+    total = time.perf_counter() - t0
+    return st.samples / kernel, st.samples / total
+
+
+def _compile_times():
+    env = dict(os.environ)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    out = []
+    with tempfile.TemporaryDirectory() as cache:
+        env["NUMBA_CACHE_DIR"] = cache
+        for _ in range(2):
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _WARMUP], env=env, capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - t0
+            imp, warm = (float(x) for x in res.stdout.split())
+            out.append((wall, imp, warm))
+    return out
+
+
+def _best_of(fn, k=3):
+    best = float("inf")
+    for _ in range(k):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def run(samples: int = 20_000_000, reference_samples: int = 100_000, compile_: bool = True, out=print) -> dict:
+    """Run the benchmarks, print a table, and return the figures as a dict."""
+    from . import exact
+    from . import learners as L
+    from .grid import PRESETS, empty_grid
+    from .mdp import TabularMDP
+
+    res = {}
+    mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
+    phi = L.features(mdp, "tabular")
+    out(f"MAC Lab bench — paper-10x10, T_max 16, tabular, constant SGD; {os.cpu_count()} CPU(s)")
+    if compile_:
+        (w1, i1, c1), (w2, i2, c2) = _compile_times()
+        res.update(compile_s=c1, cached_startup_s=c2, import_s=i2)
+        out(f"  numba first compile (fresh cache)   {c1:7.2f} s   (subprocess wall {w1:.2f} s)")
+        out(
+            f"  start-up with the cache             {c2:7.2f} s   (import mac_core.kernels {i2:.2f} s, wall {w2:.2f} s)"
+        )
+    for method in ("mac", "vanilla"):
+        cfg = L.LearnerConfig.paper("paper-10x10", method=method)
+        ref = _time_reference(mdp, cfg, phi, reference_samples)
+        k_only, total = _time_fast(mdp, cfg, phi, samples)
+        res[method] = dict(reference=ref, fast_kernel=k_only, fast_total=total)
+        out(
+            f"  {method:8s} reference {ref / 1e3:8.1f} k samples/s | fast {k_only / 1e6:6.2f} M samples/s kernel, "
+            f"{total / 1e6:6.2f} M/s with uniforms ({1e9 / total:5.1f} ns/sample) | speed-up ×{total / ref:,.0f}"
+        )
+    big = TabularMDP.from_grid(empty_grid(30))
+    theta = np.zeros((big.n_states, big.n_actions))
+    pi = exact.softmax(theta)
+    t_diag = _best_of(lambda: exact.diagnose(big, theta))
+    tau = [None]
+    t_mix = _best_of(lambda: tau.__setitem__(0, exact.mixing_time(big, pi)))
+    res.update(diagnose_30x30_s=t_diag, mixing_30x30_s=t_mix, tau_30x30=tau[0])
+    out(f"  exact on 30×30 open grid (S = {big.n_states}), uniform policy, best of 3:")
+    out(f"    J, ∇J (diagnose)  {t_diag * 1e3:8.1f} ms")
+    out(f"    τ_mix(1/4) = {tau[0]}  {t_mix * 1e3:8.1f} ms")
+    return res
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mac_core bench", description=__doc__.splitlines()[0])
+    p.add_argument("--samples", type=int, default=20_000_000, help="samples per fast run (default 20M)")
+    p.add_argument("--reference-samples", type=int, default=100_000, help="samples per reference run (default 100k)")
+    p.add_argument("--no-compile", action="store_true", help="skip the numba compile / start-up measurement")
+    a = p.parse_args(argv)
+    run(samples=a.samples, reference_samples=a.reference_samples, compile_=not a.no_compile)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
