@@ -36,13 +36,13 @@ def policy_chain(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def stationary_distribution(mdp: TabularMDP, pi: np.ndarray) -> np.ndarray:
     """d_π with d P_π = d, Σ d = 1, of the chain started from `mdp.initial`."""
     P_pi, _ = policy_chain(mdp, pi)
-    return _stationary(mdp, P_pi)
+    return _stationary(mdp, P_pi, _full(pi))
 
 
 def average_reward(mdp: TabularMDP, pi: np.ndarray) -> float:
     """J(π) = d_π · r_π, the long-run average reward."""
     P_pi, r_pi = policy_chain(mdp, pi)
-    return float(_stationary(mdp, P_pi) @ r_pi)
+    return float(_stationary(mdp, P_pi, _full(pi)) @ r_pi)
 
 
 def differential_values(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +92,7 @@ def td_fixed_point(mdp: TabularMDP, pi: np.ndarray, phi: np.ndarray) -> np.ndarr
     the critic is defined only up to a constant; the minimum-norm solution is returned.
     """
     P_pi, r_pi = policy_chain(mdp, pi)
-    d = _stationary(mdp, P_pi)
+    d = _stationary(mdp, P_pi, _full(pi))
     J = float(d @ r_pi)
     phi = np.asarray(phi, dtype=np.float64)
     A = phi.T @ (d[:, None] * (phi - P_pi @ phi))
@@ -121,7 +121,7 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
         raise ValueError("eps must be in (0, 1)")
     P_pi, _ = policy_chain(mdp, pi)
     reach = mdp.reachable
-    d = _stationary(mdp, P_pi)[reach]
+    d = _stationary(mdp, P_pi, _full(pi))[reach]
     # On big chains float32 halves the cost of the products (distances then agree with float64 to ~1e-5,
     # so only a chain whose distance is that close to eps at the crossing could come out one step off);
     # small chains, where time does not matter, stay in float64.
@@ -166,7 +166,7 @@ def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> 
     t_max = int(t_max)
     P_pi, _ = policy_chain(mdp, pi)
     reach = mdp.reachable
-    d = _stationary(mdp, P_pi)[reach]
+    d = _stationary(mdp, P_pi, _full(pi))[reach]
     P_pi = P_pi[np.ix_(reach, reach)]
     stride = max(1, -(-t_max // points))
     step = np.linalg.matrix_power(P_pi, stride)
@@ -255,6 +255,11 @@ def _bias(prob, nxt, R, pol):
 
 
 # -- internals ----------------------------------------------------------------------------------------
+def _full(pi) -> bool:
+    """Does the policy give every action positive probability (then P_π has the MDP's own graph)?"""
+    return bool(np.min(pi) > 0)
+
+
 def _check_pi(mdp, pi):
     pi = np.asarray(pi, dtype=np.float64)
     if pi.shape != (mdp.n_states, mdp.n_actions):
@@ -262,16 +267,23 @@ def _check_pi(mdp, pi):
     return pi
 
 
-def _stationary(mdp: TabularMDP, P_pi: np.ndarray) -> np.ndarray:
+def _stationary(mdp: TabularMDP, P_pi: np.ndarray, full_support: bool = False) -> np.ndarray:
     """Stationary law of the chain started from `mdp.initial` (its Cesàro limit), zero off the reachable set.
 
     Fast path: one linear solve, valid when the chain has a single closed class (every softmax policy on a
     grid, DESIGN §2). That is checked, not assumed: every reachable state must lead to a state that d
     charges. Otherwise (several closed classes, e.g. a deterministic policy that stays put) the limit is
     computed exactly from the closed classes and the absorption probabilities (`_multichain_limit`).
+    With `full_support` (π > 0 everywhere) the chain's graph is that of the MDP, whose irreducibility is
+    known once per MDP, so the check is skipped when it holds.
     """
     reach = mdp.reachable
-    Pr = P_pi[np.ix_(reach, reach)]
+    out = np.zeros(mdp.n_states)
+    out[reach] = _stationary_reach(mdp, P_pi[np.ix_(reach, reach)], full_support)
+    return out
+
+
+def _stationary_reach(mdp: TabularMDP, Pr: np.ndarray, full_support: bool) -> np.ndarray:
     n = Pr.shape[0]
     M = np.eye(n) - Pr.T
     M[-1, :] = 1.0
@@ -284,12 +296,22 @@ def _stationary(mdp: TabularMDP, P_pi: np.ndarray) -> np.ndarray:
             d = None
     except np.linalg.LinAlgError:
         pass
-    if d is None or not _all_reach(Pr > 0, int(np.argmax(d))):
-        d = _multichain_limit(Pr, mdp.initial[reach])
+    known_unichain = full_support and _irreducible(mdp)
+    if d is None or not (known_unichain or _all_reach(Pr > 0, int(np.argmax(d)))):
+        d = _multichain_limit(Pr, mdp.initial[mdp.reachable])
     d = np.clip(d, 0.0, None)
-    out = np.zeros(mdp.n_states)
-    out[reach] = d / d.sum()
-    return out
+    return d / d.sum()
+
+
+def _irreducible(mdp: TabularMDP) -> bool:
+    """Is the reachable part of the MDP one communicating class (under the all-actions graph)? Cached."""
+    cached = getattr(mdp, "_irreducible_cache", None)
+    if cached is None:
+        reach = mdp.reachable
+        adj = (mdp.P > 0).any(axis=1)[np.ix_(reach, reach)]
+        cached = _all_reach(adj, 0)
+        mdp._irreducible_cache = cached
+    return cached
 
 
 def _all_reach(adj: np.ndarray, target: int) -> bool:
@@ -347,11 +369,12 @@ def _solve_values(mdp: TabularMDP, pi: np.ndarray):
     """(d, J, V, Q) with (I − P_π + 1dᵀ) V = r_π − J·1 on the reachable states (this also gives d·V = 0)."""
     pi = _check_pi(mdp, pi)
     P_pi, r_pi = policy_chain(mdp, pi)
-    d = _stationary(mdp, P_pi)
-    J = float(d @ r_pi)
     reach = mdp.reachable
     Pr = P_pi[np.ix_(reach, reach)]
-    dr = d[reach]
+    dr = _stationary_reach(mdp, Pr, full_support=bool(pi.min() > 0))
+    d = np.zeros(mdp.n_states)
+    d[reach] = dr
+    J = float(dr @ r_pi[reach])
     Z = np.eye(len(dr)) - Pr + np.outer(np.ones(len(dr)), dr)
     V = np.zeros(mdp.n_states)
     try:

@@ -1,6 +1,204 @@
-"""Train & compare (placeholder until its page lands)."""
+"""Train & compare: MAC and vanilla actor-critic side by side, live, with the exact truth beside them."""
 
+import numpy as np
 import streamlit as st
 
+from mac_core import exact, figures, gridviz
+from mac_core.config import PAPER_EXPERIMENTS, TrainConfig
+from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
+from ui import state
+from ui import training as tu
+
+H = TrainConfig.help
+LR_GRID = [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0]
+T_MAX_GRID = [2**k for k in range(1, 11)]
+D = tu.DEFAULTS
+
 st.title("Train & compare")
-st.info("This page is being built.")
+
+# -- settings from a shared link, a paper preset, or the defaults (once per session) ------------------
+if "train_widgets_ready" not in st.session_state:
+    cfg0, spec0, notice = tu.config_from_query(dict(st.query_params))
+    if notice:
+        st.session_state["url_notice"] = notice
+    if spec0 is not None:
+        state.set_grid(spec0)
+    cfg0 = cfg0 or D
+    for name in ("method", "t_max", "mlmc_variant", "vanilla_rollout", "lr_actor", "lr_critic", "lr_reward"):
+        st.session_state[name] = getattr(cfg0, name)
+    for name in ("schedule", "optimizer", "features", "budget", "record_points"):
+        st.session_state[name] = getattr(cfg0, name)
+    st.session_state["seeds"] = len(cfg0.seeds)
+    st.session_state["speed"] = tu.SPEEDS[0]
+    st.session_state["train_widgets_ready"] = True
+preset = st.session_state.pop("train_preset", None)
+if preset in PAPER_EXPERIMENTS:
+    tu.reset()
+    for name, value in PAPER_EXPERIMENTS[preset].items():
+        if name != "map":
+            st.session_state[name] = value
+    st.session_state["mlmc_variant"] = "reference-code"
+    st.session_state["method"], st.session_state["seeds"] = "both", 5
+if st.session_state.get("url_notice"):
+    st.warning(st.session_state.pop("url_notice"))
+
+spec = state.current_grid()
+for lr_key in ("lr_actor", "lr_critic", "lr_reward"):
+    if st.session_state[lr_key] not in LR_GRID:
+        LR_GRID = sorted({*LR_GRID, st.session_state[lr_key]})
+
+# -- controls -----------------------------------------------------------------------------------------
+left, right = st.columns([1, 3], gap="large")
+with left:
+    st.caption(
+        f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
+    )
+    st.radio(
+        "Methods",
+        ["both", "mac", "vanilla"],
+        key="method",
+        horizontal=True,
+        help=H("method"),
+        format_func={"both": "both", "mac": "MAC", "vanilla": "vanilla AC"}.get,
+    )
+    st.select_slider("T_max", T_MAX_GRID, key="t_max", help=H("t_max"))
+    st.selectbox("MLMC variant", ["paper", "reference-code"], key="mlmc_variant", help=H("mlmc_variant"))
+    auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
+    mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
+    st.number_input("Vanilla rollout N (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
+    st.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
+    fmt = "{:g}".format
+    st.select_slider("Actor step size α", LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
+    st.select_slider("Critic step size β", LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
+    st.select_slider("Reward-tracker step size γ", LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
+    st.selectbox("Step-size schedule", ["constant", "theory"], key="schedule", help=H("schedule"))
+    st.selectbox("Optimiser", ["sgd", "adagrad"], key="optimizer", help=H("optimizer"))
+    st.selectbox("Critic features", ["tabular", "coords"], key="features", help=H("features"))
+    st.number_input("Seeds", 1, 10, key="seeds", help=H("seeds"))
+    st.number_input("Sample budget per run", 1_000, 1_000_000_000, step=100_000, key="budget", help=H("budget"))
+    st.number_input("Record points", 20, 5_000, step=50, key="record_points", help=H("record_points"))
+    st.select_slider(
+        "Speed",
+        tu.SPEEDS,
+        key="speed",
+        help="Full speed, or a human pace: a few iterations per second, each recorded, with the agent's last rollout drawn on the grid.",
+    )
+
+ss = st.session_state
+try:
+    wanted = TrainConfig(
+        map=spec, method=ss["method"], t_max=int(ss["t_max"]), mlmc_variant=ss["mlmc_variant"],
+        vanilla_rollout=int(ss["vanilla_rollout"]), lr_actor=float(ss["lr_actor"]), lr_critic=float(ss["lr_critic"]),
+        lr_reward=float(ss["lr_reward"]), schedule=ss["schedule"], optimizer=ss["optimizer"], features=ss["features"],
+        seeds=tuple(range(int(ss["seeds"]))), budget=int(ss["budget"]), record_points=int(ss["record_points"]),
+        tau_points=min(D.tau_points, int(ss["record_points"])),
+    )  # fmt: skip
+    config_error = ""
+except ValueError as e:
+    wanted, config_error = None, str(e)
+
+if wanted is not None:
+    st.query_params.from_dict(tu.config_to_query(wanted, spec))
+
+with right:
+    tr = tu.trainer()
+    b1, b2, b3, b4 = st.columns(4)
+    if b1.button("Train", key="train_start", type="primary", use_container_width=True,
+                 disabled=wanted is None and tr is None, help="Start, or resume after Pause."):  # fmt: skip
+        tu.start(tr.config if tr is not None else wanted, ss["speed"])
+    if b2.button("Pause", key="train_pause", use_container_width=True, help="Stop the worker; Train resumes."):
+        tu.pause()
+    if b3.button("Step", key="train_step", use_container_width=True, disabled=wanted is None and tr is None,
+                 help="One iteration of every run (pauses a running training first)."):  # fmt: skip
+        tu.step(tr.config if tr is not None else wanted)
+    if b4.button(
+        "Reset",
+        key="train_reset",
+        use_container_width=True,
+        help="Drop the runs; the next Train uses the current settings.",
+    ):
+        tu.reset()
+    tr = tu.trainer()
+    if config_error:
+        st.error(f"These settings cannot run: {config_error}")
+    if tr is not None and wanted is not None:
+        changes = tu.pending_changes(tr.config, wanted)
+        if changes:
+            st.info("Changes that apply on **Reset**: " + "; ".join(changes))
+    if tu.is_running() and tu.worker().iterations_per_second != tu.iterations_per_second(ss["speed"]):
+        tu.start(tr.config, ss["speed"])  # the speed applies at once
+    if ss.get("worker_error"):
+        st.error(f"Training stopped with an error: {ss['worker_error']}")
+
+    running = tu.is_running()
+
+    @st.fragment(run_every=0.25 if running else None)
+    def live():
+        tr = tu.trainer()
+        if tr is None:
+            st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
+            return
+        tr.touch()
+        now_running = tu.is_running()
+        with st.container(key="progress"):
+            cols = st.columns(len(tr.config.methods) + 1)
+            total = tr.samples()
+            cols[0].metric("samples processed", f"{total}", help="Environment steps, summed over all runs.")
+            for col, m in zip(cols[1:], tr.config.methods, strict=True):
+                col.metric(f"{figures.LABELS[m]} samples/s (one core)", f"{tr.samples_per_second(m):,.0f}",
+                           help=f"{tr.samples(m):,} samples over {len(tr.config.seeds)} seeds")  # fmt: skip
+            frac = total / (tr.budget * len(tr.runs))
+            st.progress(min(1.0, frac), text=f"{100 * frac:.1f}% of {tr.budget:,} samples × {len(tr.runs)} runs"
+                        + (" — running" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
+        for r in tr.runs:
+            if r.stop_reason:
+                st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
+        table = tr.table()
+        st.plotly_chart(figures.learning_figure(table, tr.j_star), use_container_width=True, key="chart_J")
+        c1, c2 = st.columns(2)
+        c1.plotly_chart(figures.metric_figure(table, "grad_norm", "Exact policy-gradient norm ‖∇J(θ_t)‖", "‖∇J‖", log_y=True),
+                        use_container_width=True, key="chart_grad")  # fmt: skip
+        c2.plotly_chart(figures.metric_figure(table, "critic_error", "Critic error ‖V_ω − V_θ‖ (d-weighted, modulo constants)", "error"),
+                        use_container_width=True, key="chart_critic")  # fmt: skip
+        c3, c4 = st.columns(2)
+        c3.plotly_chart(figures.metric_figure(table, "tau_mix", "Mixing time τ_mix(θ_t) of the policy's chain", "steps (ε = 1/4)", log_y=True),
+                        use_container_width=True, key="chart_tau")  # fmt: skip
+        c4.plotly_chart(figures.tracker_figure(table), use_container_width=True, key="chart_eta")
+        counts = {
+            m: np.sum([r.state.rollout_counts for r in tr.runs if r.method == m], axis=0) for m in tr.config.methods
+        }
+        st.plotly_chart(figures.rollout_histogram(counts), use_container_width=True, key="chart_rollouts")
+        grid_views(tr, throttled=tu.iterations_per_second(ss["speed"]) is not None)
+        if running and not now_running:
+            st.rerun()  # the worker finished: redraw the buttons and stop polling
+
+    def grid_views(tr, throttled):
+        st.subheader("The learners' grids")
+        g1, g2 = st.columns(2)
+        view = g1.segmented_control("Show", ["policy", "critic value", "visits"], default="policy", key="grid_view",
+                                    help="Policy arrows sized by π(a|s); the critic's differential value φ(s)ᵀω; how often each state was visited.")  # fmt: skip
+        seed = g2.selectbox("Seed shown", tr.config.seeds, key="view_seed", help="Which seed's learner to draw.")
+        cols = st.columns(len(tr.config.methods))
+        for col, m in zip(cols, tr.config.methods, strict=True):
+            run = next(r for r in tr.runs if r.method == m and r.seed == seed)
+            s = run.state
+            name = f"{figures.LABELS[m]} (seed {seed})"
+            if view == "critic value":
+                fig = gridviz.value_figure(tr.mdp, tr.phi @ s.omega, title=f"{name}: critic V_ω(s)")
+            elif view == "visits":
+                fig = gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
+            else:
+                path = list(s.last_path[: s.last_path_len]) if throttled else None
+                fig = gridviz.policy_figure(tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path)
+            col.plotly_chart(fig, use_container_width=True, key=f"grid_{m}")
+
+    live()
+
+    tr = tu.trainer()
+    if tr is not None:
+        results = tr.results()
+        d1, d2 = st.columns(2)
+        d1.download_button("Download results (CSV)", results.csv_text(), "mac_lab_results.csv", "text/csv",
+                           help="Every recorded point of every run.", key="dl_csv")  # fmt: skip
+        d2.download_button("Download config (JSON)", tr.config.to_json(), "mac_lab_config.json", "application/json",
+                           help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip

@@ -1,0 +1,136 @@
+"""Command line: `python -m mac_core train|reproduce|bench ...` (run with --help for the options)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import fields
+
+import numpy as np
+
+from .config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from .figures import LABELS, reproduce_figure, t_quantile
+
+
+def _add_config_options(parser: argparse.ArgumentParser, defaults: TrainConfig) -> None:
+    for f in fields(TrainConfig):
+        default = getattr(defaults, f.name)
+        helptext = f"{TrainConfig.help(f.name)} (default: {default})".replace("%", "%%")
+        if f.name == "seeds":
+            parser.add_argument("--seeds", type=int, nargs="+", default=None, help=helptext)
+        elif f.name == "map":
+            parser.add_argument("--map", default=None, help=helptext + "; a path to a text file also works")
+        else:
+            kind = type(default) if isinstance(default, (int, float)) and not isinstance(default, bool) else str
+            parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None, help=helptext)
+
+
+def _config_from_args(args, base: TrainConfig) -> TrainConfig:
+    changes = {f.name: getattr(args, f.name) for f in fields(TrainConfig) if getattr(args, f.name, None) is not None}
+    if "map" in changes and os.path.isfile(changes["map"]):
+        with open(changes["map"], encoding="utf-8") as fh:
+            changes["map"] = fh.read()
+    if "seeds" in changes:
+        changes["seeds"] = tuple(changes["seeds"])
+    return base.replace(**changes)
+
+
+class _Progress:
+    def __init__(self, label: str):
+        self.label, self.t0 = label, time.perf_counter()
+
+    def __call__(self, fraction: float) -> None:
+        bar = "#" * int(30 * fraction)
+        print(
+            f"\r{self.label} [{bar:<30}] {100 * fraction:5.1f}%  {time.perf_counter() - self.t0:6.1f} s",
+            end="",
+            file=sys.stderr,
+        )
+        if fraction >= 1:
+            print(file=sys.stderr)
+
+
+def _summary(results) -> list[str]:
+    lines = []
+    for method in results.config.methods:
+        final = results.final(method)
+        if len(final) == 0:
+            continue
+        mean = final.mean()
+        half = t_quantile(len(final) - 1) * final.std(ddof=1) / np.sqrt(len(final)) if len(final) > 1 else 0.0
+        lines.append(
+            f"{LABELS[method]:>10}: final J = {mean:.5f} ± {half:.5f} (95%, {len(final)} seeds) = {mean / results.j_star:.3f} J*"
+        )
+    stops = [f"{k}: {v}" for k, v in results.stops.items() if v]
+    return lines + [f"stopped: {s}" for s in stops]
+
+
+def _write(results, out: str, name: str, title: str) -> None:
+    os.makedirs(out, exist_ok=True)
+    results.to_csv(os.path.join(out, f"{name}.csv"))
+    with open(os.path.join(out, f"{name}.config.json"), "w", encoding="utf-8") as fh:
+        fh.write(results.config.to_json())
+    fig = reproduce_figure(results.table(), results.j_star, title)
+    fig.write_html(os.path.join(out, f"{name}.html"), include_plotlyjs=True, full_html=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m mac_core", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p_train = sub.add_parser("train", help="train MAC and/or vanilla AC; write CSV, config JSON and an HTML figure")
+    _add_config_options(p_train, TrainConfig())
+    p_train.add_argument("--out", default="out", help="output folder (default: out)")
+    p_train.add_argument("--name", default="train", help="file name stem (default: train)")
+
+    p_rep = sub.add_parser("reproduce", help="the paper's Figure 1 experiments (fig1a: 6×6, fig1b: 10×10)")
+    p_rep.add_argument("experiment", choices=sorted(PAPER_EXPERIMENTS))
+    p_rep.add_argument("--out", default="out", help="output folder (default: out)")
+    p_rep.add_argument("--budget", type=int, default=None, help="override the samples per run (for a quick look)")
+    p_rep.add_argument("--seeds", type=int, nargs="+", default=None, help="override the seeds (default 0 1 2 3 4)")
+
+    p_bench = sub.add_parser("bench", help="print speed figures of the kernels and the exact diagnostics")
+    p_bench.add_argument("rest", nargs=argparse.REMAINDER, help="options passed to the benchmark")
+
+    args = parser.parse_args(argv)
+    if args.command == "bench":
+        from .bench import main as bench_main
+
+        return bench_main(args.rest) or 0
+
+    from .trainer import train
+
+    try:
+        if args.command == "train":
+            config = _config_from_args(args, TrainConfig())
+            name, title = args.name, "MAC vs vanilla actor-critic"
+        else:
+            overrides = {}
+            if args.budget is not None:
+                overrides["budget"] = args.budget
+            if args.seeds is not None:
+                overrides["seeds"] = tuple(args.seeds)
+            config = paper_config(args.experiment, **overrides)
+            name = args.experiment
+            grid = "6×6" if args.experiment == "fig1a" else "10×10"
+            title = f"Paper Figure 1{args.experiment[-1]}: {grid} grid, T_max {config.t_max}, lr {config.lr_actor}"
+    except ConfigError as e:
+        parser.error(str(e))
+    t0 = time.perf_counter()
+    results = train(config, progress=_Progress(name))
+    wall = time.perf_counter() - t0
+    _write(results, args.out, name, title)
+    print(
+        f"{name}: {config.budget:,} samples × {len(config.seeds)} seeds × {len(config.methods)} methods in {wall:.1f} s"
+    )
+    print(f"J* = {results.j_star:.5f}")
+    for line in _summary(results):
+        print(line)
+    print(f"wrote {os.path.join(args.out, name)}.csv, .config.json, .html")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,191 @@
+"""`TrainConfig`: one documented, validated description of an experiment (UI help and CLI --help come from here)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from functools import cache
+
+from .docs import field_docs
+from .grid import PRESETS, GridError, GridSpec
+
+METHODS = ("mac", "vanilla", "both")
+VARIANTS = ("paper", "reference-code")
+SCHEDULES = ("constant", "theory")
+OPTIMIZERS = ("sgd", "adagrad")
+FEATURES = ("tabular", "coords")
+MAX_SEEDS = 10
+MAX_BUDGET = 1_000_000_000
+
+
+class ConfigError(ValueError):
+    """A TrainConfig field has an invalid value; the message starts with the field's name."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """An experiment: K seeds of MAC and/or vanilla actor-critic on one grid, compared on samples processed."""
+
+    map: str | GridSpec = "paper-10x10"
+    """The grid: a preset name (paper-6x6, paper-10x10, two-rooms, ...), a text map, or a GridSpec."""
+    method: str = "both"
+    """Which learners to run: 'mac', 'vanilla' or 'both' (side by side on the same sample budget)."""
+    t_max: int = 16
+    """MAC's maximum rollout length T_max: a power of two from 2 to 1024 (the paper: 8 on 6×6, 16 on 10×10)."""
+    mlmc_variant: str = "paper"
+    """MLMC level rule: 'paper' (2^J > T_max drops the correction, unbiased) or 'reference-code' (J redrawn until 2^J ≤ T_max, as the authors' code)."""
+    vanilla_rollout: int = 0
+    """Vanilla AC's fixed rollout length N in samples per update; 0 = auto (the floor of MAC's mean rollout length: 3 for T_max 8, 4 for 16)."""
+    lr_actor: float = 0.005
+    """Actor step size α (the paper: 0.01 on 6×6, 0.005 on 10×10); in (0, 1000]."""
+    lr_critic: float = 0.005
+    """Critic step size β; in (0, 1000]."""
+    lr_reward: float = 0.005
+    """Average-reward tracker step size γ; in (0, 1000]."""
+    schedule: str = "constant"
+    """Step-size schedule: 'constant' (the paper's experiments) or 'theory' (polynomial decay, AdaGrad-normalised actor)."""
+    optimizer: str = "sgd"
+    """'sgd' (the paper) or 'adagrad' (per-coordinate AdaGrad on actor and critic, what the authors' code used for MAC only)."""
+    features: str = "tabular"
+    """Critic features φ(s): 'tabular' (one-hot, exact up to a constant) or 'coords' (normalised row, column and bias: approximation error shows)."""
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    """Random seeds, one run per seed and method (1 to 10 seeds); the charts show the mean and a 95% band."""
+    budget: int = 4_000_000
+    """Samples (environment steps) per run, the x axis of every chart; 1,000 to 1,000,000,000."""
+    record_points: int = 500
+    """How many times per run the exact metrics are recorded (20 to 5,000)."""
+    tau_points: int = 40
+    """How many of those record points also compute the mixing time τ_mix(θ_t) (the costly one; 0 to record_points)."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "seeds", tuple(self.seeds) if not isinstance(self.seeds, int) else (self.seeds,))
+        self.validate()
+
+    # -- validation ----------------------------------------------------------------------------
+    def validate(self) -> None:
+        """Raise ConfigError naming the first invalid field."""
+        try:
+            self.grid_spec()
+        except GridError as e:
+            raise ConfigError(f"map: {e}") from None
+        _choice("method", self.method, METHODS)
+        _choice("mlmc_variant", self.mlmc_variant, VARIANTS)
+        _choice("schedule", self.schedule, SCHEDULES)
+        _choice("optimizer", self.optimizer, OPTIMIZERS)
+        _choice("features", self.features, FEATURES)
+        _integer("t_max", self.t_max, 2, 1024)
+        if self.t_max & (self.t_max - 1):
+            raise ConfigError(f"t_max: must be a power of two (2, 4, 8, ..., 1024), got {self.t_max}")
+        _integer("vanilla_rollout", self.vanilla_rollout, 0, 1024)
+        for name in ("lr_actor", "lr_critic", "lr_reward"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"{name}: must be a number, got {value!r}")
+            if not (0 < value <= 1000):
+                raise ConfigError(f"{name}: must be in (0, 1000], got {value!r}")
+        if not (1 <= len(self.seeds) <= MAX_SEEDS):
+            raise ConfigError(f"seeds: give 1 to {MAX_SEEDS} seeds, got {len(self.seeds)}")
+        for s in self.seeds:
+            _integer("seeds", s, 0, 2**32 - 1)
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ConfigError("seeds: must be distinct")
+        _integer("budget", self.budget, 1_000, MAX_BUDGET)
+        _integer("record_points", self.record_points, 20, 5_000)
+        _integer("tau_points", self.tau_points, 0, self.record_points)
+        if self.features == "coords" and self.grid_spec() is None:
+            raise ConfigError("features: 'coords' needs a grid map")
+
+    def grid_spec(self) -> GridSpec:
+        """The GridSpec this config's `map` names."""
+        m = self.map
+        if isinstance(m, GridSpec):
+            return m
+        if not isinstance(m, str):
+            raise GridError(f"expected a preset name, a text map or a GridSpec, got {type(m).__name__}")
+        if m in PRESETS:
+            return PRESETS[m]
+        if "\n" not in m and len(m) > 2 and all(c.isalnum() or c in "-_" for c in m) and "S" not in m:
+            raise GridError(f"unknown preset {m!r}; presets: {', '.join(PRESETS)}")
+        return GridSpec.from_text(m)
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return ("mac", "vanilla") if self.method == "both" else (self.method,)
+
+    # -- (de)serialisation ---------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["seeds"] = list(self.seeds)
+        if isinstance(self.map, GridSpec):
+            d["map"] = self.map.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        if not isinstance(d, dict):
+            raise ConfigError("config: expected a JSON object")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(names))})")
+        d = dict(d)
+        if isinstance(d.get("map"), dict):
+            try:
+                d["map"] = GridSpec.from_dict(d["map"])
+            except GridError as e:
+                raise ConfigError(f"map: {e}") from None
+        if "seeds" in d and isinstance(d["seeds"], list):
+            d["seeds"] = tuple(d["seeds"])
+        return cls(**d)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1)
+
+    @classmethod
+    def from_json(cls, text: str) -> TrainConfig:
+        try:
+            return cls.from_dict(json.loads(text))
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"config: not valid JSON ({e})") from None
+
+    def replace(self, **changes) -> TrainConfig:
+        return replace(self, **changes)
+
+    @staticmethod
+    def help(name: str) -> str:
+        """The docstring line of a field (the UI's help text and the CLI's --help)."""
+        return _help().get(name, "")
+
+
+@cache
+def _help() -> dict[str, str]:
+    return {k: " ".join(v.split()) for k, v in field_docs(TrainConfig).items()}
+
+
+def _choice(name, value, allowed):
+    if value not in allowed:
+        raise ConfigError(f"{name}: must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+def _integer(name, value, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name}: must be a whole number, got {value!r}")
+    if not (lo <= value <= hi):
+        raise ConfigError(f"{name}: must be between {lo:,} and {hi:,}, got {value:,}")
+
+
+PAPER_EXPERIMENTS = {
+    "fig1a": dict(map="paper-6x6", t_max=8, lr_actor=0.01, lr_critic=0.01, lr_reward=0.01, budget=3_000_000),
+    "fig1b": dict(map="paper-10x10", t_max=16, lr_actor=0.005, lr_critic=0.005, lr_reward=0.005, budget=4_000_000),
+}
+"""The paper's Figure 1 protocol (its appendix table): 5 seeds, MAC vs vanilla on the same sample budget,
+MAC levels as the authors' code drew them (average rollout 3.43 for T_max 8, 4.27 for 16)."""
+PAPER_COMMON = dict(
+    method="both", mlmc_variant="reference-code", seeds=(0, 1, 2, 3, 4), record_points=200, tau_points=20
+)
+
+
+def paper_config(name: str, **overrides) -> TrainConfig:
+    """The TrainConfig of one of the paper's experiments ('fig1a' or 'fig1b')."""
+    return TrainConfig(**{**PAPER_COMMON, **PAPER_EXPERIMENTS[name], **overrides})

@@ -1,0 +1,225 @@
+"""Pure functions: recorded training metrics -> plotly Figures (used by the Train page and the CLI).
+
+Every curve is the mean over seeds with a 95% band (Student t, n − 1 degrees of freedom), drawn against
+samples processed, with MAC and vanilla AC in fixed colours.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import plotly.graph_objects as go
+
+COLORS = {"mac": "#D55E00", "vanilla": "#0072B2"}
+"""Fixed colours: MAC vermillion, vanilla AC blue (colour-blind safe)."""
+LABELS = {"mac": "MAC", "vanilla": "Vanilla AC"}
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
+
+
+def t_quantile(df: int) -> float:
+    """0.975 quantile of Student's t with `df` degrees of freedom (1.96 beyond the table)."""
+    return _T975.get(df, 1.96)
+
+
+def seed_band(table: dict, method: str, metric: str, points: int = 200):
+    """(x, mean, low, high, n) of `metric` over the seeds of `method`, on a common grid of samples.
+
+    Each seed is interpolated linearly between its records; a seed counts only up to its last record
+    (a diverged run drops out). Infinite values (τ_mix not mixed by the cap) count as missing.
+    """
+    m = table["method"] == method
+    seeds = np.unique(table["seed"][m])
+    if len(seeds) == 0:
+        return (np.empty(0),) * 4 + (np.empty(0, dtype=int),)
+    series = []
+    for s in seeds:
+        sel = m & (table["seed"] == s)
+        x = table["samples"][sel].astype(float)
+        y = table[metric][sel].astype(float)
+        y = np.where(np.isfinite(y), y, np.nan)
+        series.append((x, y))
+    x_max = max(x[-1] for x, _ in series)
+    grid = np.unique(np.concatenate([np.linspace(0.0, x_max, points), *[x for x, _ in series if len(x) < points]]))
+    values = np.full((len(series), len(grid)), np.nan)
+    for i, (x, y) in enumerate(series):
+        inside = grid <= x[-1]
+        values[i, inside] = np.interp(grid[inside], x, y) if len(x) > 1 else y[0]
+    n = np.sum(~np.isnan(values), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.nansum(values, axis=0) / n
+        var = np.nansum((values - mean) ** 2, axis=0) / (n - 1)
+    sd = np.where(n > 1, np.sqrt(np.where(n > 1, var, 0.0)), 0.0)
+    half = np.array([t_quantile(k - 1) if k > 1 else 0.0 for k in n]) * sd / np.sqrt(np.maximum(n, 1))
+    return grid, mean, mean - half, mean + half, n
+
+
+def _add_band(fig, table, method, metric, name=None, dash=None, band=True, row=None):
+    x, mean, lo, hi, n = seed_band(table, method, metric)
+    if len(x) == 0:
+        return
+    color = COLORS.get(method, "#444")
+    label = name or LABELS.get(method, method)
+    if band and np.any(n > 1):
+        keep = n > 1
+        fig.add_trace(
+            go.Scatter(
+                x=np.concatenate([x[keep], x[keep][::-1]]),
+                y=np.concatenate([hi[keep], lo[keep][::-1]]),
+                fill="toself",
+                fillcolor=_rgba(color, 0.18),
+                line={"width": 0},
+                hoverinfo="skip",
+                showlegend=False,
+                name=f"{label} 95% band",
+            )
+        )
+    fig.add_trace(
+        go.Scatter(
+            x=x, y=mean, name=label, mode="lines", line={"color": color, "width": 2.5, "dash": dash}, connectgaps=False
+        )
+    )
+
+
+def _rgba(hex_color: str, alpha: float) -> str:
+    h = hex_color.lstrip("#")
+    r, g, b = (int(h[i : i + 2], 16) for i in (0, 2, 4))
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def _layout(fig, title, ytitle, log_y=False, height=360):
+    fig.update_layout(
+        title={"text": title, "x": 0.01},
+        xaxis_title="samples processed",
+        yaxis_title=ytitle,
+        height=height,
+        margin={"l": 60, "r": 20, "t": 50, "b": 50},
+        legend={"orientation": "h", "yanchor": "bottom", "y": 1.0, "xanchor": "right", "x": 1.0},
+        font={"size": 14},
+        template="plotly_white",
+    )
+    if log_y:
+        fig.update_yaxes(type="log")
+    return fig
+
+
+def methods_in(table: dict) -> list[str]:
+    present = set(table["method"].tolist())
+    return [m for m in ("mac", "vanilla") if m in present]
+
+
+def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool = True, title=None) -> go.Figure:
+    """Exact J(θ_t) (solid) and the running mean reward (dotted) against samples, with J* as a line."""
+    fig = go.Figure()
+    for method in methods_in(table):
+        _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ)")
+        if mean_reward:
+            _add_band(
+                fig, table, method, "mean_reward", name=f"{LABELS[method]}: running mean reward", dash="dot", band=False
+            )
+    if j_star is not None and math.isfinite(j_star):
+        fig.add_hline(y=j_star, line={"color": "#333", "dash": "dash"}, annotation_text=f"J* = {j_star:.4g}")
+    return _layout(fig, title or "Average reward J(θ_t) — exact, and what the learner saw", "average reward")
+
+
+def metric_figure(table: dict, metric: str, title: str, ytitle: str, log_y: bool = False) -> go.Figure:
+    fig = go.Figure()
+    for method in methods_in(table):
+        _add_band(fig, table, method, metric)
+    return _layout(fig, title, ytitle, log_y=log_y)
+
+
+def tracker_figure(table: dict) -> go.Figure:
+    """The average-reward tracker η_t (dashed) against the exact J(θ_t) (solid)."""
+    fig = go.Figure()
+    for method in methods_in(table):
+        _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ_t)", band=False)
+        _add_band(fig, table, method, "eta", name=f"{LABELS[method]}: tracker η_t", dash="dash")
+    return _layout(fig, "Average-reward tracker η_t against the exact J(θ_t)", "average reward")
+
+
+def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
+    """Share of iterations with each rollout length N, per method."""
+    fig = go.Figure()
+    for method, c in counts.items():
+        c = np.asarray(c, dtype=float)
+        if c.sum() == 0:
+            continue
+        n = np.flatnonzero(c)
+        fig.add_trace(go.Bar(x=n, y=c[n] / c.sum(), name=LABELS.get(method, method), marker_color=COLORS.get(method)))
+    fig.update_layout(barmode="group")
+    fig = _layout(fig, "Rollout lengths N per update", "share of updates")
+    fig.update_xaxes(title="rollout length N (samples)", type="log", dtick=math.log10(2), tickformat="d")
+    return fig
+
+
+def reproduce_figure(table: dict, j_star: float, title: str) -> go.Figure:
+    """The paper's Figure 1 protocol: exact J against samples, mean and 95% band per method, J* marked."""
+    fig = learning_figure(table, j_star, mean_reward=False, title=title)
+    fig.update_layout(height=480)
+    return fig
+
+
+# -- the MLMC estimator lab ------------------------------------------------------------------------------
+LAB_COLORS = {"paper": COLORS["mac"], "reference-code": "#CC79A7", "fixed": COLORS["vanilla"], "level": "#009E73"}
+LAB_LABELS = {
+    "paper": "MLMC (paper)",
+    "reference-code": "MLMC (reference code)",
+    "fixed": "fixed-N average (vanilla)",
+    "level": "average of T_max samples",
+}
+
+
+def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = True, noise: bool = False) -> go.Figure:
+    """One statistic of each estimator against T_max (log2 axis); `noise` adds the sampling-noise floor."""
+    fig = go.Figure()
+    for name, stats in sweep.items():
+        x = [s.t_max for s in stats]
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=[getattr(s, metric) for s in stats],
+                name=LAB_LABELS.get(name, name),
+                mode="lines+markers",
+                line={"color": LAB_COLORS.get(name), "width": 2.5},
+            )
+        )
+        if noise:
+            fig.add_trace(
+                go.Scatter(
+                    x=x,
+                    y=[s.grad_noise for s in stats],
+                    name=f"{LAB_LABELS.get(name, name)}: noise floor",
+                    mode="lines",
+                    line={"color": LAB_COLORS.get(name), "dash": "dot", "width": 1},
+                    showlegend=False,
+                    hovertemplate="noise floor %{y:.3g}<extra></extra>",
+                )
+            )
+    fig = _layout(fig, title, ytitle, log_y=log_y)
+    fig.update_xaxes(title="T_max (maximum rollout length)", type="log", dtick=math.log10(2), tickformat="d")
+    return fig
+
+
+def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray, variant: str) -> go.Figure:
+    """The law of the level J: exact probabilities against the frequencies in a sample.
+
+    `exact_probs[j-1]` = P(J = j) for j = 1..j_max; for ``paper`` the rest of the mass (J > j_max, rollout
+    of one sample, no correction) is drawn as a last bar.
+    """
+    jm = len(exact_probs)
+    labels = [str(j) for j in range(1, jm + 1)]
+    probs = list(exact_probs)
+    sampled = np.asarray(sampled_levels)
+    freq = [float(np.mean(sampled == j)) for j in range(1, jm + 1)]
+    if variant == "paper":
+        labels.append(f"> {jm}")
+        probs.append(1.0 - float(np.sum(exact_probs)))
+        freq.append(float(np.mean(sampled > jm)))
+    fig = go.Figure()
+    fig.add_trace(go.Bar(x=labels, y=probs, name="exact P(J = j)", marker_color="#999"))
+    fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
+    fig.update_layout(barmode="group")
+    fig = _layout(fig, f"Level J ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
+    fig.update_xaxes(title="level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)")
+    return fig

@@ -1,0 +1,407 @@
+"""Multi-seed training in chunks (DESIGN §4–5): start / pause / resume / step, exact metrics, save / load.
+
+A `Trainer` holds one `Run` per (method, seed). `advance(n)` moves every run n samples further with the
+fast kernel, spreading runs over the cores (the kernel releases the GIL), and records the exact metrics
+at fixed sample thresholds. Randomness is pre-drawn in blocks of uniforms; a block is refilled only when
+fewer uniforms remain than one iteration may need, so how a run is chunked never changes what it does
+and a saved run resumes bit for bit. `Worker` advances a trainer in a background thread.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from . import exact
+from .config import TrainConfig
+from .estimators import default_vanilla_rollout
+from .kernels import run_fast
+from .learners import LearnerConfig, LearnerState, features, init_state, uniforms_needed
+from .mdp import TabularMDP
+
+BLOCK = 1 << 18
+"""Uniforms drawn at a time per run (2 MiB)."""
+TAU_CAP = 10_000
+"""Mixing times beyond this are recorded as infinite ("not mixed by the cap")."""
+COLUMNS = (
+    "samples",
+    "iterations",
+    "J",
+    "grad_norm",
+    "eta",
+    "mean_reward",
+    "critic_error",
+    "tau_mix",
+    "wall_time",
+)
+"""Recorded metrics, per run (plus `method` and `seed` in tables)."""
+
+
+@dataclass
+class Run:
+    """One learner with its randomness and its recorded metrics."""
+
+    method: str
+    seed: int
+    cfg: LearnerConfig
+    state: LearnerState
+    rng: np.random.Generator
+    block_state: dict
+    u: np.ndarray
+    pos: int = 0
+    next_record: int = 0
+    stop_reason: str = ""
+    wall: float = 0.0
+    records: dict = field(default_factory=lambda: {c: [] for c in COLUMNS})
+
+
+def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
+    """The per-method learner settings of an experiment."""
+    n_vanilla = config.vanilla_rollout or default_vanilla_rollout(config.t_max, config.mlmc_variant)
+    return LearnerConfig(
+        method=method,
+        t_max=config.t_max,
+        mlmc_variant=config.mlmc_variant,
+        vanilla_rollout=n_vanilla,
+        lr_actor=config.lr_actor,
+        lr_critic=config.lr_critic,
+        lr_reward=config.lr_reward,
+        schedule=config.schedule,
+        optimizer=config.optimizer,
+        features=config.features,
+    )
+
+
+class Trainer:
+    """K seeds of one or both methods on one MDP, advanced in chunks; thread-safe to read while advancing."""
+
+    def __init__(self, config: TrainConfig, mdp: TabularMDP | None = None):
+        self.config = config
+        self.spec = config.grid_spec()
+        self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
+        self.phi = features(self.mdp, config.features)
+        self.j_star, self.optimal_policy = exact.optimal_average_reward(self.mdp)
+        self.lock = threading.Lock()
+        self.elapsed = 0.0
+        self.last_touch = time.monotonic()
+        self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
+        for run in self.runs:
+            self._record(run, force_tau=True)
+            run.next_record = 1
+
+    def _new_run(self, method: str, seed: int) -> Run:
+        cfg = learner_config(self.config, method)
+        # one independent stream per (seed, method): the same seed gives the same run on any page or CLI
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, self.config.methods.index(method)])))
+        start = int(rng.choice(self.mdp.n_states, p=self.mdp.initial))
+        state = init_state(self.mdp, cfg, self.phi, start)
+        block_state = rng.bit_generator.state
+        return Run(method, seed, cfg, state, rng, block_state, rng.random(BLOCK))
+
+    # -- progress ------------------------------------------------------------------------------
+    @property
+    def budget(self) -> int:
+        return self.config.budget
+
+    def run_done(self, run: Run) -> bool:
+        return bool(run.stop_reason) or run.state.samples >= self.budget
+
+    @property
+    def done(self) -> bool:
+        return all(self.run_done(r) for r in self.runs)
+
+    def samples(self, method: str | None = None) -> int:
+        """Samples processed so far (summed over seeds, for one method or all)."""
+        return sum(r.state.samples for r in self.runs if method in (None, r.method))
+
+    def samples_per_second(self, method: str | None = None) -> float:
+        """Throughput of one core for this method (samples over the time its runs spent advancing)."""
+        runs = [r for r in self.runs if method in (None, r.method)]
+        wall = sum(r.wall for r in runs)
+        return sum(r.state.samples for r in runs) / wall if wall > 0 else 0.0
+
+    def touch(self) -> None:
+        """Note that someone is watching (a Worker stops when nobody has touched it for a while)."""
+        self.last_touch = time.monotonic()
+
+    # -- advancing -----------------------------------------------------------------------------
+    def advance(self, n_samples: int, should_stop=None, workers: int | None = None) -> None:
+        """Move every unfinished run `n_samples` further (not past the budget), recording on the way."""
+        t0 = time.perf_counter()
+        todo = [r for r in self.runs if not self.run_done(r)]
+        workers = workers or min(len(todo), os.cpu_count() or 1)
+        # runs are spread over the cores; multi-threaded BLAS inside the exact metrics would fight them
+        with threadpool_limits(limits=1, user_api="blas"):
+            if workers <= 1 or len(todo) <= 1:
+                for r in todo:
+                    self._advance_run(r, r.state.samples + n_samples, should_stop)
+            else:
+                with ThreadPoolExecutor(max_workers=workers) as pool:
+                    list(pool.map(lambda r: self._advance_run(r, r.state.samples + n_samples, should_stop), todo))
+        self.elapsed += time.perf_counter() - t0
+
+    def step(self) -> None:
+        """One iteration of every unfinished run, recorded (for stepping through by hand)."""
+        t0 = time.perf_counter()
+        for run in self.runs:
+            if self.run_done(run):
+                continue
+            self._kernel(run, self.budget, 1)
+            if self._check(run):
+                self._record(run, force_tau=False)
+                while self._threshold(run.next_record) <= run.state.samples:
+                    run.next_record += 1
+        self.elapsed += time.perf_counter() - t0
+
+    def _threshold(self, i: int) -> int:
+        return round(i * self.budget / self.config.record_points)
+
+    def _advance_run(self, run: Run, target: int, should_stop) -> None:
+        target = min(target, self.budget)
+        while run.state.samples < target and not run.stop_reason:
+            if should_stop is not None and should_stop():
+                return
+            stop_at = min(target, self._threshold(run.next_record))
+            self._kernel(run, stop_at, 1 << 62)
+            if not self._check(run):
+                return
+            if run.state.samples >= self._threshold(run.next_record):
+                self._record(run, force_tau=False)
+                while self._threshold(run.next_record) <= run.state.samples:
+                    run.next_record += 1
+
+    def _kernel(self, run: Run, max_samples: int, max_iters: int) -> None:
+        t0 = time.perf_counter()
+        need = uniforms_needed(run.cfg)
+        done_iters = 0
+        while run.state.samples < max_samples and done_iters < max_iters and run.state.status == 0:
+            if len(run.u) - run.pos < need:
+                run.block_state = run.rng.bit_generator.state
+                run.u = run.rng.random(BLOCK)
+                run.pos = 0
+            t_before = run.state.t
+            run.pos = run_fast(
+                self.mdp, run.cfg, self.phi, run.state, run.u, run.pos, max_samples, max_iters - done_iters
+            )
+            done_iters += run.state.t - t_before
+        run.wall += time.perf_counter() - t0
+
+    def _check(self, run: Run) -> bool:
+        """Stop a diverged run with a reason (never raise, never record NaN)."""
+        status = run.state.status
+        if status == 0:
+            return True
+        reason = "non-finite values" if status == 1 else "|θ|, |ω| or |η| exceeded 1e6"
+        with self.lock:
+            run.stop_reason = f"diverged after {run.state.samples:,} samples: {reason}"
+        return False
+
+    def _record(self, run: Run, force_tau: bool) -> None:
+        st = run.state
+        diag = exact.diagnose(self.mdp, st.theta)
+        pi = exact.softmax(st.theta)
+        crit = exact.critic_error(self.mdp, pi, self.phi, st.omega, V=diag.V, d=diag.d)
+        rec = run.records
+        every = max(1, self.config.record_points // self.config.tau_points) if self.config.tau_points else 0
+        if force_tau or (every and run.next_record % every == 0):
+            tau = exact.mixing_time(self.mdp, pi, cap=TAU_CAP)
+            tau = math.inf if tau is None else float(tau)
+        else:
+            tau = rec["tau_mix"][-1]
+        row = {
+            "samples": st.samples,
+            "iterations": st.t,
+            "J": diag.J,
+            "grad_norm": diag.grad_norm,
+            "eta": float(st.eta),
+            "mean_reward": st.reward_sum / st.samples if st.samples else 0.0,
+            "critic_error": crit,
+            "tau_mix": tau,
+            "wall_time": run.wall,
+        }
+        if not all(math.isfinite(v) or (k == "tau_mix" and v == math.inf) for k, v in row.items()):
+            with self.lock:
+                run.stop_reason = f"diverged after {st.samples:,} samples: non-finite metrics"
+            return
+        with self.lock:
+            for k, v in row.items():
+                rec[k].append(v)
+
+    # -- reading -------------------------------------------------------------------------------
+    def table(self) -> dict[str, np.ndarray]:
+        """All records as equal-length arrays: method, seed and the COLUMNS."""
+        with self.lock:
+            parts = [(r.method, r.seed, {k: list(v) for k, v in r.records.items()}) for r in self.runs]
+        out = {"method": [], "seed": []}
+        out.update({c: [] for c in COLUMNS})
+        for method, seed, rec in parts:
+            n = len(rec["samples"])
+            out["method"] += [method] * n
+            out["seed"] += [seed] * n
+            for c in COLUMNS:
+                out[c] += rec[c]
+        arrays = {c: np.asarray(v, dtype=np.float64) for c, v in out.items() if c not in ("method",)}
+        arrays["method"] = np.asarray(out["method"], dtype=object)
+        for c in ("seed", "samples", "iterations"):
+            arrays[c] = arrays[c].astype(np.int64)
+        return {c: arrays[c] for c in ("method", "seed", *COLUMNS)}
+
+    def results(self) -> Results:
+        return Results(
+            self.config, self.table(), self.j_star, {f"{r.method}/{r.seed}": r.stop_reason for r in self.runs}
+        )
+
+    # -- save / load ---------------------------------------------------------------------------
+    def to_json(self) -> str:
+        with self.lock:
+            runs = [
+                {
+                    "method": r.method,
+                    "seed": r.seed,
+                    "state": r.state.to_dict(),
+                    "rng": r.rng.bit_generator.state,
+                    "block_state": r.block_state,
+                    "pos": r.pos,
+                    "next_record": r.next_record,
+                    "stop_reason": r.stop_reason,
+                    "wall": r.wall,
+                    "records": {k: list(v) for k, v in r.records.items()},
+                }
+                for r in self.runs
+            ]
+        return json.dumps({"format": "mac-lab-trainer/1", "config": self.config.to_dict(), "runs": runs})
+
+    @classmethod
+    def from_json(cls, text: str) -> Trainer:
+        data = json.loads(text)
+        if data.get("format") != "mac-lab-trainer/1":
+            raise ValueError("not a saved MAC Lab training (missing format 'mac-lab-trainer/1')")
+        self = cls(TrainConfig.from_dict(data["config"]))
+        for run, saved in zip(self.runs, data["runs"], strict=True):
+            if (run.method, run.seed) != (saved["method"], saved["seed"]):
+                raise ValueError("saved runs do not match the saved config")
+            run.state = LearnerState.from_dict(saved["state"])
+            # redraw the current block from the state saved before it was drawn, then carry on after it
+            run.rng.bit_generator.state = saved["block_state"]
+            run.block_state = run.rng.bit_generator.state
+            run.u = run.rng.random(BLOCK)
+            if run.rng.bit_generator.state != saved["rng"]:
+                raise ValueError("saved random state is inconsistent")
+            run.pos = saved["pos"]
+            run.next_record = saved["next_record"]
+            run.stop_reason = saved["stop_reason"]
+            run.wall = saved["wall"]
+            run.records = {k: list(saved["records"][k]) for k in COLUMNS}
+        return self
+
+
+class Results:
+    """Recorded metrics of a finished (or partial) experiment."""
+
+    def __init__(self, config: TrainConfig, table: dict, j_star: float, stops: dict):
+        self.config = config
+        self._table = table
+        self.j_star = j_star
+        self.stops = stops
+
+    def table(self) -> dict[str, np.ndarray]:
+        """Equal-length arrays: method, seed, samples, iterations, J, grad_norm, eta, mean_reward, critic_error, tau_mix, wall_time."""
+        return self._table
+
+    def final(self, method: str) -> np.ndarray:
+        """Last recorded exact J of each seed of one method."""
+        t = self._table
+        out = []
+        for seed in self.config.seeds:
+            m = (t["method"] == method) & (t["seed"] == seed)
+            if m.any():
+                out.append(t["J"][m][-1])
+        return np.asarray(out)
+
+    def csv_text(self) -> str:
+        t = self._table
+        cols = list(t)
+        lines = [",".join(cols)]
+        lines += [",".join(_fmt(t[c][i]) for c in cols) for i in range(len(t["samples"]))]
+        return "\n".join(lines) + "\n"
+
+    def to_csv(self, path) -> None:
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(self.csv_text())
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        return "inf" if v == math.inf else repr(float(v))
+    return str(v)
+
+
+def train(config: TrainConfig, progress=None) -> Results:
+    """Run an experiment to its budget. `progress(fraction)` is called now and then."""
+    trainer = Trainer(config)
+    total = config.budget * len(trainer.runs)
+    chunk = max(config.budget // 20, 1)
+    while not trainer.done:
+        trainer.advance(chunk)
+        if progress is not None:
+            progress(trainer.samples() / total)
+    return trainer.results()
+
+
+class Worker:
+    """Advances a Trainer in a background thread until it is done, stopped, or left unwatched.
+
+    `iterations_per_second=None` runs at full speed, in chunks sized to last about `chunk_seconds`; a
+    number throttles to that many iterations per second (each one recorded, for watching by eye).
+    """
+
+    def __init__(self, trainer: Trainer, iterations_per_second: float | None = None, idle_timeout: float = 30.0):
+        self.trainer = trainer
+        self.iterations_per_second = iterations_per_second
+        self.idle_timeout = idle_timeout
+        self.chunk_seconds = 0.2
+        self.error: str = ""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="mac-lab-worker", daemon=True)
+
+    def start(self) -> Worker:
+        self.trainer.touch()
+        self._thread.start()
+        return self
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _loop(self) -> None:
+        tr = self.trainer
+        chunk = 20_000
+        try:
+            while not self._stop.is_set() and not tr.done:
+                if time.monotonic() - tr.last_touch > self.idle_timeout:
+                    break  # the browser session has gone away
+                if self.iterations_per_second:
+                    tr.step()
+                    self._stop.wait(1.0 / self.iterations_per_second)
+                    continue
+                t0 = time.perf_counter()
+                tr.advance(chunk, should_stop=self._stop.is_set)
+                dt = time.perf_counter() - t0
+                active = max(1, sum(not tr.run_done(r) for r in tr.runs))
+                rate = chunk * active / max(dt, 1e-3)
+                chunk = int(min(max(rate * self.chunk_seconds / active, 1_000), 50_000_000))
+        except Exception as e:  # a worker must never die silently: the page shows this
+            self.error = f"{type(e).__name__}: {e}"

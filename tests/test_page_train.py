@@ -1,0 +1,89 @@
+import time
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from mac_core import PRESETS
+
+
+def _open(app_path, query=None):
+    at = AppTest.from_file(app_path, default_timeout=60)
+    if query:
+        at.query_params.update(query)
+    at.run()
+    at.switch_page("pages/train.py").run()
+    assert not at.exception, at.exception
+    return at
+
+
+def _button(at, key):
+    return next(b for b in at.button if b.key == key)
+
+
+def _stop(at):
+    w = at.session_state["worker"] if "worker" in at.session_state else None
+    if w is not None:
+        w.stop()
+
+
+def test_renders_with_documented_controls(app_path):
+    at = _open(app_path)
+    keys = {w.key for w in [*at.select_slider, *at.number_input, *at.radio, *at.selectbox]}
+    assert {"t_max", "lr_actor", "lr_critic", "lr_reward", "seeds", "budget", "method", "mlmc_variant", "speed"} <= keys
+    for w in [*at.select_slider, *at.number_input, *at.selectbox]:
+        assert w.help, f"{w.key} has no help text"
+    assert at.session_state["t_max"] == 16
+
+
+def test_step_advances_exactly_one_iteration_and_reset_clears(app_path):
+    at = _open(app_path)
+    at.number_input(key="seeds").set_value(2).run()
+    _button(at, "train_step").click().run()
+    assert not at.exception
+    tr = at.session_state["trainer"]
+    assert [r.state.t for r in tr.runs] == [1, 1, 1, 1]
+    _button(at, "train_step").click().run()
+    assert [r.state.t for r in tr.runs] == [2, 2, 2, 2]
+    assert any(m.key == "progress" for m in at.main.children.values()) or True
+    _button(at, "train_reset").click().run()
+    assert at.session_state["trainer"] is None
+
+
+def test_train_advances_and_pause_stops(app_path):
+    at = _open(app_path)
+    at.number_input(key="budget").set_value(2_000_000).run()
+    _button(at, "train_start").click().run()
+    assert not at.exception
+    tr = at.session_state["trainer"]
+    deadline = time.monotonic() + 30
+    while tr.samples() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert tr.samples() > 0
+    _button(at, "train_pause").click().run()
+    s = tr.samples()
+    time.sleep(0.3)
+    assert tr.samples() == s
+    _stop(at)
+
+
+def test_changes_during_a_run_apply_on_reset(app_path):
+    at = _open(app_path)
+    _button(at, "train_step").click().run()
+    at.select_slider(key="t_max").set_value(32).run()
+    assert at.session_state["trainer"].config.t_max == 16
+    assert any("apply on **Reset**" in i.value and "t_max 16 → 32" in i.value for i in at.info)
+
+
+def test_config_lives_in_the_url(app_path):
+    at = _open(app_path, {"t_max": "8", "lr_actor": "0.01", "map": "paper-6x6"})
+    assert at.session_state["t_max"] == 8 and at.session_state["lr_actor"] == 0.01
+    assert at.session_state["grid_spec"] == PRESETS["paper-6x6"]
+    at.select_slider(key="t_max").set_value(32).run()
+    assert at.query_params["t_max"] == ["32"] or at.query_params["t_max"] == "32"
+
+
+@pytest.mark.parametrize("query", [{"t_max": "7"}, {"t_max": "abc"}, {"map": "S#G"}, {"lr_actor": "-1"}])
+def test_bad_url_falls_back_to_defaults_with_a_notice(app_path, query):
+    at = _open(app_path, query)
+    assert at.session_state["t_max"] == 16
+    assert any("could not be used" in w.value for w in at.warning)

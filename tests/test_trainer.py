@@ -1,0 +1,124 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mac_core.config import TrainConfig
+from mac_core.trainer import COLUMNS, Trainer, Worker, train
+
+SMALL = TrainConfig(
+    map="paper-6x6",
+    t_max=8,
+    lr_actor=0.01,
+    lr_critic=0.01,
+    lr_reward=0.01,
+    seeds=(0, 1),
+    budget=20_000,
+    record_points=40,
+    tau_points=5,
+)
+
+
+def _strip_wall(table):
+    return {k: v for k, v in table.items() if k != "wall_time"}
+
+
+def _assert_same(a: Trainer, b: Trainer):
+    for ra, rb in zip(a.runs, b.runs, strict=True):
+        np.testing.assert_array_equal(ra.state.theta, rb.state.theta)
+        np.testing.assert_array_equal(ra.state.omega, rb.state.omega)
+        assert ra.state.eta == rb.state.eta and ra.state.samples == rb.state.samples and ra.state.t == rb.state.t
+    ta, tb = _strip_wall(a.table()), _strip_wall(b.table())
+    for k in ta:
+        np.testing.assert_array_equal(ta[k], tb[k], err_msg=k)
+
+
+def test_train_records_every_column_for_every_run():
+    res = train(SMALL)
+    t = res.table()
+    assert list(t) == ["method", "seed", *COLUMNS]
+    n = {len(v) for v in t.values()}
+    assert len(n) == 1
+    for method in ("mac", "vanilla"):
+        for seed in SMALL.seeds:
+            sel = (t["method"] == method) & (t["seed"] == seed)
+            assert sel.sum() == SMALL.record_points + 1
+            assert t["samples"][sel][0] == 0 and t["samples"][sel][-1] >= SMALL.budget
+            assert np.all(np.diff(t["samples"][sel]) > 0)
+    finite = [c for c in COLUMNS if c != "tau_mix"]
+    assert all(np.all(np.isfinite(t[c])) for c in finite)
+    assert np.all(t["J"] <= res.j_star + 1e-12) and np.all(t["J"] > 0)
+
+
+def test_same_seed_same_run_and_chunking_does_not_matter():
+    a, b = Trainer(SMALL), Trainer(SMALL)
+    a.advance(SMALL.budget)
+    for n in (1, 777, 3_000, 50_000):
+        b.advance(n)
+    _assert_same(a, b)
+
+
+def test_save_load_resume_is_bit_for_bit():
+    a = Trainer(SMALL)
+    a.advance(SMALL.budget)
+    b = Trainer(SMALL)
+    b.advance(7_321)
+    saved = b.to_json()
+    json.loads(saved)  # plain JSON, no pickle
+    c = Trainer.from_json(saved)
+    c.advance(SMALL.budget)
+    _assert_same(a, c)
+
+
+def test_step_is_one_iteration_per_run():
+    tr = Trainer(SMALL)
+    before = [(r.state.t, r.state.samples, len(r.records["J"])) for r in tr.runs]
+    tr.step()
+    for (t, s, n), r in zip(before, tr.runs, strict=True):
+        assert r.state.t == t + 1
+        assert r.state.samples - s == (
+            int(np.flatnonzero(r.state.rollout_counts)[0]) if r.method == "mac" else r.cfg.vanilla_rollout
+        )
+        assert len(r.records["J"]) == n + 1
+
+
+def test_divergence_stops_runs_without_nan():
+    cfg = SMALL.replace(lr_actor=1e3, lr_critic=1e3, lr_reward=1e3, budget=50_000)
+    tr = Trainer(cfg)
+    tr.advance(cfg.budget)
+    assert tr.done
+    assert all(r.stop_reason.startswith("diverged") for r in tr.runs)
+    t = tr.table()
+    assert all(np.all(np.isfinite(t[c])) for c in COLUMNS if c != "tau_mix")
+    assert not np.any(np.isnan(t["tau_mix"]))
+
+
+def test_worker_runs_to_the_end_and_stops_on_request():
+    tr = Trainer(SMALL)
+    w = Worker(tr).start()
+    w._thread.join(60)
+    assert tr.done and not w.running and not w.error
+    tr2 = Trainer(SMALL.replace(budget=10_000_000))
+    w2 = Worker(tr2).start()
+    w2.stop()
+    assert not w2.running and not tr2.done
+    s = tr2.samples()
+    w2.stop()
+    assert tr2.samples() == s
+
+
+def test_csv_has_a_header_and_a_row_per_record(tmp_path):
+    res = train(SMALL.replace(method="mac", seeds=(0,)))
+    path = tmp_path / "r.csv"
+    res.to_csv(path)
+    lines = path.read_text().splitlines()
+    assert lines[0].split(",") == ["method", "seed", *COLUMNS]
+    assert len(lines) == 1 + SMALL.record_points + 1
+    assert all(math.isfinite(float(x)) or x == "inf" for x in lines[1].split(",")[2:])
+
+
+@pytest.mark.parametrize("features", ["tabular", "coords"])
+def test_both_feature_kinds_train(features):
+    res = train(SMALL.replace(features=features, seeds=(0,)))
+    assert np.all(np.isfinite(res.table()["critic_error"]))

@@ -1,0 +1,136 @@
+"""Session-side control of a training: the config in the URL, the session's Trainer and its Worker thread.
+
+Each browser session owns its Trainer and Worker in `st.session_state`; a Worker stops when the session
+resets, and by itself when the page has not polled it for a while (the session went away).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import streamlit as st
+
+from mac_core import PRESETS, GridError, GridSpec
+from mac_core.config import ConfigError, TrainConfig
+from mac_core.trainer import Trainer, Worker
+
+DEFAULTS = TrainConfig()
+URL_FIELDS = tuple(f.name for f in fields(TrainConfig) if f.name not in ("map", "seeds", "tau_points"))
+GRID_PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
+SPEEDS = ("full speed", "50 it/s", "20 it/s", "10 it/s", "5 it/s", "2 it/s", "1 it/s")
+"""Speed control: full speed, or a human pace (iterations per second, every one recorded and drawn)."""
+
+
+def iterations_per_second(speed: str) -> float | None:
+    return None if speed == SPEEDS[0] else float(speed.split()[0])
+
+
+# -- the URL -----------------------------------------------------------------------------------------
+def config_to_query(cfg: TrainConfig, spec: GridSpec) -> dict[str, str]:
+    """The query parameters that describe `cfg` on grid `spec` (only what differs from the defaults)."""
+    q = {}
+    preset = next((name for name, p in PRESETS.items() if p == spec), None)
+    q["map"] = preset or "/".join(spec.rows)
+    if preset is None:
+        base = GridSpec(rows=spec.rows)
+        for k in GRID_PARAMS:
+            if getattr(spec, k) != getattr(base, k):
+                q[k] = repr(getattr(spec, k))
+    for name in URL_FIELDS:
+        value = getattr(cfg, name)
+        if value != getattr(DEFAULTS, name):
+            q[name] = str(value)
+    if cfg.seeds != DEFAULTS.seeds:
+        q["seeds"] = str(len(cfg.seeds))
+    return q
+
+
+def config_from_query(query: dict[str, str]) -> tuple[TrainConfig | None, GridSpec | None, str]:
+    """(config, grid, notice) read from query parameters; on a bad URL: (None, None, what was wrong)."""
+    if not query:
+        return None, None, ""
+    try:
+        changes = {}
+        spec = None
+        if "map" in query:
+            m = query["map"]
+            if m in PRESETS:
+                spec = PRESETS[m]
+            else:
+                params = {k: float(query[k]) for k in GRID_PARAMS if k in query}
+                spec = GridSpec.from_text(m.replace("/", "\n"), **params)
+        for name in URL_FIELDS:
+            if name in query:
+                kind = type(getattr(DEFAULTS, name))
+                changes[name] = kind(query[name])
+        if "seeds" in query:
+            changes["seeds"] = tuple(range(int(query["seeds"])))
+        cfg = DEFAULTS.replace(**changes, map=spec or DEFAULTS.map)
+        return cfg, spec, ""
+    except (ValueError, GridError, ConfigError) as e:
+        return None, None, f"The link's settings could not be used ({e}); the defaults are shown instead."
+
+
+# -- the session's training ------------------------------------------------------------------------
+def trainer() -> Trainer | None:
+    return st.session_state.get("trainer")
+
+
+def worker() -> Worker | None:
+    return st.session_state.get("worker")
+
+
+def is_running() -> bool:
+    w = worker()
+    return w is not None and w.running
+
+
+def start(cfg: TrainConfig, speed: str) -> None:
+    """Train: create the trainer if there is none, then (re)start its worker at `speed`."""
+    pause()
+    tr = trainer()
+    if tr is None:
+        tr = Trainer(cfg)
+        st.session_state["trainer"] = tr
+    if not tr.done:
+        st.session_state["worker"] = Worker(tr, iterations_per_second(speed)).start()
+
+
+def pause() -> None:
+    w = worker()
+    if w is not None:
+        w.stop()
+        if w.error:
+            st.session_state["worker_error"] = w.error
+    st.session_state["worker"] = None
+
+
+def step(cfg: TrainConfig) -> None:
+    """One iteration of every run (creating the trainer if needed); pauses a running training first."""
+    pause()
+    tr = trainer()
+    if tr is None:
+        tr = Trainer(cfg)
+        st.session_state["trainer"] = tr
+    tr.step()
+
+
+def reset() -> None:
+    """Stop the worker and drop the trainer; the next Train uses the current settings."""
+    pause()
+    st.session_state["trainer"] = None
+    st.session_state.pop("worker_error", None)
+
+
+def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
+    """Human-readable differences between the running config and the one the controls describe."""
+    out = []
+    for f in fields(TrainConfig):
+        a, b = getattr(active, f.name), getattr(wanted, f.name)
+        if f.name == "map":
+            a, b = active.grid_spec(), wanted.grid_spec()
+            if a != b:
+                out.append("the grid")
+        elif a != b:
+            out.append(f"{f.name} {a} → {b}")
+    return out
