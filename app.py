@@ -2,14 +2,14 @@
 
 import streamlit as st
 
-st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
+st.set_page_config(page_title="MAC Lab", page_icon=":material/explore:", layout="wide")
 
 pages = [
-    st.Page("pages/home.py", title="Home", icon="🏠", default=True),
-    st.Page("pages/grid_builder.py", title="Grid builder", icon="🧱"),
-    st.Page("pages/train.py", title="Train & compare", icon="📈"),
-    st.Page("pages/mlmc.py", title="MLMC estimator lab", icon="🎲"),
-    st.Page("pages/mixing.py", title="Mixing explorer", icon="🌀"),
-    st.Page("pages/theory.py", title="Paper & theory", icon="📜"),
+    st.Page("app_pages/home.py", title="Home", icon=":material/home:", default=True),
+    st.Page("app_pages/grid_builder.py", title="Grid builder", icon=":material/grid_on:"),
+    st.Page("app_pages/train.py", title="Train & compare", icon=":material/monitoring:"),
+    st.Page("app_pages/mlmc.py", title="MLMC estimator lab", icon=":material/casino:"),
+    st.Page("app_pages/mixing.py", title="Mixing explorer", icon=":material/cyclone:"),
+    st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
 ]
 st.navigation(pages).run()

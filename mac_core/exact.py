@@ -140,7 +140,7 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     while True:
         if 2 ** (len(powers) - 1) >= cap:
             return None
-        powers.append(powers[-1] @ powers[-1])
+        powers.append(_flush(powers[-1] @ powers[-1]))
         if tv(powers[-1]).max() <= eps:
             break
     k = len(powers) - 1
@@ -148,13 +148,21 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     X = powers[k - 1]
     X = X[tv(X) > eps]
     for j in range(k - 2, -1, -1):
-        cand = X @ powers[j]
+        cand = _flush(X @ powers[j])
         dist = tv(cand)
         if dist.max() > eps:
             lo += 2**j
             X = cand[dist > eps]
     tau = lo + 1
     return tau if tau <= cap else None
+
+
+def _flush(M: np.ndarray) -> np.ndarray:
+    """Zero the entries below 1e-30 in place. Sharp policies make P^t full of tiny numbers that decay
+    into subnormals, which make matrix products ~80× slower; dropping them moves a TV distance by at
+    most S·1e-30."""
+    M[M < 1e-30] = 0.0
+    return M
 
 
 _MIX_FLOAT32_ABOVE = 400
@@ -169,13 +177,13 @@ def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> 
     d = _stationary(mdp, P_pi, _full(pi))[reach]
     P_pi = P_pi[np.ix_(reach, reach)]
     stride = max(1, -(-t_max // points))
-    step = np.linalg.matrix_power(P_pi, stride)
+    step = _flush(np.linalg.matrix_power(P_pi, stride))
     ts = np.arange(0, t_max + 1, stride)
     out = np.empty(len(ts))
     M = np.eye(len(d))
     for i in range(len(ts)):
         out[i] = 0.5 * np.abs(M - d).sum(axis=1).max()
-        M = M @ step
+        M = _flush(M @ step)
     return ts, out
 
 

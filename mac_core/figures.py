@@ -17,6 +17,12 @@ LABELS = {"mac": "MAC", "vanilla": "Vanilla AC"}
 _T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
 
 
+def new_figure() -> go.Figure:
+    """An empty Figure that skips plotly's property validation: 7× faster to fill, which live redraws need.
+    The figures built here are fixed code, so validation would only catch our own typos (tests do)."""
+    return go.Figure(_validate=False)
+
+
 def t_quantile(df: int) -> float:
     """0.975 quantile of Student's t with `df` degrees of freedom (1.96 beyond the table)."""
     return _T975.get(df, 1.96)
@@ -96,7 +102,6 @@ def _layout(fig, title, ytitle, log_y=False, height=360):
         margin={"l": 60, "r": 20, "t": 50, "b": 50},
         legend={"orientation": "h", "yanchor": "bottom", "y": 1.0, "xanchor": "right", "x": 1.0},
         font={"size": 14},
-        template="plotly_white",
     )
     if log_y:
         fig.update_yaxes(type="log")
@@ -110,7 +115,7 @@ def methods_in(table: dict) -> list[str]:
 
 def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool = True, title=None) -> go.Figure:
     """Exact J(θ_t) (solid) and the running mean reward (dotted) against samples, with J* as a line."""
-    fig = go.Figure()
+    fig = new_figure()
     for method in methods_in(table):
         _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ)")
         if mean_reward:
@@ -123,7 +128,7 @@ def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool 
 
 
 def metric_figure(table: dict, metric: str, title: str, ytitle: str, log_y: bool = False) -> go.Figure:
-    fig = go.Figure()
+    fig = new_figure()
     for method in methods_in(table):
         _add_band(fig, table, method, metric)
     return _layout(fig, title, ytitle, log_y=log_y)
@@ -131,7 +136,7 @@ def metric_figure(table: dict, metric: str, title: str, ytitle: str, log_y: bool
 
 def tracker_figure(table: dict) -> go.Figure:
     """The average-reward tracker η_t (dashed) against the exact J(θ_t) (solid)."""
-    fig = go.Figure()
+    fig = new_figure()
     for method in methods_in(table):
         _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ_t)", band=False)
         _add_band(fig, table, method, "eta", name=f"{LABELS[method]}: tracker η_t", dash="dash")
@@ -140,7 +145,7 @@ def tracker_figure(table: dict) -> go.Figure:
 
 def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
     """Share of iterations with each rollout length N, per method."""
-    fig = go.Figure()
+    fig = new_figure()
     for method, c in counts.items():
         c = np.asarray(c, dtype=float)
         if c.sum() == 0:
@@ -155,8 +160,8 @@ def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
 
 def reproduce_figure(table: dict, j_star: float, title: str) -> go.Figure:
     """The paper's Figure 1 protocol: exact J against samples, mean and 95% band per method, J* marked."""
-    fig = learning_figure(table, j_star, mean_reward=False, title=title)
-    fig.update_layout(height=480)
+    fig = go.Figure(learning_figure(table, j_star, mean_reward=False, title=title).to_dict())  # validated
+    fig.update_layout(height=480, template="plotly_white")
     return fig
 
 
@@ -172,7 +177,7 @@ LAB_LABELS = {
 
 def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = True, noise: bool = False) -> go.Figure:
     """One statistic of each estimator against T_max (log2 axis); `noise` adds the sampling-noise floor."""
-    fig = go.Figure()
+    fig = new_figure()
     for name, stats in sweep.items():
         x = [s.t_max for s in stats]
         fig.add_trace(
@@ -216,7 +221,7 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
         labels.append(f"> {jm}")
         probs.append(1.0 - float(np.sum(exact_probs)))
         freq.append(float(np.mean(sampled > jm)))
-    fig = go.Figure()
+    fig = new_figure()
     fig.add_trace(go.Bar(x=labels, y=probs, name="exact P(J = j)", marker_color="#999"))
     fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
     fig.update_layout(barmode="group")

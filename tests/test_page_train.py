@@ -11,7 +11,7 @@ def _open(app_path, query=None):
     if query:
         at.query_params.update(query)
     at.run()
-    at.switch_page("pages/train.py").run()
+    at.switch_page("app_pages/train.py").run()
     assert not at.exception, at.exception
     return at
 

@@ -132,8 +132,11 @@ with right:
 
     running = tu.is_running()
 
+    throttled = tu.iterations_per_second(ss["speed"]) is not None
+
     @st.fragment(run_every=0.25 if running else None)
-    def live():
+    def live_progress():
+        """Progress and the main chart, redrawn 4 times a second while training."""
         tr = tu.trainer()
         if tr is None:
             st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
@@ -153,8 +156,17 @@ with right:
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
+        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), use_container_width=True, key="chart_J")
+        if running and not now_running:
+            st.rerun()  # the worker finished: redraw the buttons and stop polling
+
+    @st.fragment(run_every=(0.5 if throttled else 1.0) if running else None)
+    def live_details():
+        """The other exact metrics and the learners' grids, redrawn once or twice a second."""
+        tr = tu.trainer()
+        if tr is None:
+            return
         table = tr.table()
-        st.plotly_chart(figures.learning_figure(table, tr.j_star), use_container_width=True, key="chart_J")
         c1, c2 = st.columns(2)
         c1.plotly_chart(figures.metric_figure(table, "grad_norm", "Exact policy-gradient norm ‖∇J(θ_t)‖", "‖∇J‖", log_y=True),
                         use_container_width=True, key="chart_grad")  # fmt: skip
@@ -168,9 +180,7 @@ with right:
             m: np.sum([r.state.rollout_counts for r in tr.runs if r.method == m], axis=0) for m in tr.config.methods
         }
         st.plotly_chart(figures.rollout_histogram(counts), use_container_width=True, key="chart_rollouts")
-        grid_views(tr, throttled=tu.iterations_per_second(ss["speed"]) is not None)
-        if running and not now_running:
-            st.rerun()  # the worker finished: redraw the buttons and stop polling
+        grid_views(tr, throttled)
 
     def grid_views(tr, throttled):
         st.subheader("The learners' grids")
@@ -192,7 +202,8 @@ with right:
                 fig = gridviz.policy_figure(tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path)
             col.plotly_chart(fig, use_container_width=True, key=f"grid_{m}")
 
-    live()
+    live_progress()
+    live_details()
 
     tr = tu.trainer()
     if tr is not None:

@@ -1,0 +1,243 @@
+"""Grid builder: pick a preset or a size, paint cells, edit the map as text; live exact facts."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import streamlit as st
+
+from mac_core import PRESETS, GridError, GridSpec
+from mac_core import gridviz as gv
+from mac_core.docs import field_docs
+from mac_core.grid import CELL_KINDS, MAX_SIZE, empty_grid
+from ui import widgets as W
+from ui.state import current_grid, set_grid
+
+CUSTOM = "(custom)"
+PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
+DOCS = field_docs(GridSpec)
+ss = st.session_state
+
+
+# -- keeping the widgets and the grid in sync (callbacks run before the page draws) ---------------------
+def _sync_widgets(spec: GridSpec) -> None:
+    ss["map_text"] = spec.to_text()
+    for k in PARAMS:
+        ss[k] = float(getattr(spec, k))
+    ss["preset"] = spec.name if spec.name in PRESETS and PRESETS[spec.name] == spec else CUSTOM
+    ss["n_rows"], ss["n_cols"] = spec.shape
+
+
+def _use(spec: GridSpec) -> None:
+    set_grid(spec)
+    _sync_widgets(spec)
+    ss["builder_error"] = None
+
+
+def _fail(where: str, err: Exception) -> None:
+    ss["builder_error"] = (where, str(err))
+
+
+def _on_preset() -> None:
+    name = ss["preset"]
+    if name in PRESETS:
+        _use(PRESETS[name])
+
+
+def _on_new_empty() -> None:
+    spec = current_grid()
+    try:
+        base = empty_grid(int(ss["n_rows"]), int(ss["n_cols"]))
+        _use(replace(base, **{k: getattr(spec, k) for k in PARAMS}))
+    except GridError as e:
+        _fail("size", e)
+
+
+def _on_text() -> None:
+    spec = current_grid()
+    try:
+        new = GridSpec.from_text(ss["map_text"], **{k: getattr(spec, k) for k in PARAMS}, name="custom")
+    except GridError as e:
+        _fail("text", e)  # the text area keeps what was typed; the last valid grid stays in use
+        return
+    if new != spec:
+        _use(new)
+    else:
+        ss["builder_error"] = None
+
+
+def _on_params() -> None:
+    spec = current_grid()
+    try:
+        new = replace(spec, **{k: float(ss[k]) for k in PARAMS})
+    except GridError as e:
+        _fail("params", e)
+        return
+    set_grid(new)
+    ss["preset"] = new.name if new.name in PRESETS and PRESETS[new.name] == new else CUSTOM
+    ss["builder_error"] = None
+
+
+def _on_canvas() -> None:
+    spec = current_grid()
+    try:
+        new = W.CanvasClicks(ss).apply(spec, ss.get("grid_canvas"), W.BRUSHES[ss.get("brush", "wall")])
+    except GridError as e:
+        _fail("canvas", e)
+        return
+    if new is not None and new != spec:
+        _use(replace(new, name="custom"))
+
+
+def _on_upload() -> None:
+    f = ss.get("upload")
+    if f is None:
+        return
+    spec = current_grid()
+    try:
+        data = f.getvalue()
+        if len(data) > 200_000:
+            raise GridError(f"the file is {len(data) // 1000} kB; a {MAX_SIZE}×{MAX_SIZE} map is under 2 kB")
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            raise GridError("the file is not UTF-8 text; upload a .txt map or a .json grid") from None
+        stem = f.name.rsplit(".", 1)[0] or "uploaded"
+        if f.name.lower().endswith(".json") or text.lstrip().startswith("{"):
+            new = GridSpec.from_json(text)
+            new = new if new.name else replace(new, name=stem)
+        else:
+            new = GridSpec.from_text(text, **{k: getattr(spec, k) for k in PARAMS}, name=stem)
+    except GridError as e:
+        _fail("upload", GridError(f"could not use {f.name!r}: {e}"))
+        return
+    _use(new)
+
+
+def _error(where: str) -> None:
+    err = ss.get("builder_error")
+    if err and err[0] == where:
+        st.error(err[1], icon="⚠️")
+
+
+# -- the page --------------------------------------------------------------------------------------------
+spec = current_grid()
+if any(k not in ss for k in ("map_text", "preset", "n_rows", "n_cols", *PARAMS)):
+    _sync_widgets(spec)
+
+st.title("Grid builder")
+st.caption(
+    "Build the grid world every other page uses. Click cells to paint them, or edit the map as text — "
+    "both stay in sync. An invalid edit is explained in red and the last valid grid stays in use."
+)
+
+left, right = st.columns([3, 2], gap="large")
+
+with right:
+    st.selectbox(
+        "Preset",
+        [CUSTOM, *PRESETS],
+        key="preset",
+        on_change=_on_preset,
+        help="The paper's experiments are paper-6x6 and paper-10x10. '(custom)' is whatever you have built.",
+    )
+    c1, c2, c3 = st.columns([1, 1, 1.3], vertical_alignment="bottom")
+    c1.number_input("Rows", 2, MAX_SIZE, step=1, key="n_rows")
+    c2.number_input("Columns", 2, MAX_SIZE, step=1, key="n_cols")
+    c3.button("New empty grid", on_click=_on_new_empty, help="An open grid of this size, S top-left, G bottom-right.")
+    _error("size")
+
+    st.markdown("**Dynamics and rewards**")
+    p1, p2 = st.columns(2)
+    p1.slider("Slip probability", 0.0, 1.0, step=0.01, key="slip", on_change=_on_params, help=DOCS.get("slip"))
+    p2.slider(
+        "Stick probability (~ cells)", 0.0, 0.99, step=0.01, key="stick", on_change=_on_params, help=DOCS.get("stick")
+    )
+    p3, p4 = st.columns(2)
+    p3.number_input(
+        "Goal reward", -100.0, 100.0, step=0.5, key="goal_reward", on_change=_on_params, help=DOCS.get("goal_reward")
+    )
+    p4.number_input(
+        "Trap reward", -100.0, 100.0, step=0.5, key="trap_reward", on_change=_on_params, help=DOCS.get("trap_reward")
+    )
+    _error("params")
+
+    legend = ", ".join(f"`{ch}` {kind}" for ch, kind in CELL_KINDS.items())
+    st.text_area(
+        "Map as text (one row a line)",
+        key="map_text",
+        height=min(60 + 22 * spec.shape[0], 420),
+        on_change=_on_text,
+        help=f"Characters: {legend} (FrozenLake's `F` reads as free). Press Ctrl+Enter or click outside to apply.",
+    )
+    _error("text")
+
+    d1, d2 = st.columns(2)
+    fname = (spec.name or "grid").replace(" ", "_")
+    d1.download_button("⬇ Map (.txt)", spec.to_text() + "\n", f"{fname}.txt", "text/plain", on_click="ignore")
+    d2.download_button("⬇ Grid (.json)", spec.to_json(), f"{fname}.json", "application/json", on_click="ignore")
+    st.file_uploader(
+        "Upload a map (.txt) or a grid (.json)",
+        type=["txt", "json"],
+        key="upload",
+        on_change=_on_upload,
+        help="A .txt map keeps the current slip and rewards; a .json grid (as downloaded here) carries its own.",
+    )
+    _error("upload")
+
+with left:
+    st.radio(
+        "Brush",
+        list(W.BRUSHES),
+        format_func=lambda b: f"{b} ({W.BRUSHES[b]})",
+        key="brush",
+        horizontal=True,
+        help="Click a cell to paint it. Placing a start moves the start (there is exactly one).",
+    )
+    _error("canvas")
+    show_path = st.toggle("Show a shortest path", value=False, key="show_path")
+    from mac_core.mixing import shortest_path_cells
+
+    n_r, n_c = spec.shape
+    fig = gv.grid_figure(
+        spec,
+        title=f"{spec.name or 'custom'} — {n_r}×{n_c}, slip {spec.slip:g}",
+        path=shortest_path_cells(spec) if show_path else None,
+        height=620,
+    )
+    st.plotly_chart(
+        fig,
+        key="grid_canvas",
+        on_select=_on_canvas,
+        selection_mode="points",
+        config={"displayModeBar": False},
+    )
+
+st.subheader("Live facts (exact, uniform random policy unless stated)")
+with st.spinner("Solving the grid exactly…"):
+    facts = W.grid_facts(spec.to_json())
+m = st.columns(5)
+m[0].metric("States", facts.n_states, help=f"Non-wall cells; {facts.n_reachable} are reachable from S.")
+m[1].metric("Shortest path S→G", f"{facts.shortest_path} steps", help="Fewest moves avoiding walls and traps.")
+m[2].metric("J* (optimal)", f"{facts.J_star:.4g}", help="Best long-run average reward (relative value iteration).")
+m[3].metric("J (uniform)", f"{facts.J_uniform:.3g}", help="Average reward of the uniform random policy.")
+tau = facts.tau_uniform
+m[4].metric(
+    "τ_mix (uniform)",
+    f"{tau} steps" if tau else "not mixed",
+    help="Smallest t with max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4 for the uniform policy"
+    + ("" if tau else f" — not reached by t = {W.mx.TAU_CAP}"),
+)
+st.plotly_chart(
+    gv.tv_figure(
+        [("uniform policy", facts.tv_t, facts.tv)],
+        taus={"uniform policy": tau},
+        title="How fast the uniform policy's chain forgets where it started",
+    ),
+    key="builder_tv",
+)
+st.caption(
+    "The curve is the worst-case (over start states) total-variation distance between the law of the state "
+    "after t steps and the stationary distribution d. Where it crosses ε = 1/4 is the mixing time τ_mix. "
+    "The Mixing explorer shows how it changes as the policy sharpens."
+)

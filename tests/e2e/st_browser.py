@@ -1,0 +1,52 @@
+"""Helpers for driving a Streamlit app with Playwright (import: `from st_browser import wait_idle`)."""
+
+from __future__ import annotations
+
+import time
+
+
+def wait_idle(page, timeout: float = 30.0, settle: float = 0.5) -> None:
+    """Wait until Streamlit has finished running the script and stayed idle for `settle` seconds.
+
+    The app root carries `data-test-script-state` (initial / running / notRunning / ...); idle means
+    it is neither running nor about to rerun.
+    """
+    app = page.locator('[data-testid="stApp"]')
+    app.wait_for(timeout=timeout * 1000)
+    deadline = time.monotonic() + timeout
+    quiet_since = None
+    while time.monotonic() < deadline:
+        state = app.get_attribute("data-test-script-state")
+        if state in (None, "initial", "running", "rerunRequested"):
+            quiet_since = None
+        elif quiet_since is None:
+            quiet_since = time.monotonic()
+        elif time.monotonic() - quiet_since >= settle:
+            return
+        time.sleep(0.1)
+    raise TimeoutError(f"Streamlit was still running after {timeout:.0f} s")
+
+
+def goto_page(page, title: str) -> None:
+    """Click the sidebar navigation link whose text is `title`, then wait for the rerun."""
+    page.locator('[data-testid="stSidebarNav"] a', has_text=title).first.click()
+    wait_idle(page)
+
+
+def assert_no_exception(page) -> None:
+    n = page.locator('[data-testid="stException"]').count()
+    assert n == 0, page.locator('[data-testid="stException"]').first.inner_text()
+
+
+def screenshot(page, path, width: int = 1400) -> None:
+    """A screenshot of the whole page. Streamlit scrolls inside its own container, so Playwright's
+    `full_page` sees only the viewport: grow the viewport to the content's height instead, then restore it."""
+    old = page.viewport_size
+    height = page.evaluate(
+        """() => Math.max(...[...document.querySelectorAll('[data-testid="stMain"], [data-testid="stAppViewContainer"], section.main')]
+                .map(e => e.scrollHeight), document.body.scrollHeight)"""
+    )
+    page.set_viewport_size({"width": width, "height": min(int(height) + 40, 8000)})
+    page.wait_for_timeout(600)  # charts re-lay out to the new size
+    page.screenshot(path=str(path))
+    page.set_viewport_size(old)
