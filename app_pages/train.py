@@ -141,7 +141,6 @@ with right:
         if tr is None:
             st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
             return
-        tr.touch()
         now_running = tu.is_running()
         with st.container(key="progress"):
             cols = st.columns(len(tr.config.methods) + 1)

@@ -24,8 +24,9 @@ from . import exact
 from .config import TrainConfig
 from .estimators import default_vanilla_rollout
 from .kernels import run_fast
-from .learners import LearnerConfig, LearnerState, features, init_state, uniforms_needed
+from .learners import LearnerConfig, LearnerState, features, init_state, outcome_tables, uniforms_needed
 from .mdp import TabularMDP
+from .metrics import record_metrics
 
 BLOCK = 1 << 18
 """Uniforms drawn at a time per run (2 MiB)."""
@@ -88,10 +89,10 @@ class Trainer:
         self.spec = config.grid_spec()
         self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
         self.phi = features(self.mdp, config.features)
+        self.tables = outcome_tables(self.mdp)
         self.j_star, self.optimal_policy = exact.optimal_average_reward(self.mdp)
         self.lock = threading.Lock()
         self.elapsed = 0.0
-        self.last_touch = time.monotonic()
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
         for run in self.runs:
             self._record(run, force_tau=True)
@@ -127,10 +128,6 @@ class Trainer:
         runs = [r for r in self.runs if method in (None, r.method)]
         wall = sum(r.wall for r in runs)
         return sum(r.state.samples for r in runs) / wall if wall > 0 else 0.0
-
-    def touch(self) -> None:
-        """Note that someone is watching (a Worker stops when nobody has touched it for a while)."""
-        self.last_touch = time.monotonic()
 
     # -- advancing -----------------------------------------------------------------------------
     def advance(self, n_samples: int, should_stop=None, workers: int | None = None) -> None:
@@ -206,21 +203,17 @@ class Trainer:
 
     def _record(self, run: Run, force_tau: bool) -> None:
         st = run.state
-        diag = exact.diagnose(self.mdp, st.theta)
-        pi = exact.softmax(st.theta)
-        crit = exact.critic_error(self.mdp, pi, self.phi, st.omega, V=diag.V, d=diag.d)
         rec = run.records
         every = max(1, self.config.record_points // self.config.tau_points) if self.config.tau_points else 0
-        if force_tau or (every and run.next_record % every == 0):
-            tau = exact.mixing_time(self.mdp, pi, cap=TAU_CAP)
-            tau = math.inf if tau is None else float(tau)
-        else:
+        with_tau = force_tau or bool(every and run.next_record % every == 0)
+        J, grad_norm, crit, tau = record_metrics(self.mdp, st.theta, self.phi, st.omega, with_tau, TAU_CAP)
+        if tau is None:
             tau = rec["tau_mix"][-1]
         row = {
             "samples": st.samples,
             "iterations": st.t,
-            "J": diag.J,
-            "grad_norm": diag.grad_norm,
+            "J": J,
+            "grad_norm": grad_norm,
             "eta": float(st.eta),
             "mean_reward": st.reward_sum / st.samples if st.samples else 0.0,
             "critic_error": crit,
@@ -357,23 +350,25 @@ def train(config: TrainConfig, progress=None) -> Results:
 
 
 class Worker:
-    """Advances a Trainer in a background thread until it is done, stopped, or left unwatched.
+    """Advances a Trainer in a background thread until it is done, stopped, or its owner has gone.
 
     `iterations_per_second=None` runs at full speed, in chunks sized to last about `chunk_seconds`; a
     number throttles to that many iterations per second (each one recorded, for watching by eye).
+    `alive` (optional) says whether the owner (a browser session) is still there; the worker stops once
+    it has said no for `grace` seconds in a row.
     """
 
-    def __init__(self, trainer: Trainer, iterations_per_second: float | None = None, idle_timeout: float = 30.0):
+    def __init__(self, trainer: Trainer, iterations_per_second: float | None = None, alive=None, grace: float = 10.0):
         self.trainer = trainer
         self.iterations_per_second = iterations_per_second
-        self.idle_timeout = idle_timeout
+        self.alive = alive
+        self.grace = grace
         self.chunk_seconds = 0.2
         self.error: str = ""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="mac-lab-worker", daemon=True)
 
     def start(self) -> Worker:
-        self.trainer.touch()
         self._thread.start()
         return self
 
@@ -386,13 +381,21 @@ class Worker:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)
 
+    def _owner_gone(self, last_seen: float) -> tuple[bool, float]:
+        now = time.monotonic()
+        if self.alive is None or self.alive():
+            return False, now
+        return now - last_seen > self.grace, last_seen
+
     def _loop(self) -> None:
         tr = self.trainer
         chunk = 20_000
+        last_seen = time.monotonic()
         try:
             while not self._stop.is_set() and not tr.done:
-                if time.monotonic() - tr.last_touch > self.idle_timeout:
-                    break  # the browser session has gone away
+                gone, last_seen = self._owner_gone(last_seen)
+                if gone:
+                    break
                 if self.iterations_per_second:
                     tr.step()
                     self._stop.wait(1.0 / self.iterations_per_second)

@@ -122,3 +122,27 @@ def test_csv_has_a_header_and_a_row_per_record(tmp_path):
 def test_both_feature_kinds_train(features):
     res = train(SMALL.replace(features=features, seeds=(0,)))
     assert np.all(np.isfinite(res.table()["critic_error"]))
+
+
+def test_worker_stops_when_its_owner_has_gone():
+    tr = Trainer(SMALL.replace(budget=50_000_000))
+    present = [True]
+    w = Worker(tr, alive=lambda: present[0], grace=0.2).start()
+    while tr.samples() == 0:
+        pass
+    assert w.running
+    present[0] = False
+    w._thread.join(10)
+    assert not w.running and not tr.done
+
+
+def test_throttled_worker_records_every_iteration():
+    tr = Trainer(SMALL)
+    w = Worker(tr, iterations_per_second=50).start()
+    import time
+
+    time.sleep(0.3)
+    w.stop()
+    n_iter = tr.runs[0].state.t
+    assert 2 <= n_iter <= 30
+    assert len(tr.runs[0].records["J"]) == 1 + n_iter

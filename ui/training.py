@@ -1,7 +1,7 @@
 """Session-side control of a training: the config in the URL, the session's Trainer and its Worker thread.
 
 Each browser session owns its Trainer and Worker in `st.session_state`; a Worker stops when the session
-resets, and by itself when the page has not polled it for a while (the session went away).
+resets, and by itself when the session has been disconnected for a few seconds (the tab was closed).
 """
 
 from __future__ import annotations
@@ -93,7 +93,19 @@ def start(cfg: TrainConfig, speed: str) -> None:
         tr = Trainer(cfg)
         st.session_state["trainer"] = tr
     if not tr.done:
-        st.session_state["worker"] = Worker(tr, iterations_per_second(speed)).start()
+        st.session_state["worker"] = Worker(tr, iterations_per_second(speed), alive=_session_alive()).start()
+
+
+def _session_alive():
+    """A callable telling whether this browser session is still connected (None outside a server)."""
+    from streamlit.runtime import Runtime
+    from streamlit.runtime.scriptrunner import get_script_run_ctx
+
+    ctx = get_script_run_ctx()
+    if ctx is None or not Runtime.exists():
+        return None
+    runtime, session_id = Runtime.instance(), ctx.session_id
+    return lambda: runtime.is_active_session(session_id)
 
 
 def pause() -> None:
