@@ -224,9 +224,9 @@ m[3].metric("J (uniform)", f"{facts.J_uniform:.3g}", help="Average reward of the
 tau = facts.tau_uniform
 m[4].metric(
     "τ_mix (uniform)",
-    f"{tau} steps" if tau else "not mixed",
+    f"{tau} steps" if tau is not None else "not mixed",
     help="Smallest t with max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4 for the uniform policy"
-    + ("" if tau else f" — not reached by t = {W.mx.TAU_CAP}"),
+    + ("" if tau is not None else f" — not reached by t = {W.mx.TAU_CAP}"),
 )
 st.plotly_chart(
     gv.tv_figure(

@@ -66,7 +66,7 @@ with right:
     if heavy:
         with st.spinner("τ_mix for each β…"):
             sweep = [W.sharpened_facts(spec_json, float(b)) for b in betas]
-        taus = [f.tau if f.tau else np.nan for f in sweep]
+        taus = [f.tau if f.tau is not None else np.nan for f in sweep]
         fig = gv.line_figure(
             [("τ_mix(π_β)", betas, taus)],
             title="Mixing time as the policy sharpens",
@@ -100,7 +100,7 @@ with a:
     if heavy:
         shown = sorted({0.0, 2.0, float(beta)})
         fs = {bb: W.sharpened_facts(spec_json, bb) for bb in shown}
-        known = [f.tau for f in fs.values() if f.tau]
+        known = [f.tau for f in fs.values() if f.tau is not None]
         horizon = int(min(mx.TAU_CAP, 2.5 * max(known))) if known else 2000
         curves, taus = [], {}
         for bb in shown:
@@ -119,7 +119,7 @@ with b:
         with st.spinner("τ_mix for each slip…"):
             sf = [W.slip_facts(spec_json, p, beta) for p in slips]
         fig = gv.line_figure(
-            [(f"τ_mix(π_β), β = {beta:g}", slips, [f.tau if f.tau else np.nan for f in sf])],
+            [(f"τ_mix(π_β), β = {beta:g}", slips, [f.tau if f.tau is not None else np.nan for f in sf])],
             title="Mixing time against slip",
             xtitle="slip probability",
             ytitle="τ_mix (steps, log scale)",

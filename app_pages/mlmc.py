@@ -6,6 +6,7 @@ import streamlit as st
 from mac_core import estimators, figures, lab, mixing
 from ui import state
 from ui import training as tu
+from ui import widgets as W
 
 st.title("MLMC estimator lab")
 st.markdown(
@@ -18,7 +19,7 @@ Each is compared with the exact ∇J(θ): bias, variance and cost (samples per e
 """
 )
 spec = state.current_grid()
-mdp = state.mdp_of(spec)
+mdp = W.mdp_from_json(spec.to_json())
 
 c1, c2, c3 = st.columns(3)
 with c1:
@@ -89,12 +90,12 @@ st.subheader(f"Results for the {note}")
 
 g1, g2 = st.columns(2)
 g1.plotly_chart(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True),
-                use_container_width=True, key="lab_bias")  # fmt: skip
+                width="stretch", key="lab_bias")  # fmt: skip
 g2.plotly_chart(figures.lab_figure(sweep, "grad_variance", "Variance E‖ĝ − E ĝ‖²", "variance"),
-                use_container_width=True, key="lab_var")  # fmt: skip
+                width="stretch", key="lab_var")  # fmt: skip
 g3, g4 = st.columns(2)
 g3.plotly_chart(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", "mean rollout length", log_y=False),
-                use_container_width=True, key="lab_cost")  # fmt: skip
+                width="stretch", key="lab_cost")  # fmt: skip
 with g4:
     t_show = st.select_slider("T_max for the level law", t_maxes, value=t_maxes[-1], key="lab_t_show",
                               help="Shows the law of J and N at this T_max.")  # fmt: skip
@@ -102,7 +103,7 @@ with g4:
                        help="Which MLMC level rule to draw.")  # fmt: skip
     levels = estimators.sample_levels(np.random.default_rng(seed).random(n), variant, t_show)
     st.plotly_chart(figures.level_figure(t_show, estimators.level_probabilities(variant, t_show), levels, variant),
-                    use_container_width=True, key="lab_levels")  # fmt: skip
+                    width="stretch", key="lab_levels")  # fmt: skip
 
 st.subheader("Proposition 3.1, seen exactly")
 st.markdown(
@@ -110,12 +111,12 @@ st.markdown(
 **In words:** with levels drawn as in the paper (J ~ Geom(1/2), the correction dropped when 2ᴶ > T_max), the MLMC
 estimate costs only about log₂T_max samples on average, yet its *expectation equals that of the plain average of
 T_max samples* — the telescoping sum of the corrections cancels exactly. Its bias is therefore the bias of a
-T_max-sample average, which vanishes once T_max exceeds the mixing time. The authors' code redraws J until
+T_max-sample average, which shrinks like τ_mix / T_max (the paper's Õ(τ_mix log T_max / T_max) term). The authors' code redraws J until
 2ᴶ ≤ T_max: the corrections are then over-weighted by 1/(1 − 2^{−j_max}) and the expectation moves away.
 """
 )
 rows = []
-for t in t_maxes:
+for t in sorted(exact_means):
     m = exact_means[t]
     stats = {s.estimator: s for name in sweep for s in sweep[name] if s.t_max == t}
     rows.append(
@@ -130,7 +131,7 @@ for t in t_maxes:
             "reference code: sampled mean ± 2 s.e.": f"{stats['reference-code'].reward_mean:.5f} ± {2 * stats['reference-code'].reward_se:.5f}",
         }
     )
-st.dataframe(rows, hide_index=True, use_container_width=True)
+st.dataframe(rows, hide_index=True, width="stretch")
 st.caption(
     "Reward estimators of J(θ), computed exactly from P_θ^t (no sampling), beside the sampled means. "
     "'paper' equals 'average of T_max' to rounding; 'reference code' does not, unless the rollout starts at stationarity "

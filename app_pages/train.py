@@ -4,7 +4,7 @@ import numpy as np
 import streamlit as st
 
 from mac_core import exact, figures, gridviz
-from mac_core.config import PAPER_EXPERIMENTS, TrainConfig
+from mac_core.config import TrainConfig
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
 from ui import state
 from ui import training as tu
@@ -16,31 +16,10 @@ D = tu.DEFAULTS
 
 st.title("Train & compare")
 
-# -- settings from a shared link, a paper preset, or the defaults (once per session) ------------------
-if "train_widgets_ready" not in st.session_state:
-    cfg0, spec0, notice = tu.config_from_query(dict(st.query_params))
-    if notice:
-        st.session_state["url_notice"] = notice
-    if spec0 is not None:
-        state.set_grid(spec0)
-    cfg0 = cfg0 or D
-    for name in ("method", "t_max", "mlmc_variant", "vanilla_rollout", "lr_actor", "lr_critic", "lr_reward"):
-        st.session_state[name] = getattr(cfg0, name)
-    for name in ("schedule", "optimizer", "features", "budget", "record_points"):
-        st.session_state[name] = getattr(cfg0, name)
-    st.session_state["seeds"] = len(cfg0.seeds)
-    st.session_state["speed"] = tu.SPEEDS[0]
-    st.session_state["train_widgets_ready"] = True
-preset = st.session_state.pop("train_preset", None)
-if preset in PAPER_EXPERIMENTS:
-    tu.reset()
-    for name, value in PAPER_EXPERIMENTS[preset].items():
-        if name != "map":
-            st.session_state[name] = value
-    st.session_state["mlmc_variant"] = "reference-code"
-    st.session_state["method"], st.session_state["seeds"] = "both", 5
-if st.session_state.get("url_notice"):
-    st.warning(st.session_state.pop("url_notice"))
+# settings: from a shared link (first visit), a paper preset (theory page), or what this session set last
+notice = tu.restore_controls()
+if notice:
+    st.warning(notice)
 
 spec = state.current_grid()
 for lr_key in ("lr_actor", "lr_critic", "lr_reward"):
@@ -84,6 +63,7 @@ with left:
         help="Full speed, or a human pace: a few iterations per second, each recorded, with the agent's last rollout drawn on the grid.",
     )
 
+tu.save_controls()
 ss = st.session_state
 try:
     wanted = TrainConfig(
@@ -103,18 +83,18 @@ if wanted is not None:
 with right:
     tr = tu.trainer()
     b1, b2, b3, b4 = st.columns(4)
-    if b1.button("Train", key="train_start", type="primary", use_container_width=True,
+    if b1.button("Train", key="train_start", type="primary", width="stretch",
                  disabled=wanted is None and tr is None, help="Start, or resume after Pause."):  # fmt: skip
         tu.start(tr.config if tr is not None else wanted, ss["speed"])
-    if b2.button("Pause", key="train_pause", use_container_width=True, help="Stop the worker; Train resumes."):
+    if b2.button("Pause", key="train_pause", width="stretch", help="Stop the worker; Train resumes."):
         tu.pause()
-    if b3.button("Step", key="train_step", use_container_width=True, disabled=wanted is None and tr is None,
+    if b3.button("Step", key="train_step", width="stretch", disabled=wanted is None and tr is None,
                  help="One iteration of every run (pauses a running training first)."):  # fmt: skip
         tu.step(tr.config if tr is not None else wanted)
     if b4.button(
         "Reset",
         key="train_reset",
-        use_container_width=True,
+        width="stretch",
         help="Drop the runs; the next Train uses the current settings.",
     ):
         tu.reset()
@@ -155,7 +135,7 @@ with right:
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
-        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), use_container_width=True, key="chart_J")
+        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), width="stretch", key="chart_J")
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
 
@@ -168,17 +148,17 @@ with right:
         table = tr.table()
         c1, c2 = st.columns(2)
         c1.plotly_chart(figures.metric_figure(table, "grad_norm", "Exact policy-gradient norm ‖∇J(θ_t)‖", "‖∇J‖", log_y=True),
-                        use_container_width=True, key="chart_grad")  # fmt: skip
+                        width="stretch", key="chart_grad")  # fmt: skip
         c2.plotly_chart(figures.metric_figure(table, "critic_error", "Critic error ‖V_ω − V_θ‖ (d-weighted, modulo constants)", "error"),
-                        use_container_width=True, key="chart_critic")  # fmt: skip
+                        width="stretch", key="chart_critic")  # fmt: skip
         c3, c4 = st.columns(2)
         c3.plotly_chart(figures.metric_figure(table, "tau_mix", "Mixing time τ_mix(θ_t) of the policy's chain", "steps (ε = 1/4)", log_y=True),
-                        use_container_width=True, key="chart_tau")  # fmt: skip
-        c4.plotly_chart(figures.tracker_figure(table), use_container_width=True, key="chart_eta")
+                        width="stretch", key="chart_tau")  # fmt: skip
+        c4.plotly_chart(figures.tracker_figure(table), width="stretch", key="chart_eta")
         counts = {
             m: np.sum([r.state.rollout_counts for r in tr.runs if r.method == m], axis=0) for m in tr.config.methods
         }
-        st.plotly_chart(figures.rollout_histogram(counts), use_container_width=True, key="chart_rollouts")
+        st.plotly_chart(figures.rollout_histogram(counts), width="stretch", key="chart_rollouts")
         grid_views(tr, throttled)
 
     def grid_views(tr, throttled):
@@ -199,7 +179,7 @@ with right:
             else:
                 path = list(s.last_path[: s.last_path_len]) if throttled else None
                 fig = gridviz.policy_figure(tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path)
-            col.plotly_chart(fig, use_container_width=True, key=f"grid_{m}")
+            col.plotly_chart(fig, width="stretch", key=f"grid_{m}")
 
     live_progress()
     live_details()

@@ -36,7 +36,7 @@ class TrainConfig:
     mlmc_variant: str = "paper"
     """MLMC level rule: 'paper' (2^J > T_max drops the correction, unbiased) or 'reference-code' (J redrawn until 2^J ≤ T_max, as the authors' code)."""
     vanilla_rollout: int = 0
-    """Vanilla AC's fixed rollout length N in samples per update; 0 = auto (the floor of MAC's mean rollout length: 3 for T_max 8, 4 for 16)."""
+    """Vanilla AC's fixed rollout length N in samples per update; 0 = auto (the largest integer below MAC's mean rollout length: 3 for T_max 8, 4 for 16)."""
     lr_actor: float = 0.005
     """Actor step size α (the paper: 0.01 on 6×6, 0.005 on 10×10); in (0, 1000]."""
     lr_critic: float = 0.005

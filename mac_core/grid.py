@@ -72,6 +72,10 @@ class GridSpec:
         if all(isinstance(r, str) for r in rows):
             rows = tuple("".join(ALIASES.get(c, c) for c in r) for r in rows)
         object.__setattr__(self, "rows", rows)
+        if self.name is None:
+            object.__setattr__(self, "name", "")
+        if not isinstance(self.name, str):
+            raise GridError(f"name must be text, got {self.name!r}")
         _validate(self)
         for k in ("slip", "goal_reward", "trap_reward", "stick"):  # numpy scalars -> float, so JSON works
             object.__setattr__(self, k, float(getattr(self, k)))

@@ -94,8 +94,10 @@ class Trainer:
         self.lock = threading.Lock()
         self.elapsed = 0.0
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
+        # every run starts from θ = 0, ω = 0, η = 0: the first record is the same for all, computed once
+        self._record(self.runs[0], force_tau=True)
         for run in self.runs:
-            self._record(run, force_tau=True)
+            run.records = {k: list(v) for k, v in self.runs[0].records.items()}
             run.next_record = 1
 
     def _new_run(self, method: str, seed: int) -> Run:
@@ -376,7 +378,8 @@ class Worker:
     def running(self) -> bool:
         return self._thread.is_alive()
 
-    def stop(self, timeout: float = 2.0) -> None:
+    def stop(self, timeout: float | None = 2.0) -> None:
+        """Ask the thread to stop and wait for it (at most `timeout` seconds; None: until it has)."""
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)

@@ -1,5 +1,6 @@
 """GridSpec: parsing, round trips, validation messages, and that the presets are what they claim (DESIGN §2)."""
 
+import json
 import math
 from collections import deque
 
@@ -338,3 +339,9 @@ def test_frozenlake_presets_are_gymnasiums_maps():
 )
 def test_shortest_paths(name, path):
     assert PRESETS[name].shortest_path() == path
+
+
+@pytest.mark.parametrize("name", [5, ["a"], {"x": 1}])
+def test_non_text_name_is_a_clear_error(name):
+    with pytest.raises(GridError, match="name must be text"):
+        GridSpec.from_json(json.dumps({"rows": ["SG"], "name": name}))

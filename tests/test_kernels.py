@@ -34,10 +34,11 @@ def _label(cfg):
 
 
 def _assert_same(a: L.LearnerState, b: L.LearnerState):
+    """Bit for bit (stricter than the issue's 1e-12): the reference fixes the floating-point order."""
     for name in ("theta", "omega", "actor_accum", "critic_accum"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     for name in ("eta", "h_sq_sum", "reward_sum"):
-        assert getattr(a, name) == pytest.approx(getattr(b, name), rel=0, abs=1e-12), name
+        assert getattr(a, name) == getattr(b, name), name
     for name in ("state", "t", "samples", "last_path_len", "status"):
         assert getattr(a, name) == getattr(b, name), name
     for name in ("visits", "rollout_counts"):

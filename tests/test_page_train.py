@@ -44,7 +44,6 @@ def test_step_advances_exactly_one_iteration_and_reset_clears(app_path):
     assert [r.state.t for r in tr.runs] == [1, 1, 1, 1]
     _button(at, "train_step").click().run()
     assert [r.state.t for r in tr.runs] == [2, 2, 2, 2]
-    assert any(m.key == "progress" for m in at.main.children.values()) or True
     _button(at, "train_reset").click().run()
     assert at.session_state["trainer"] is None
 
@@ -87,3 +86,35 @@ def test_bad_url_falls_back_to_defaults_with_a_notice(app_path, query):
     at = _open(app_path, query)
     assert at.session_state["t_max"] == 16
     assert any("could not be used" in w.value for w in at.warning)
+
+
+def test_leaving_the_page_and_coming_back_keeps_the_settings(app_path):
+    at = _open(app_path)
+    at.select_slider(key="t_max").set_value(64).run()
+    at.switch_page("app_pages/home.py").run()
+    at.switch_page("app_pages/train.py").run()
+    assert not at.exception, at.exception
+    assert at.select_slider(key="t_max").value == 64
+
+
+def test_paper_preset_applies_the_paper_protocol(app_path):
+    at = _open(app_path)
+    at.session_state["train_preset"] = "fig1a"
+    at.run()
+    assert not at.exception
+    assert at.session_state["t_max"] == 8 and at.session_state["lr_actor"] == 0.01
+    assert at.session_state["mlmc_variant"] == "reference-code" and at.session_state["record_points"] == 200
+
+
+def test_the_url_the_page_writes_opens_the_same_experiment():
+    from mac_core import GridSpec
+    from mac_core.config import TrainConfig
+    from ui.training import config_from_query, config_to_query
+
+    spec = GridSpec.from_text("S..\n.#.\n..G", slip=0.1)
+    cfg = TrainConfig(
+        map=spec, t_max=32, lr_actor=0.02, seeds=(0, 1, 2), record_points=20, tau_points=20, budget=12_345
+    )
+    back, back_spec, notice = config_from_query(config_to_query(cfg, spec))
+    assert notice == "" and back_spec == spec
+    assert back.replace(map=spec) == cfg

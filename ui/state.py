@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import streamlit as st
 
-from mac_core import PRESETS, GridSpec, TabularMDP
+from mac_core import PRESETS, GridSpec
 
 DEFAULT_PRESET = "paper-10x10"
 
@@ -17,10 +19,7 @@ def current_grid() -> GridSpec:
 
 
 def set_grid(spec: GridSpec) -> None:
+    """Use `spec` from now on. A grid that no longer equals the preset it is named after loses the name."""
+    if spec.name in PRESETS and PRESETS[spec.name] != spec:
+        spec = replace(spec, name="")
     st.session_state["grid_spec"] = spec
-
-
-@st.cache_resource(max_entries=64, show_spinner=False)
-def mdp_of(spec: GridSpec) -> TabularMDP:
-    """The MDP of a grid, shared read-only between sessions (GridSpec is frozen and hashable)."""
-    return TabularMDP.from_grid(spec)

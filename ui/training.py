@@ -11,8 +11,10 @@ from dataclasses import fields
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
-from mac_core.config import ConfigError, TrainConfig
+from mac_core.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
 from mac_core.trainer import Trainer, Worker
+
+from .state import set_grid
 
 DEFAULTS = TrainConfig()
 URL_FIELDS = tuple(f.name for f in fields(TrainConfig) if f.name not in ("map", "seeds", "tau_points"))
@@ -65,10 +67,69 @@ def config_from_query(query: dict[str, str]) -> tuple[TrainConfig | None, GridSp
                 changes[name] = kind(query[name])
         if "seeds" in query:
             changes["seeds"] = tuple(range(int(query["seeds"])))
+        record_points = changes.get("record_points", DEFAULTS.record_points)
+        changes["tau_points"] = min(DEFAULTS.tau_points, record_points) if isinstance(record_points, int) else 0
         cfg = DEFAULTS.replace(**changes, map=spec or DEFAULTS.map)
         return cfg, spec, ""
     except (ValueError, GridError, ConfigError) as e:
         return None, None, f"The link's settings could not be used ({e}); the defaults are shown instead."
+
+
+# -- the controls ----------------------------------------------------------------------------------
+CONTROL_FIELDS = (
+    "method",
+    "t_max",
+    "mlmc_variant",
+    "vanilla_rollout",
+    "lr_actor",
+    "lr_critic",
+    "lr_reward",
+    "schedule",
+    "optimizer",
+    "features",
+    "budget",
+    "record_points",
+)
+"""TrainConfig fields with a widget of the same key on the Train page (plus `seeds`, a count, and `speed`)."""
+
+
+def _control_values(cfg: TrainConfig) -> dict:
+    values = {name: getattr(cfg, name) for name in CONTROL_FIELDS}
+    values["seeds"] = len(cfg.seeds)
+    values["speed"] = SPEEDS[0]
+    return values
+
+
+def restore_controls() -> str:
+    """Give the Train page's widgets their values before they are drawn; returns a notice or "".
+
+    Streamlit forgets the state of widgets that a run does not draw, so leaving the page would lose
+    them: the values are also kept under "train_saved" (see `save_controls`) and put back when missing.
+    The first visit reads the link's query parameters; a paper preset from the theory page overrides all.
+    """
+    ss = st.session_state
+    notice = ""
+    if "train_saved" not in ss:
+        cfg, spec, notice = config_from_query(dict(st.query_params))
+        if spec is not None:
+            set_grid(spec)
+        ss["train_saved"] = _control_values(cfg or DEFAULTS)
+    preset = ss.pop("train_preset", None)
+    if preset in PAPER_EXPERIMENTS:
+        reset()
+        ss["train_saved"] = _control_values(paper_config(preset))
+        for key, value in ss["train_saved"].items():
+            ss[key] = value
+    for key, value in ss["train_saved"].items():
+        if key not in ss:
+            ss[key] = value
+    return notice
+
+
+def save_controls() -> None:
+    """Remember the widgets' current values (call after drawing them)."""
+    ss = st.session_state
+    ss["train_saved"] = {key: ss[key] for key in ss["train_saved"]}
 
 
 # -- the session's training ------------------------------------------------------------------------
@@ -111,7 +172,7 @@ def _session_alive():
 def pause() -> None:
     w = worker()
     if w is not None:
-        w.stop()
+        w.stop(timeout=None)  # wait: a new worker must never share the runs with an old one
         if w.error:
             st.session_state["worker_error"] = w.error
     st.session_state["worker"] = None

@@ -103,8 +103,9 @@ def grid_facts(spec_json: str) -> mx.GridFacts:
     return mx.grid_facts(GridSpec.from_json(spec_json))
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@st.cache_resource(max_entries=8, show_spinner=False)
 def mdp_from_json(spec_json: str) -> TabularMDP:
+    """The MDP of a grid, shared read-only by all sessions (P of a 30×30 grid is 32 MB: keep few)."""
     return TabularMDP.from_grid(GridSpec.from_json(spec_json))
 
 
@@ -139,4 +140,4 @@ def slip_facts(spec_json: str, slip: float, beta: float) -> mx.PolicyFacts:
 
 
 def fmt_tau(tau: int | None) -> str:
-    return f"{tau}" if tau else f"> {mx.TAU_CAP} (not mixed)"
+    return f"{tau}" if tau is not None else f"> {mx.TAU_CAP} (not mixed)"
