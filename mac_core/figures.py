@@ -20,7 +20,7 @@ _T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 
 def new_figure() -> go.Figure:
     """An empty Figure that skips plotly's property validation: 7× faster to fill, which live redraws need.
     The figures built here are fixed code, so validation would only catch our own typos (tests do)."""
-    return go.Figure(_validate=False)
+    return go.Figure(layout={"template": {}}, _validate=False)  # no template: the app's theme styles it
 
 
 def t_quantile(df: int) -> float:
@@ -96,8 +96,8 @@ def _rgba(hex_color: str, alpha: float) -> str:
 def _layout(fig, title, ytitle, log_y=False, height=360):
     fig.update_layout(
         title={"text": title, "x": 0.01},
-        xaxis_title="samples processed",
-        yaxis_title=ytitle,
+        xaxis={"title": {"text": "samples processed"}},
+        yaxis={"title": {"text": ytitle}},
         height=height,
         margin={"l": 60, "r": 20, "t": 50, "b": 50},
         legend={"orientation": "h", "yanchor": "bottom", "y": 1.0, "xanchor": "right", "x": 1.0},
@@ -154,7 +154,7 @@ def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
         fig.add_trace(go.Bar(x=n, y=c[n] / c.sum(), name=LABELS.get(method, method), marker_color=COLORS.get(method)))
     fig.update_layout(barmode="group")
     fig = _layout(fig, "Rollout lengths N per update", "share of updates")
-    fig.update_xaxes(title="rollout length N (samples)", type="log", dtick=math.log10(2), tickformat="d")
+    fig.update_xaxes(title={"text": "rollout length N (samples)"}, type="log", dtick=math.log10(2), tickformat="d")
     return fig
 
 
@@ -202,7 +202,7 @@ def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = 
                 )
             )
     fig = _layout(fig, title, ytitle, log_y=log_y)
-    fig.update_xaxes(title="T_max (maximum rollout length)", type="log", dtick=math.log10(2), tickformat="d")
+    fig.update_xaxes(title={"text": "T_max (maximum rollout length)"}, type="log", dtick=math.log10(2), tickformat="d")
     return fig
 
 
@@ -226,5 +226,5 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
     fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
     fig.update_layout(barmode="group")
     fig = _layout(fig, f"Level J ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
-    fig.update_xaxes(title="level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)")
+    fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"})
     return fig

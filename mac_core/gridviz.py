@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import plotly.graph_objects as go
 
+from .figures import new_figure
 from .grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
 from .mdp import TabularMDP
 
@@ -214,7 +215,7 @@ def grid_figure(
     """
     rows = _rows_of(grid)
     n_r, n_c = len(rows), len(rows[0])
-    fig = go.Figure()
+    fig = new_figure()
     fig.add_trace(_kind_heatmap(rows))
     if legend:
         for t in _legend_traces():
@@ -255,7 +256,7 @@ def policy_figure(
     rows = _rows_of(mdp)
     n_r, n_c = len(rows), len(rows[0])
     coords = _coords_of(mdp)
-    fig = go.Figure()
+    fig = new_figure()
     fig.add_trace(_kind_heatmap(rows, muted=True, labels=False))
     seg_x, seg_y, tip_x, tip_y, tip_sym, tip_size = [], [], [], [], [], []
     symbols = {1: "triangle-up", 2: "triangle-down", 3: "triangle-left", 4: "triangle-right"}
@@ -341,7 +342,7 @@ def value_figure(
     walls = np.array([[1.0 if ch == "#" else np.nan for ch in row] for row in rows])
     finite = z[np.isfinite(z)]
     diverging = finite.size > 0 and finite.min() < 0 < finite.max()
-    fig = go.Figure()
+    fig = new_figure()
     fig.add_trace(
         go.Heatmap(
             z=walls,
@@ -401,7 +402,7 @@ def tv_figure(
     gives {label: τ}, a dotted marker where each curve crosses it (τ_mix(ε))."""
     if isinstance(curves, dict):
         curves = [(k, *v) for k, v in curves.items()]
-    fig = go.Figure()
+    fig = new_figure()
     palette = _palette(len(curves))
     for (label, t, tv), color in zip(curves, palette, strict=True):
         t = np.asarray(t, dtype=float)
@@ -446,7 +447,7 @@ def line_figure(
     markers: bool = False,
 ) -> go.Figure:
     """A plain labelled line chart, one line per (label, x, y)."""
-    fig = go.Figure()
+    fig = new_figure()
     palette = _palette(len(series))
     for i, ((label, x, y), color) in enumerate(zip(series, palette, strict=True)):
         dash = dashes[i] if dashes else None

@@ -149,10 +149,7 @@ def is_running() -> bool:
 def start(cfg: TrainConfig, speed: str) -> None:
     """Train: create the trainer if there is none, then (re)start its worker at `speed`."""
     pause()
-    tr = trainer()
-    if tr is None:
-        tr = Trainer(cfg)
-        st.session_state["trainer"] = tr
+    tr = _trainer_for(cfg)
     if not tr.done:
         st.session_state["worker"] = Worker(tr, iterations_per_second(speed), alive=_session_alive()).start()
 
@@ -181,11 +178,17 @@ def pause() -> None:
 def step(cfg: TrainConfig) -> None:
     """One iteration of every run (creating the trainer if needed); pauses a running training first."""
     pause()
+    _trainer_for(cfg).step()
+
+
+def _trainer_for(cfg: TrainConfig) -> Trainer:
+    """The session's trainer, created from `cfg` if there is none (J* and the first metrics take a moment)."""
     tr = trainer()
     if tr is None:
-        tr = Trainer(cfg)
+        with st.spinner("Preparing the runs: the optimum J* and the first exact metrics…"):
+            tr = Trainer(cfg)
         st.session_state["trainer"] = tr
-    tr.step()
+    return tr
 
 
 def reset() -> None:

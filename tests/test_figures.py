@@ -1,0 +1,62 @@
+"""Figures are built without plotly's validation (for speed): check here that they are valid."""
+
+import numpy as np
+import plotly.graph_objects as go
+import pytest
+
+from mac_core import PRESETS, TabularMDP, exact, figures, gridviz
+from mac_core.config import TrainConfig
+from mac_core.lab import sweep
+from mac_core.trainer import Trainer
+
+
+@pytest.fixture(scope="module")
+def trained():
+    tr = Trainer(TrainConfig(map="paper-6x6", t_max=8, seeds=(0, 1, 2), budget=20_000, record_points=20, tau_points=5))
+    tr.advance(20_000)
+    return tr
+
+
+def _valid(fig):
+    go.Figure(fig.to_dict())  # raises on any invalid property
+    return fig
+
+
+def test_training_figures_are_valid_and_labelled(trained):
+    t = trained.table()
+    for fig in [
+        figures.learning_figure(t, trained.j_star),
+        figures.metric_figure(t, "grad_norm", "g", "‖∇J‖", log_y=True),
+        figures.metric_figure(t, "tau_mix", "tau", "steps", log_y=True),
+        figures.tracker_figure(t),
+        figures.rollout_histogram({"mac": trained.runs[0].state.rollout_counts}),
+        figures.reproduce_figure(t, trained.j_star, "fig"),
+    ]:
+        d = _valid(fig).to_dict()["layout"]
+        assert d["xaxis"]["title"]["text"] and d["yaxis"]["title"]["text"]
+
+
+def test_seed_band_is_the_mean_with_a_t_interval():
+    table = {
+        "method": np.array(["mac"] * 6, dtype=object),
+        "seed": np.array([0, 0, 1, 1, 2, 2]),
+        "samples": np.array([0, 10, 0, 10, 0, 10]),
+        "J": np.array([0.0, 1.0, 0.0, 2.0, 0.0, 3.0]),
+    }
+    x, mean, lo, hi, n = figures.seed_band(table, "mac", "J", points=3)
+    assert list(x) == [0, 5, 10] and list(n) == [3, 3, 3]
+    assert mean[-1] == pytest.approx(2.0)
+    assert hi[-1] - mean[-1] == pytest.approx(4.303 * 1.0 / np.sqrt(3))
+
+
+def test_grid_and_lab_figures_are_valid(trained):
+    mdp = TabularMDP.from_grid(PRESETS["four-rooms"])
+    pi = exact.uniform_policy(mdp)
+    _valid(gridviz.grid_figure(PRESETS["four-rooms"]))
+    _valid(gridviz.policy_figure(mdp, pi, path=[0, 1, 2]))
+    _valid(gridviz.value_figure(mdp, exact.differential_values(mdp, pi)[0]))
+    _valid(gridviz.visitation_figure(mdp, np.arange(mdp.n_states)))
+    small = TabularMDP.from_grid(PRESETS["paper-6x6"])
+    sw = sweep(small, np.zeros((36, 5)), ["paper", "fixed"], [2, 4], 50, seed=0)
+    _valid(figures.lab_figure(sw, "grad_bias", "bias", "bias", noise=True))
+    _valid(figures.level_figure(8, np.array([0.5, 0.25, 0.125]), np.array([1, 2, 4]), "paper"))
