@@ -38,7 +38,7 @@ with left:
         key="method",
         horizontal=True,
         help=H("method"),
-        format_func={"both": "both", "mac": "MAC", "vanilla": "vanilla AC"}.get,
+        format_func={"both": "both", "mac": "MAC", "vanilla": "vanilla"}.get,
     )
     st.select_slider("T_max", T_MAX_GRID, key="t_max", help=H("t_max"))
     st.selectbox("MLMC variant", ["paper", "reference-code"], key="mlmc_variant", help=H("mlmc_variant"))
@@ -113,6 +113,8 @@ with right:
     running = tu.is_running()
 
     throttled = tu.iterations_per_second(ss["speed"]) is not None
+    # while training, charts are static images of themselves (no hover layers): far cheaper to redraw
+    live = {"staticPlot": True} if running else {}
 
     @st.fragment(run_every=0.25 if running else None)
     def live_progress():
@@ -135,33 +137,29 @@ with right:
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
-        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), width="stretch", key="chart_J")
+        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), width="stretch", key="chart_J", config=live)
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
 
-    @st.fragment(run_every=(0.5 if throttled else 1.0) if running else None)
+    @st.fragment(run_every=1.0 if running else None)
     def live_details():
-        """The other exact metrics and the learners' grids, redrawn once or twice a second."""
+        """The other exact metrics, redrawn once a second."""
         tr = tu.trainer()
         if tr is None:
             return
         table = tr.table()
-        c1, c2 = st.columns(2)
-        c1.plotly_chart(figures.metric_figure(table, "grad_norm", "Exact policy-gradient norm ‖∇J(θ_t)‖", "‖∇J‖", log_y=True),
-                        width="stretch", key="chart_grad")  # fmt: skip
-        c2.plotly_chart(figures.metric_figure(table, "critic_error", "Critic error ‖V_ω − V_θ‖ (d-weighted, modulo constants)", "error"),
-                        width="stretch", key="chart_critic")  # fmt: skip
-        c3, c4 = st.columns(2)
-        c3.plotly_chart(figures.metric_figure(table, "tau_mix", "Mixing time τ_mix(θ_t) of the policy's chain", "steps (ε = 1/4)", log_y=True),
-                        width="stretch", key="chart_tau")  # fmt: skip
-        c4.plotly_chart(figures.tracker_figure(table), width="stretch", key="chart_eta")
+        st.plotly_chart(figures.metrics_panel(table), width="stretch", key="chart_metrics", config=live)
         counts = {
             m: np.sum([r.state.rollout_counts for r in tr.runs if r.method == m], axis=0) for m in tr.config.methods
         }
-        st.plotly_chart(figures.rollout_histogram(counts), width="stretch", key="chart_rollouts")
-        grid_views(tr, throttled)
+        st.plotly_chart(figures.rollout_histogram(counts), width="stretch", key="chart_rollouts", config=live)
 
-    def grid_views(tr, throttled):
+    # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
+    @st.fragment(run_every=(0.5 if throttled else 3.0) if running else None)
+    def grid_views():
+        tr = tu.trainer()
+        if tr is None:
+            return
         st.subheader("The learners' grids")
         g1, g2 = st.columns(2)
         view = g1.segmented_control("Show", ["policy", "critic value", "visits"], default="policy", key="grid_view",
@@ -179,10 +177,11 @@ with right:
             else:
                 path = list(s.last_path[: s.last_path_len]) if throttled else None
                 fig = gridviz.policy_figure(tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path)
-            col.plotly_chart(fig, width="stretch", key=f"grid_{m}")
+            col.plotly_chart(fig, width="stretch", key=f"grid_{m}", config=live)
 
     live_progress()
     live_details()
+    grid_views()
 
     tr = tu.trainer()
     if tr is not None:

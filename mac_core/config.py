@@ -51,7 +51,7 @@ class TrainConfig:
     """Critic features φ(s): 'tabular' (one-hot, exact up to a constant) or 'coords' (normalised row, column and bias: approximation error shows)."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     """Random seeds, one run per seed and method (1 to 10 seeds); the charts show the mean and a 95% band."""
-    budget: int = 4_000_000
+    budget: int = 10_000_000
     """Samples (environment steps) per run, the x axis of every chart; 1,000 to 1,000,000,000."""
     record_points: int = 500
     """How many times per run the exact metrics are recorded (20 to 5,000)."""

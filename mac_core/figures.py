@@ -60,7 +60,8 @@ def seed_band(table: dict, method: str, metric: str, points: int = 200):
     return grid, mean, mean - half, mean + half, n
 
 
-def _add_band(fig, table, method, metric, name=None, dash=None, band=True, row=None):
+def _add_band(fig, table, method, metric, name=None, dash=None, band=True, axes=("x", "y"), showlegend=True):
+    """The seed mean of `metric` as a line, with its 95% band as a filled area, on the given axes."""
     x, mean, lo, hi, n = seed_band(table, method, metric)
     if len(x) == 0:
         return
@@ -78,13 +79,47 @@ def _add_band(fig, table, method, metric, name=None, dash=None, band=True, row=N
                 hoverinfo="skip",
                 showlegend=False,
                 name=f"{label} 95% band",
+                xaxis=axes[0],
+                yaxis=axes[1],
             )
         )
     fig.add_trace(
         go.Scatter(
-            x=x, y=mean, name=label, mode="lines", line={"color": color, "width": 2.5, "dash": dash}, connectgaps=False
+            x=x,
+            y=mean,
+            name=label,
+            mode="lines",
+            line={"color": color, "width": 2.5, "dash": dash},
+            connectgaps=False,
+            xaxis=axes[0],
+            yaxis=axes[1],
+            showlegend=showlegend,
+            legendgroup=label,
         )
     )
+
+
+def log_ticks(values) -> dict:
+    """Tick values 1-2-5 per decade over the positive finite `values`, each labelled in full ("0.002",
+    "500"): plotly's own log ticks label minor ticks with a bare digit, unreadable on a projector."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if len(v) == 0:
+        return {}
+    lo, hi = v.min(), v.max()
+    ticks = []
+    for mantissas in ((1, 2, 5), (1, 2, 3, 4, 5, 6, 7, 8, 9)):
+        ticks = [
+            m * 10.0**k
+            for k in range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1)
+            for m in mantissas
+            if lo / 1.2 <= m * 10.0**k <= hi * 1.2
+        ]
+        if len(ticks) >= 3:
+            break
+    if len(ticks) < 3:  # a narrow range: five geometric steps, two significant digits
+        ticks = sorted({float(f"{t:.2g}") for t in np.geomspace(lo, hi, 5)})
+    return {"tickvals": ticks, "ticktext": [f"{t:,.0f}" if t >= 1 else f"{t:.2g}" for t in ticks]}
 
 
 def _rgba(hex_color: str, alpha: float) -> str:
@@ -99,12 +134,58 @@ def _layout(fig, title, ytitle, log_y=False, height=360):
         xaxis={"title": {"text": "samples processed"}},
         yaxis={"title": {"text": ytitle}},
         height=height,
-        margin={"l": 60, "r": 20, "t": 50, "b": 50},
-        legend={"orientation": "h", "yanchor": "bottom", "y": 1.0, "xanchor": "right", "x": 1.0},
+        margin={"l": 60, "r": 20, "t": 50, "b": 40},
+        legend={"orientation": "h", "yanchor": "top", "y": -0.22, "xanchor": "left", "x": 0.0},
         font={"size": 14},
     )
     if log_y:
         fig.update_yaxes(type="log")
+    return fig
+
+
+PANEL = (
+    ("grad_norm", "Exact policy-gradient norm ‖∇J(θ_t)‖", "‖∇J‖", True),
+    ("critic_error", "Critic error ‖V_ω − V_θ‖ (mod constants)", "d-weighted error", False),
+    ("tau_mix", "Mixing time τ_mix(θ_t) of the policy's chain", "steps (ε = 1/4)", True),
+    ("eta", "Tracker η_t (dashed) against exact J(θ_t)", "average reward", False),
+)
+"""The four panels of `metrics_panel`: (metric, title, y-axis title, log scale)."""
+
+
+def metrics_panel(table: dict) -> go.Figure:
+    """‖∇J(θ_t)‖, critic error, τ_mix(θ_t) and η_t against J(θ_t), as one 2×2 figure (one chart for the
+    browser to redraw instead of four), mean and 95% band over seeds."""
+    fig = new_figure()
+    domains = (((0, 0.44), (0.6, 1)), ((0.56, 1), (0.6, 1)), ((0, 0.44), (0, 0.4)), ((0.56, 1), (0, 0.4)))
+    layout = {}
+    annotations = []
+    for i, (metric, title, ytitle, log) in enumerate(PANEL):
+        k = "" if i == 0 else str(i + 1)
+        axes = ("x" + k, "y" + k)
+        for method in methods_in(table):
+            if metric == "eta":
+                _add_band(fig, table, method, "J", band=False, axes=axes, showlegend=False)
+                _add_band(fig, table, method, "eta", dash="dash", axes=axes, showlegend=False)
+            else:
+                _add_band(fig, table, method, metric, axes=axes, showlegend=i == 0)
+        (x0, x1), (y0, y1) = domains[i]
+        layout["xaxis" + k] = {"domain": [x0, x1], "anchor": axes[1], "title": {"text": "samples processed"}}
+        yaxis = {"domain": [y0, y1], "anchor": axes[0], "title": {"text": ytitle}}
+        if log:
+            yaxis.update(type="log", **log_ticks(table[metric]))
+        layout["yaxis" + k] = yaxis
+        annotations.append(
+            {"text": f"<b>{title}</b>", "x": x0, "y": y1 + 0.035, "xref": "paper", "yref": "paper", "xanchor": "left",
+             "yanchor": "bottom", "showarrow": False, "font": {"size": 15}}
+        )  # fmt: skip
+    fig.update_layout(
+        **layout,
+        annotations=annotations,
+        height=720,
+        margin={"l": 70, "r": 20, "t": 40, "b": 40},
+        legend={"orientation": "h", "yanchor": "top", "y": -0.09, "xanchor": "left", "x": 0.0},
+        font={"size": 14},
+    )
     return fig
 
 
@@ -127,22 +208,6 @@ def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool 
     return _layout(fig, title or "Average reward J(θ_t) — exact, and what the learner saw", "average reward")
 
 
-def metric_figure(table: dict, metric: str, title: str, ytitle: str, log_y: bool = False) -> go.Figure:
-    fig = new_figure()
-    for method in methods_in(table):
-        _add_band(fig, table, method, metric)
-    return _layout(fig, title, ytitle, log_y=log_y)
-
-
-def tracker_figure(table: dict) -> go.Figure:
-    """The average-reward tracker η_t (dashed) against the exact J(θ_t) (solid)."""
-    fig = new_figure()
-    for method in methods_in(table):
-        _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ_t)", band=False)
-        _add_band(fig, table, method, "eta", name=f"{LABELS[method]}: tracker η_t", dash="dash")
-    return _layout(fig, "Average-reward tracker η_t against the exact J(θ_t)", "average reward")
-
-
 def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
     """Share of iterations with each rollout length N, per method."""
     fig = new_figure()
@@ -151,10 +216,23 @@ def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
         if c.sum() == 0:
             continue
         n = np.flatnonzero(c)
-        fig.add_trace(go.Bar(x=n, y=c[n] / c.sum(), name=LABELS.get(method, method), marker_color=COLORS.get(method)))
+        fig.add_trace(
+            go.Bar(
+                x=[str(v) for v in n],
+                y=c[n] / c.sum(),
+                name=LABELS.get(method, method),
+                marker_color=COLORS.get(method),
+            )
+        )
     fig.update_layout(barmode="group")
     fig = _layout(fig, "Rollout lengths N per update", "share of updates")
-    fig.update_xaxes(title={"text": "rollout length N (samples)"}, type="log", dtick=math.log10(2), tickformat="d")
+    lengths = sorted({int(v) for c in counts.values() for v in np.flatnonzero(np.asarray(c))})
+    fig.update_xaxes(
+        title={"text": "rollout length N (samples)"},
+        type="category",
+        categoryorder="array",
+        categoryarray=[str(v) for v in lengths],
+    )
     return fig
 
 
@@ -202,6 +280,9 @@ def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = 
                 )
             )
     fig = _layout(fig, title, ytitle, log_y=log_y)
+    if log_y:
+        values = [getattr(st, m) for stats in sweep.values() for st in stats for m in {metric, "grad_noise"}]
+        fig.update_yaxes(**log_ticks(values))
     fig.update_xaxes(title={"text": "T_max (maximum rollout length)"}, type="log", dtick=math.log10(2), tickformat="d")
     return fig
 

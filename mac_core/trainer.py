@@ -357,11 +357,20 @@ class Worker:
     `iterations_per_second=None` runs at full speed, in chunks sized to last about `chunk_seconds`; a
     number throttles to that many iterations per second (each one recorded, for watching by eye).
     `alive` (optional) says whether the owner (a browser session) is still there; the worker stops once
-    it has said no for `grace` seconds in a row.
+    it has said no for `grace` seconds in a row. `threads` runs share the cores: 1 (the default) leaves a
+    core to the web server and the browser, which on a 2-core machine keeps the page live.
     """
 
-    def __init__(self, trainer: Trainer, iterations_per_second: float | None = None, alive=None, grace: float = 10.0):
+    def __init__(
+        self,
+        trainer: Trainer,
+        iterations_per_second: float | None = None,
+        alive=None,
+        grace: float = 10.0,
+        threads: int = 1,
+    ):
         self.trainer = trainer
+        self.threads = threads
         self.iterations_per_second = iterations_per_second
         self.alive = alive
         self.grace = grace
@@ -404,7 +413,7 @@ class Worker:
                     self._stop.wait(1.0 / self.iterations_per_second)
                     continue
                 t0 = time.perf_counter()
-                tr.advance(chunk, should_stop=self._stop.is_set)
+                tr.advance(chunk, should_stop=self._stop.is_set, workers=self.threads)
                 dt = time.perf_counter() - t0
                 active = max(1, sum(not tr.run_done(r) for r in tr.runs))
                 rate = chunk * active / max(dt, 1e-3)

@@ -26,14 +26,21 @@ def test_training_figures_are_valid_and_labelled(trained):
     t = trained.table()
     for fig in [
         figures.learning_figure(t, trained.j_star),
-        figures.metric_figure(t, "grad_norm", "g", "‖∇J‖", log_y=True),
-        figures.metric_figure(t, "tau_mix", "tau", "steps", log_y=True),
-        figures.tracker_figure(t),
         figures.rollout_histogram({"mac": trained.runs[0].state.rollout_counts}),
         figures.reproduce_figure(t, trained.j_star, "fig"),
     ]:
         d = _valid(fig).to_dict()["layout"]
         assert d["xaxis"]["title"]["text"] and d["yaxis"]["title"]["text"]
+    panel = _valid(figures.metrics_panel(t)).to_dict()["layout"]
+    for k in ("", "2", "3", "4"):
+        assert panel["xaxis" + k]["title"]["text"] and panel["yaxis" + k]["title"]["text"]
+    assert len(panel["annotations"]) == 4
+
+
+def test_log_ticks_label_every_tick_in_full():
+    t = figures.log_ticks([0.0012, 0.0017])
+    assert len(t["tickvals"]) >= 3 and all("e" not in x for x in t["ticktext"])
+    assert figures.log_ticks([23, 846, float("inf")])["ticktext"] == ["20", "50", "100", "200", "500", "1,000"]
 
 
 def test_seed_band_is_the_mean_with_a_t_interval():

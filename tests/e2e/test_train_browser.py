@@ -1,0 +1,168 @@
+"""The Train & compare page in a real browser: Train, Pause, Step and Reset drive a live training; the
+grid from the builder and the config from the URL reach the page; a bad link warns instead of crashing.
+
+Everything is polled with generous timeouts (the machine may be slow and shared); nothing asserts on timing.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from st_browser import assert_no_exception, goto_page, screenshot, wait_idle
+
+pytestmark = pytest.mark.browser
+
+# A small experiment (6×6, both methods, 2 seeds = 4 runs), with a budget large enough that the training
+# is still going when we pause it even on a fast machine (it runs at several million samples/s in total).
+SMALL = "map=paper-6x6&t_max=8&budget=200000000&seeds=2"
+PROGRESS = '.st-key-progress [data-testid="stMetricValue"]'
+CHART_LINES = ".st-key-chart_J path.js-line"
+
+
+def _button(page, key: str):
+    # with a tooltip Streamlit renders the button twice (one inside the tooltip target): take the first
+    return page.locator(f".st-key-{key} button").first
+
+
+def _samples(page) -> int:
+    """The 'samples processed' metric (a plain integer), or -1 while it is not on the page."""
+    loc = page.locator(PROGRESS).first
+    if loc.count() == 0:
+        return -1
+    text = loc.inner_text().strip().replace(",", "")
+    return int(text) if text.isdigit() else -1
+
+
+def _chart_signature(page) -> str:
+    """What the main chart draws: the SVG paths of its lines and its x-axis range."""
+    paths = page.locator(CHART_LINES).evaluate_all("els => els.map(e => e.getAttribute('d')).join('|')")
+    xrange = page.locator(".st-key-chart_J .js-plotly-plot").first.evaluate(
+        "gd => JSON.stringify(gd._fullLayout && gd._fullLayout.xaxis.range)"
+    )
+    return f"{xrange}#{paths}"
+
+
+def _poll(predicate, timeout: float, what: str, interval: float = 0.25):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def _steady(page, quiet: float = 2.0, timeout: float = 30.0) -> int:
+    """Wait until the progress number has not changed for `quiet` seconds; return it."""
+    deadline = time.monotonic() + timeout
+    last, since = _samples(page), time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.25)
+        now = _samples(page)
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return now
+    raise AssertionError(f"the progress number kept changing for {timeout:.0f} s (last {last})")
+
+
+def test_train_pause_step_reset(page, app_url, artifacts):
+    page.goto(f"{app_url}/train?{SMALL}")
+    wait_idle(page, timeout=60)
+    page.locator("h1", has_text="Train & compare").wait_for()
+    assert "paper-6x6" in page.locator('[data-testid="stCaptionContainer"]').first.inner_text()
+    assert "Press Train" in page.locator('[data-testid="stAlertContentInfo"]').first.inner_text()
+    assert_no_exception(page)
+
+    # Train: the number appears and grows, the chart redraws
+    _button(page, "train_start").click()
+    page.locator(PROGRESS).first.wait_for(timeout=60_000)  # the first Train may compile or load the kernels
+    page.locator(CHART_LINES).first.wait_for(timeout=30_000)
+    first = _poll(lambda: _samples(page) if _samples(page) > 0 else None, 60, "samples to be processed")
+    chart0 = _chart_signature(page)
+    second = _poll(lambda: (s := _samples(page)) > first and s, 30, f"the progress number to grow past {first}")
+    _poll(lambda: _chart_signature(page) != chart0, 30, "the main chart to redraw")
+    third = _poll(lambda: (s := _samples(page)) > second and s, 30, f"the progress number to grow past {second}")
+    assert first < second < third
+    assert "running" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    screenshot(page, artifacts / "train-running.png")
+
+    # Pause: the number stops
+    _button(page, "train_pause").click()
+    wait_idle(page, timeout=30)
+    paused = _steady(page)
+    assert paused >= third
+    time.sleep(1.0)
+    assert _samples(page) == paused, "the progress number changed after Pause"
+    assert "paused" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    assert_no_exception(page)
+
+    # Step: one iteration of each of the 4 runs adds a handful of samples (each rollout ≤ a few × T_max)
+    _button(page, "train_step").click()
+    _poll(lambda: _samples(page) != paused, 30, "Step to change the progress number")
+    wait_idle(page)
+    stepped = _steady(page, quiet=1.0)
+    assert 0 < stepped - paused <= 1_000, (paused, stepped)
+    assert_no_exception(page)
+    page.screenshot(path=str(artifacts / "train-paused-stepped.png"))
+
+    # Reset: the runs are dropped, the page asks for Train again
+    _button(page, "train_reset").click()
+    wait_idle(page)
+    _poll(lambda: page.locator(PROGRESS).count() == 0, 30, "the progress metrics to disappear after Reset")
+    info = page.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").first
+    info.wait_for(timeout=30_000)
+    assert_no_exception(page)
+    page.screenshot(path=str(artifacts / "train-reset.png"))
+
+
+def _canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
+    """Screen coordinates of a point (row, col) of the builder's grid chart, from plotly's own axes
+    (polled: right after a rerun the chart may still be re-creating its plot)."""
+    js = """(rc) => {
+        const gd = document.querySelector('.stPlotlyChart .js-plotly-plot');
+        const fl = gd && gd._fullLayout;
+        if (!fl || !fl.xaxis || !fl.yaxis || !fl.xaxis.l2p || fl.xaxis._offset === undefined) return null;
+        const box = gd.getBoundingClientRect();
+        return [box.left + fl.xaxis._offset + fl.xaxis.l2p(rc[1]), box.top + fl.yaxis._offset + fl.yaxis.l2p(rc[0])];
+    }"""
+    return tuple(page.wait_for_function(js, arg=[row, col], timeout=30_000).json_value())
+
+
+def test_painted_grid_reaches_the_train_page(page, app_url, artifacts):
+    page.goto(app_url)
+    wait_idle(page)
+    goto_page(page, "Grid builder")
+    page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
+    x, y = _canvas_cell_xy(page, 3, 4)
+    page.mouse.click(x, y)
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[3][4] === '#'",
+        timeout=15_000,
+    )
+    wait_idle(page)
+
+    goto_page(page, "Train & compare")
+    page.locator("h1", has_text="Train & compare").wait_for()
+    wait_idle(page)
+    caption = page.locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()
+    assert "custom" in caption and "10×10" in caption, caption
+    # the custom grid is in the URL, so a link reopens it
+    assert "map=" in page.url and "paper-10x10" not in page.url, page.url
+    assert_no_exception(page)
+    page.screenshot(path=str(artifacts / "train-custom-grid.png"))
+
+
+def test_bad_link_warns_and_falls_back_to_defaults(page, app_url, artifacts):
+    page.goto(f"{app_url}/train?t_max=7")
+    wait_idle(page, timeout=60)
+    page.locator("h1", has_text="Train & compare").wait_for()
+    warning = page.locator('[data-testid="stAlertContentWarning"]', has_text="could not be used").first
+    warning.wait_for(timeout=30_000)
+    assert "defaults" in warning.inner_text()
+    assert page.locator('[data-testid="stException"]').count() == 0
+    assert_no_exception(page)
+    caption = page.locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()
+    assert "paper-10x10" in caption, caption
+    page.screenshot(path=str(artifacts / "train-bad-link.png"))
