@@ -122,11 +122,11 @@ for t in sorted(exact_means):
     rows.append(
         {
             "T_max": t,
-            "J (exact)": m["J"],
-            "E[average of T_max] (exact)": m["level"],
-            "E[MLMC paper] (exact)": m["paper"],
-            "E[MLMC reference code] (exact)": m["reference-code"],
-            "E[fixed N] (exact)": m["fixed"],
+            "J (exact)": f"{m['J']:.6f}",
+            "E[average of T_max] (exact)": f"{m['level']:.6f}",
+            "E[MLMC paper] (exact)": f"{m['paper']:.6f}",
+            "E[MLMC reference code] (exact)": f"{m['reference-code']:.6f}",
+            "E[fixed N] (exact)": f"{m['fixed']:.6f}",
             "paper: sampled mean ± 2 s.e.": f"{stats['paper'].reward_mean:.5f} ± {2 * stats['paper'].reward_se:.5f}",
             "reference code: sampled mean ± 2 s.e.": f"{stats['reference-code'].reward_mean:.5f} ± {2 * stats['reference-code'].reward_se:.5f}",
         }

@@ -307,5 +307,5 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
     fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
     fig.update_layout(barmode="group")
     fig = _layout(fig, f"Level J ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
-    fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"})
+    fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"}, type="category")
     return fig
