@@ -95,19 +95,7 @@ def _on_upload() -> None:
         return
     spec = current_grid()
     try:
-        data = f.getvalue()
-        if len(data) > 200_000:
-            raise GridError(f"the file is {len(data) // 1000} kB; a {MAX_SIZE}×{MAX_SIZE} map is under 2 kB")
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError:
-            raise GridError("the file is not UTF-8 text; upload a .txt map or a .json grid") from None
-        stem = f.name.rsplit(".", 1)[0] or "uploaded"
-        if f.name.lower().endswith(".json") or text.lstrip().startswith("{"):
-            new = GridSpec.from_json(text)
-            new = new if new.name else replace(new, name=stem)
-        else:
-            new = GridSpec.from_text(text, **{k: getattr(spec, k) for k in PARAMS}, name=stem)
+        new = GridSpec.from_upload(f.name, f.getvalue(), **{k: getattr(spec, k) for k in PARAMS})
     except GridError as e:
         _fail("upload", GridError(f"could not use {f.name!r}: {e}"))
         return

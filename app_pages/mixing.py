@@ -186,10 +186,7 @@ if setups:
             log_y=True,
         )
         st.plotly_chart(fig, key="bias_rew")
-    needed = {}
-    for name, _lab, _f, occ, _ in setups:
-        ok = np.flatnonzero(occ[1] <= tol)
-        needed[name] = int(occ[0][ok[0]]) if len(ok) else None
+    needed = {name: mx.rollout_length_for(occ[0], occ[1], tol) for name, _lab, _f, occ, _ in setups}
     lines = []
     for name, _lab, f, _occ, _ in setups:
         n = needed[name]

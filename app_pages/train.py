@@ -1,6 +1,5 @@
 """Train & compare: MAC and vanilla actor-critic side by side, live, with the exact truth beside them."""
 
-import numpy as np
 import streamlit as st
 
 from mac_core import exact, figures, gridviz
@@ -149,9 +148,7 @@ with right:
             return
         table = tr.table()
         st.plotly_chart(figures.metrics_panel(table), width="stretch", key="chart_metrics", config=live)
-        counts = {
-            m: np.sum([r.state.rollout_counts for r in tr.runs if r.method == m], axis=0) for m in tr.config.methods
-        }
+        counts = {m: tr.rollout_counts(m) for m in tr.config.methods}
         st.plotly_chart(figures.rollout_histogram(counts), width="stretch", key="chart_rollouts", config=live)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching

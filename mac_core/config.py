@@ -93,6 +93,10 @@ class TrainConfig:
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
         _integer("record_points", self.record_points, 20, 5_000)
         _integer("tau_points", self.tau_points, 0, self.record_points)
+        if self.optimizer == "adagrad" and self.schedule == "theory":
+            raise ConfigError(
+                "optimizer: 'adagrad' with the 'theory' schedule would normalise the actor step twice; use one"
+            )
         if self.features == "coords" and self.grid_spec() is None:
             raise ConfigError("features: 'coords' needs a grid map")
 

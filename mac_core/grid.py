@@ -121,6 +121,22 @@ class GridSpec:
                 raise GridError(f"{k} must be a number, got {params[k]!r}")
         return cls.from_text("\n".join(rows), **params)
 
+    @classmethod
+    def from_upload(cls, filename: str, data: bytes, **params) -> GridSpec:
+        """A grid from an uploaded file: JSON (by extension or a leading "{") or a text map; `params`
+        (slip, rewards, ...) apply to a text map. Too big, not UTF-8, or invalid: a clear GridError."""
+        if len(data) > 200_000:
+            raise GridError(f"the file is {len(data) // 1000} kB; a {MAX_SIZE}×{MAX_SIZE} map is under 2 kB")
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            raise GridError("the file is not UTF-8 text; upload a .txt map or a .json grid") from None
+        stem = filename.rsplit(".", 1)[0] or "uploaded"
+        if filename.lower().endswith(".json") or text.lstrip().startswith("{"):
+            spec = cls.from_json(text)
+            return spec if spec.name else replace(spec, name=stem)
+        return cls.from_text(text, **{**params, "name": stem})
+
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1)
 

@@ -179,13 +179,13 @@ def occupancy_bias(mdp: TabularMDP, pi: np.ndarray, n_max: int) -> tuple[np.ndar
     return np.array(ns), np.array(out)
 
 
-def rollout_length_for(bias: np.ndarray, tol: float) -> int | None:
-    """The smallest N from which the bias stays below `tol` (1-based, as `rollout_bias` counts), or None."""
+def rollout_length_for(ns: np.ndarray, bias: np.ndarray, tol: float) -> int | None:
+    """The smallest listed N from which the bias stays at or below `tol` (None if it never does)."""
     above = np.flatnonzero(np.asarray(bias) > tol)
     if len(above) == 0:
-        return 1
-    last = int(above[-1]) + 1  # 0-based index of the first N after the last violation
-    return last + 1 if last < len(bias) else None
+        return int(ns[0])
+    first_ok = int(above[-1]) + 1
+    return int(ns[first_ok]) if first_ok < len(ns) else None
 
 
 # -- facts shown on the grid builder ----------------------------------------------------------------------

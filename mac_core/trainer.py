@@ -231,6 +231,10 @@ class Trainer:
                 rec[k].append(v)
 
     # -- reading -------------------------------------------------------------------------------
+    def rollout_counts(self, method: str) -> np.ndarray:
+        """How many updates used each rollout length N (index N), over the seeds of `method`."""
+        return np.sum([r.state.rollout_counts for r in self.runs if r.method == method], axis=0)
+
     def table(self) -> dict[str, np.ndarray]:
         """All records as equal-length arrays: method, seed and the COLUMNS."""
         with self.lock:

@@ -37,6 +37,7 @@ def test_defaults_are_valid_and_documented():
         (dict(map="no-such-preset"), "map"),
         (dict(map="S#G"), "map"),
         (dict(vanilla_rollout=-1), "vanilla_rollout"),
+        (dict(optimizer="adagrad", schedule="theory"), "optimizer"),
     ],
 )
 def test_invalid_values_name_the_field(changes, field):

@@ -345,3 +345,15 @@ def test_shortest_paths(name, path):
 def test_non_text_name_is_a_clear_error(name):
     with pytest.raises(GridError, match="name must be text"):
         GridSpec.from_json(json.dumps({"rows": ["SG"], "name": name}))
+
+
+def test_from_upload_reads_text_and_json_and_refuses_garbage():
+    spec = GridSpec.from_upload("my.txt", b"S.\n.G\n", slip=0.2)
+    assert spec.rows == ("S.", ".G") and spec.slip == 0.2 and spec.name == "my"
+    assert GridSpec.from_upload("x.json", PRESETS["maze"].to_json().encode()) == PRESETS["maze"]
+    with pytest.raises(GridError, match="not UTF-8"):
+        GridSpec.from_upload("a.txt", b"\xff\xfe\x00S")
+    with pytest.raises(GridError, match="kB"):
+        GridSpec.from_upload("a.txt", b"." * 300_000)
+    with pytest.raises(GridError, match="not valid JSON"):
+        GridSpec.from_upload("a.json", b"{nope")

@@ -148,8 +148,10 @@ def test_slower_mixing_grid_needs_longer_rollouts():
         ns, b = mx.occupancy_bias(mdp, exact.uniform_policy(mdp), 8192)
         need.append(ns[np.argmax(b <= 0.05)])
     assert need[1] > 4 * need[0]
-    assert mx.rollout_length_for(np.array([0.5, 0.2, 0.04, 0.06, 0.01]), 0.05) == 5
-    assert mx.rollout_length_for(np.array([0.5, 0.2]), 0.05) is None
+    ns = np.array([1, 2, 4, 8, 16])
+    assert mx.rollout_length_for(ns, np.array([0.5, 0.2, 0.04, 0.06, 0.01]), 0.05) == 16
+    assert mx.rollout_length_for(ns[:2], np.array([0.5, 0.2]), 0.05) is None
+    assert mx.rollout_length_for(ns[:2], np.array([0.01, 0.02]), 0.05) == 1
 
 
 def test_slip_speeds_up_a_sharp_policy_and_leaves_uniform_alone():
