@@ -77,6 +77,11 @@ def _write(results, out: str, name: str, title: str) -> None:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # its own options (see `python -m mac_core bench --help`)
+        from .bench import main as bench_main
+
+        return bench_main(argv[1:]) or 0
     parser = argparse.ArgumentParser(prog="python -m mac_core", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -91,14 +96,9 @@ def main(argv=None) -> int:
     p_rep.add_argument("--budget", type=int, default=None, help="override the samples per run (for a quick look)")
     p_rep.add_argument("--seeds", type=int, nargs="+", default=None, help="override the seeds (default 0 1 2 3 4)")
 
-    p_bench = sub.add_parser("bench", help="print speed figures of the kernels and the exact diagnostics")
-    p_bench.add_argument("rest", nargs=argparse.REMAINDER, help="options passed to the benchmark")
+    sub.add_parser("bench", help="print speed figures of the kernels, the trainer and the exact diagnostics")
 
     args = parser.parse_args(argv)
-    if args.command == "bench":
-        from .bench import main as bench_main
-
-        return bench_main(args.rest) or 0
 
     from .trainer import train
 

@@ -108,6 +108,7 @@ def run(samples: int = 20_000_000, reference_samples: int = 100_000, compile_: b
             f"  {method:8s} reference {ref / 1e3:8.1f} k samples/s | fast {k_only / 1e6:6.2f} M samples/s kernel, "
             f"{total / 1e6:6.2f} M/s with uniforms ({1e9 / total:5.1f} ns/sample) | speed-up ×{total / ref:,.0f}"
         )
+    res.update(_time_trainer(out))
     big = TabularMDP.from_grid(empty_grid(30))
     theta = np.zeros((big.n_states, big.n_actions))
     pi = exact.softmax(theta)
@@ -118,7 +119,33 @@ def run(samples: int = 20_000_000, reference_samples: int = 100_000, compile_: b
     out(f"  exact on 30×30 open grid (S = {big.n_states}), uniform policy, best of 3:")
     out(f"    J, ∇J (diagnose)  {t_diag * 1e3:8.1f} ms")
     out(f"    τ_mix(1/4) = {tau[0]}  {t_mix * 1e3:8.1f} ms")
+    J_s = _best_of(lambda: exact.average_reward(big, pi))
+    g_s = _best_of(lambda: exact.policy_gradient(big, theta))
+    star_s = _best_of(lambda: exact.optimal_average_reward(big))
+    res.update(J_30x30_s=J_s, grad_30x30_s=g_s, jstar_30x30_s=star_s)
+    out(f"    J alone {J_s * 1e3:.1f} ms, ∇J alone {g_s * 1e3:.1f} ms, J* (RVI) {star_s * 1e3:.1f} ms")
     return res
+
+
+def _time_trainer(out) -> dict:
+    """The whole Trainer (kernel + exact metrics recorded 500 times per run) on the paper's fig1b setting."""
+    from .config import TrainConfig
+    from .trainer import Trainer
+
+    cfg = TrainConfig(map="paper-10x10", budget=2_000_000)
+    Trainer(cfg.replace(budget=1_000, seeds=(0,))).advance(1_000)  # compile outside the timing
+    out_ = {}
+    for threads in (1, 2):
+        tr = Trainer(cfg)
+        t0 = time.perf_counter()
+        tr.advance(cfg.budget, workers=threads)
+        rate = tr.samples() / (time.perf_counter() - t0)
+        out_[f"trainer_{threads}_threads"] = rate
+        out(
+            f"  Trainer, 2 methods × 5 seeds × 2M samples, 500 records/run, {threads} thread(s): "
+            f"{rate / 1e6:5.2f} M samples/s in total"
+        )
+    return out_
 
 
 def main(argv=None) -> int:
