@@ -182,9 +182,9 @@ with right:
 
     tr = tu.trainer()
     if tr is not None:
-        results = tr.results()
         d1, d2 = st.columns(2)
-        d1.download_button("Download results (CSV)", results.csv_text(), "mac_lab_results.csv", "text/csv",
+        # the CSV is made when the button is clicked, so it holds every point recorded so far
+        d1.download_button("Download results (CSV)", lambda tr=tr: tr.results().csv_text(), "mac_lab_results.csv", "text/csv",
                            help="Every recorded point of every run.", key="dl_csv")  # fmt: skip
         d2.download_button("Download config (JSON)", tr.config.to_json(), "mac_lab_config.json", "application/json",
                            help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip
