@@ -275,6 +275,15 @@ def sample_estimates(
     return {"grad": grad, "reward": reward, "N": N.astype(np.int64), "J": J.astype(np.int64)}
 
 
+def start_law(mdp: TabularMDP, pi: np.ndarray, start) -> np.ndarray:
+    """The law of the first state of a rollout: d_π for "stationary", else a point mass on state `start`."""
+    if isinstance(start, str):
+        return exact.stationary_distribution(mdp, pi)
+    mu = np.zeros(mdp.n_states)
+    mu[int(start)] = 1.0
+    return mu
+
+
 def level_means_of_reward(mdp: TabularMDP, theta: np.ndarray, t_max: int, start) -> np.ndarray:
     """Exact E[l^j] of the reward estimate, j = 0..j_max, for a rollout from `start` (int or "stationary").
 
@@ -282,11 +291,7 @@ def level_means_of_reward(mdp: TabularMDP, theta: np.ndarray, t_max: int, start)
     """
     pi = exact.softmax(theta)
     P_pi, r_pi = exact.policy_chain(mdp, pi)
-    if isinstance(start, str):
-        mu = exact.stationary_distribution(mdp, pi)
-    else:
-        mu = np.zeros(mdp.n_states)
-        mu[int(start)] = 1.0
+    mu = start_law(mdp, pi, start)
     n_max = max_rollout(t_max)
     er = np.empty(n_max)
     for i in range(n_max):

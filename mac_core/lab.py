@@ -108,11 +108,7 @@ def exact_reward_means(mdp: TabularMDP, theta: np.ndarray, t_max: int, start) ->
     n_fix = estimators.default_vanilla_rollout(t_max)
     pi = exact.softmax(theta)
     P_pi, r_pi = exact.policy_chain(mdp, pi)
-    if isinstance(start, str):
-        mu = exact.stationary_distribution(mdp, pi)
-    else:
-        mu = np.zeros(mdp.n_states)
-        mu[int(start)] = 1.0
+    mu = estimators.start_law(mdp, pi, start)
     fixed = 0.0
     for _ in range(n_fix):
         fixed += mu @ r_pi / n_fix

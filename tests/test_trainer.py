@@ -146,3 +146,23 @@ def test_throttled_worker_records_every_iteration():
     n_iter = tr.runs[0].state.t
     assert 2 <= n_iter <= 30
     assert len(tr.runs[0].records["J"]) == 1 + n_iter
+
+
+def test_one_seed_of_mac_learns_the_paper_10x10():
+    """paper-10x10, lr 0.005, T_max 16, constant SGD, reference-code levels, seed 0: >= 0.9 J* by 20M
+    samples (measured: 0.9 J* first reached at 13-14M samples for seeds 0 and 1; 0.45 J* at 7M)."""
+    cfg = TrainConfig(
+        map="paper-10x10",
+        method="mac",
+        mlmc_variant="reference-code",
+        t_max=16,
+        lr_actor=0.005,
+        lr_critic=0.005,
+        lr_reward=0.005,
+        seeds=(0,),
+        budget=20_000_000,
+        record_points=20,
+        tau_points=0,
+    )
+    res = train(cfg)
+    assert res.final("mac")[0] >= 0.9 * res.j_star

@@ -50,3 +50,16 @@ def screenshot(page, path, width: int = 1400) -> None:
     page.wait_for_timeout(600)  # charts re-lay out to the new size
     page.screenshot(path=str(path))
     page.set_viewport_size(old)
+
+
+def canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
+    """Screen coordinates of a point (row, col) of the builder's grid chart, from plotly's own axes
+    (polled: right after a rerun the chart may still be re-creating its plot)."""
+    js = """(rc) => {
+        const gd = document.querySelector('.stPlotlyChart .js-plotly-plot');
+        const fl = gd && gd._fullLayout;
+        if (!fl || !fl.xaxis || !fl.yaxis || !fl.xaxis.l2p || fl.xaxis._offset === undefined) return null;
+        const box = gd.getBoundingClientRect();
+        return [box.left + fl.xaxis._offset + fl.xaxis.l2p(rc[1]), box.top + fl.yaxis._offset + fl.yaxis.l2p(rc[0])];
+    }"""
+    return tuple(page.wait_for_function(js, arg=[row, col], timeout=30_000).json_value())

@@ -5,26 +5,11 @@ from __future__ import annotations
 import json
 
 import pytest
-from st_browser import assert_no_exception, goto_page, screenshot, wait_idle
+from st_browser import assert_no_exception, canvas_cell_xy, goto_page, screenshot, wait_idle
 
 pytestmark = pytest.mark.browser
 
 PAGES = ["Home", "Grid builder", "Train & compare", "MLMC estimator lab", "Mixing explorer", "Paper & theory"]
-
-
-def _canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
-    """Screen coordinates of a point (row, col) of the builder's grid chart, from plotly's own axes."""
-    chart = page.locator(".stPlotlyChart").first
-    return tuple(
-        chart.evaluate(
-            """(el, rc) => {
-                const gd = el.querySelector('.js-plotly-plot');
-                const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis, box = gd.getBoundingClientRect();
-                return [box.left + xa._offset + xa.l2p(rc[1]), box.top + ya._offset + ya.l2p(rc[0])];
-            }""",
-            [row, col],
-        )
-    )
 
 
 def _map_text(page) -> str:
@@ -40,7 +25,7 @@ def test_click_paints_a_cell(page, app_url, artifacts):
     assert before[3][4] == "."
     screenshot(page, artifacts / "builder-before.png")
 
-    x, y = _canvas_cell_xy(page, 3, 4)
+    x, y = canvas_cell_xy(page, 3, 4)
     page.mouse.click(x, y)
     page.wait_for_function(
         "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[3][4] === '#'",
@@ -55,7 +40,7 @@ def test_click_paints_a_cell(page, app_url, artifacts):
     # a different brush and a click near the corner of another cell: the start moves there
     page.locator('[data-testid="stRadio"] label', has_text="start (S)").click()
     wait_idle(page)
-    x, y = _canvas_cell_xy(page, 5.3, 6.3)
+    x, y = canvas_cell_xy(page, 5.3, 6.3)
     page.mouse.click(x, y)
     page.wait_for_function(
         "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[5][6] === 'S'",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from st_browser import assert_no_exception, goto_page, screenshot, wait_idle
+from st_browser import assert_no_exception, canvas_cell_xy, goto_page, screenshot, wait_idle
 
 pytestmark = pytest.mark.browser
 
@@ -117,25 +117,12 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     page.screenshot(path=str(artifacts / "train-reset.png"))
 
 
-def _canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
-    """Screen coordinates of a point (row, col) of the builder's grid chart, from plotly's own axes
-    (polled: right after a rerun the chart may still be re-creating its plot)."""
-    js = """(rc) => {
-        const gd = document.querySelector('.stPlotlyChart .js-plotly-plot');
-        const fl = gd && gd._fullLayout;
-        if (!fl || !fl.xaxis || !fl.yaxis || !fl.xaxis.l2p || fl.xaxis._offset === undefined) return null;
-        const box = gd.getBoundingClientRect();
-        return [box.left + fl.xaxis._offset + fl.xaxis.l2p(rc[1]), box.top + fl.yaxis._offset + fl.yaxis.l2p(rc[0])];
-    }"""
-    return tuple(page.wait_for_function(js, arg=[row, col], timeout=30_000).json_value())
-
-
 def test_painted_grid_reaches_the_train_page(page, app_url, artifacts):
     page.goto(app_url)
     wait_idle(page)
     goto_page(page, "Grid builder")
     page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
-    x, y = _canvas_cell_xy(page, 3, 4)
+    x, y = canvas_cell_xy(page, 3, 4)
     page.mouse.click(x, y)
     page.wait_for_function(
         "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[3][4] === '#'",
