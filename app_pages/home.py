@@ -2,6 +2,9 @@
 
 import streamlit as st
 
+from ui.state import warm_up_kernels
+
+warm_up_kernels()  # compiles the training code in the background while this page is read
 st.title("MAC Lab")
 st.markdown(
     """

@@ -343,6 +343,13 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def warmup() -> None:
+    """Compile (or load from numba's cache) the kernel and the recorded metrics with the types a real run
+    uses: about 14 s the first time on a fresh machine, 0.4 s once cached."""
+    tr = Trainer(TrainConfig(map="paper-6x6", seeds=(0,), budget=1_000, record_points=20, tau_points=1))
+    tr.advance(1_000)
+
+
 def train(config: TrainConfig, progress=None) -> Results:
     """Run an experiment to its budget. `progress(fraction)` is called now and then."""
     trainer = Trainer(config)
@@ -391,7 +398,7 @@ class Worker:
     def running(self) -> bool:
         return self._thread.is_alive()
 
-    def stop(self, timeout: float | None = 2.0) -> None:
+    def stop(self, timeout: float | None = None) -> None:
         """Ask the thread to stop and wait for it (at most `timeout` seconds; None: until it has)."""
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:

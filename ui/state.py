@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import replace
 
 import streamlit as st
 
 from mac_core import PRESETS, GridSpec
+from mac_core.trainer import warmup
 
 DEFAULT_PRESET = "paper-10x10"
 
@@ -23,3 +25,12 @@ def set_grid(spec: GridSpec) -> None:
     if spec.name in PRESETS and PRESETS[spec.name] != spec:
         spec = replace(spec, name="")
     st.session_state["grid_spec"] = spec
+
+
+@st.cache_resource(show_spinner=False)
+def warm_up_kernels() -> threading.Thread:
+    """Once per server process: compile the numba code in the background while the first visitor reads,
+    so the first Train does not wait for it (≈ 14 s on a fresh machine)."""
+    thread = threading.Thread(target=warmup, name="mac-lab-warmup", daemon=True)
+    thread.start()
+    return thread
