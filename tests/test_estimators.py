@@ -187,7 +187,7 @@ def test_gradient_estimates_are_unbiased_from_stationarity():
         J = exact.average_reward(mdp, exact.softmax(theta))
         r = out["reward"]
         assert abs(r.mean() - J) < Z * r.std(ddof=1) / math.sqrt(n)
-        assert abs(np.linalg.norm(grad)) > 10 * np.sqrt((se**2).sum()) / math.sqrt(grad.size)  # signal, not noise
+        assert np.linalg.norm(grad) > 3 * np.sqrt((se**2).sum())  # the test has power: signal above the noise
 
 
 def test_sample_estimates_shapes_and_lengths():
