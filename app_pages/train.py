@@ -141,9 +141,9 @@ with right:
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
 
-    @st.fragment(run_every=1.0 if running else None)
+    @st.fragment(run_every=2.0 if running else None)
     def live_details():
-        """The other exact metrics, redrawn once a second."""
+        """The other exact metrics, redrawn every 2 s (the browser redraws the main chart first)."""
         tr = tu.trainer()
         if tr is None:
             return

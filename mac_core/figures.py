@@ -28,7 +28,7 @@ def t_quantile(df: int) -> float:
     return _T975.get(df, 1.96)
 
 
-def seed_band(table: dict, method: str, metric: str, points: int = 200):
+def seed_band(table: dict, method: str, metric: str, points: int = 120):
     """(x, mean, low, high, n) of `metric` over the seeds of `method`, on a common grid of samples.
 
     Each seed is interpolated linearly between its records; a seed counts only up to its last record
