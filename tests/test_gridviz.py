@@ -91,7 +91,7 @@ def test_greedy_policy_reproduces_design_sanity_numbers():
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
     assert mx.beta_sweep(mdp, [0])[0].tau == 64
     assert mx.beta_sweep(mdp, [4])[0].tau == 128
-    assert abs(mx.beta_sweep(mdp, [6])[0].tau - 847) <= 1
+    assert mx.beta_sweep(mdp, [6])[0].tau == 846  # DESIGN says 847; float64 powering: TV(846) = 0.249934
     # and on this grid the greedy action is the one RVI finds optimal
     _, opt = exact.optimal_average_reward(mdp)
     greedy = mx.greedy_actions(mdp)

@@ -63,3 +63,15 @@ def canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
         return [box.left + fl.xaxis._offset + fl.xaxis.l2p(rc[1]), box.top + fl.yaxis._offset + fl.yaxis.l2p(rc[0])];
     }"""
     return tuple(page.wait_for_function(js, arg=[row, col], timeout=30_000).json_value())
+
+
+def paint_cell(page, row: int, col: int, char: str = "#") -> None:
+    """Click cell (row, col) of the builder's grid and wait until the map text shows `char` there."""
+    x, y = canvas_cell_xy(page, row, col)
+    page.mouse.click(x, y)
+    page.wait_for_function(
+        "(a) => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[a[0]][a[1]] === a[2]",
+        arg=[row, col, char],
+        timeout=15_000,
+    )
+    wait_idle(page)

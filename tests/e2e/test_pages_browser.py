@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from st_browser import assert_no_exception, canvas_cell_xy, goto_page, screenshot, wait_idle
+from st_browser import assert_no_exception, canvas_cell_xy, goto_page, paint_cell, screenshot, wait_idle
 
 pytestmark = pytest.mark.browser
 
@@ -25,13 +25,7 @@ def test_click_paints_a_cell(page, app_url, artifacts):
     assert before[3][4] == "."
     screenshot(page, artifacts / "builder-before.png")
 
-    x, y = canvas_cell_xy(page, 3, 4)
-    page.mouse.click(x, y)
-    page.wait_for_function(
-        "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[3][4] === '#'",
-        timeout=15_000,
-    )
-    wait_idle(page)
+    paint_cell(page, 3, 4)
     after = _map_text(page).splitlines()
     assert after[3][4] == "#"
     assert sum(row.count("#") for row in after) == 1

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from st_browser import assert_no_exception, canvas_cell_xy, goto_page, screenshot, wait_idle
+from st_browser import assert_no_exception, goto_page, paint_cell, screenshot, wait_idle
 
 pytestmark = pytest.mark.browser
 
@@ -122,13 +122,7 @@ def test_painted_grid_reaches_the_train_page(page, app_url, artifacts):
     wait_idle(page)
     goto_page(page, "Grid builder")
     page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
-    x, y = canvas_cell_xy(page, 3, 4)
-    page.mouse.click(x, y)
-    page.wait_for_function(
-        "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[3][4] === '#'",
-        timeout=15_000,
-    )
-    wait_idle(page)
+    paint_cell(page, 3, 4)
 
     goto_page(page, "Train & compare")
     page.locator("h1", has_text="Train & compare").wait_for()
