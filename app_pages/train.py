@@ -5,8 +5,10 @@ import streamlit as st
 from mac_core import exact, figures, gridviz
 from mac_core.config import TrainConfig
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
+from mac_core.trainer import record_schedule
 from ui import state
 from ui import training as tu
+from ui import widgets as W
 
 H = TrainConfig.help
 LR_GRID = [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0]
@@ -56,6 +58,12 @@ with left:
     st.number_input("Seeds", 1, 10, key="seeds", help=H("seeds"))
     st.number_input("Sample budget per run", 1_000, 1_000_000_000, step=100_000, key="budget", help=H("budget"))
     st.number_input("Record points", 20, 5_000, step=50, key="record_points", help=H("record_points"))
+    n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
+    if n_states > 200:
+        points, _ = record_schedule(D.replace(record_points=int(st.session_state["record_points"])), n_states)
+        st.caption(
+            f"{n_states} states: the exact metrics are recorded {points} times per run (each record costs more)."
+        )
     st.select_slider(
         "Speed",
         tu.SPEEDS,

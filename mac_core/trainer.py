@@ -64,6 +64,17 @@ class Run:
     records: dict = field(default_factory=lambda: {c: [] for c in COLUMNS})
 
 
+def record_schedule(config: TrainConfig, n_states: int) -> tuple[int, int]:
+    """(record points, τ_mix points) per run: as configured up to 200 states; beyond, scaled down by
+    (200/S)² (to at least 40 and 5), since the exact metrics cost grows like S³ (78 ms a record on a
+    30×30 grid against 0.2 ms on 10×10) and would otherwise take longer than the training itself."""
+    if n_states <= 200:
+        return config.record_points, config.tau_points
+    scale = (200 / n_states) ** 2
+    points = min(config.record_points, max(40, round(config.record_points * scale)))
+    return points, min(config.tau_points, points, max(5, round(config.tau_points * scale)))
+
+
 def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
     """The per-method learner settings of an experiment."""
     n_vanilla = config.vanilla_rollout or default_vanilla_rollout(config.t_max, config.mlmc_variant)
@@ -91,6 +102,7 @@ class Trainer:
         self.phi = features(self.mdp, config.features)
         self.tables = outcome_tables(self.mdp)
         self.j_star, self.optimal_policy = exact.optimal_average_reward(self.mdp)
+        self.record_points, self.tau_points = record_schedule(config, int(self.mdp.reachable.sum()))
         self.lock = threading.Lock()
         self.elapsed = 0.0
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
@@ -161,7 +173,7 @@ class Trainer:
         self.elapsed += time.perf_counter() - t0
 
     def _threshold(self, i: int) -> int:
-        return round(i * self.budget / self.config.record_points)
+        return round(i * self.budget / self.record_points)
 
     def _advance_run(self, run: Run, target: int, should_stop) -> None:
         target = min(target, self.budget)
@@ -206,7 +218,7 @@ class Trainer:
     def _record(self, run: Run, force_tau: bool) -> None:
         st = run.state
         rec = run.records
-        every = max(1, self.config.record_points // self.config.tau_points) if self.config.tau_points else 0
+        every = max(1, self.record_points // self.tau_points) if self.tau_points else 0
         with_tau = force_tau or bool(every and run.next_record % every == 0)
         J, grad_norm, crit, tau = record_metrics(self.mdp, st.theta, self.phi, st.omega, with_tau, TAU_CAP)
         if tau is None:

@@ -166,3 +166,16 @@ def test_one_seed_of_mac_learns_the_paper_10x10():
     )
     res = train(cfg)
     assert res.final("mac")[0] >= 0.9 * res.j_star
+
+
+def test_big_grids_record_fewer_points():
+    from mac_core.grid import empty_grid
+    from mac_core.trainer import record_schedule
+
+    cfg = TrainConfig(record_points=500, tau_points=40)
+    assert record_schedule(cfg, 100) == (500, 40)
+    assert record_schedule(cfg, 900) == (40, 5)
+    tr = Trainer(TrainConfig(map=empty_grid(20), method="mac", seeds=(0,), budget=40_000, record_points=500))
+    tr.advance(40_000)
+    assert tr.record_points == 126  # 500 × (200 / 399)²
+    assert len(tr.runs[0].records["J"]) == tr.record_points + 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import replace
 
 import streamlit as st
@@ -31,6 +32,11 @@ def set_grid(spec: GridSpec) -> None:
 def warm_up_kernels() -> threading.Thread:
     """Once per server process: compile the numba code in the background while the first visitor reads,
     so the first Train does not wait for it (≈ 14 s on a fresh machine)."""
-    thread = threading.Thread(target=warmup, name="mac-lab-warmup", daemon=True)
+
+    def compile_after_first_render():
+        time.sleep(2.0)  # let the first page reach the browser before compiling competes with it
+        warmup()
+
+    thread = threading.Thread(target=compile_after_first_render, name="mac-lab-warmup", daemon=True)
     thread.start()
     return thread
