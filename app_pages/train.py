@@ -60,7 +60,7 @@ with left:
     st.number_input("Record points", 20, 5_000, step=50, key="record_points", help=H("record_points"))
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
-        points, _ = record_schedule(D.replace(record_points=int(st.session_state["record_points"])), n_states)
+        points, _ = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
         st.caption(
             f"{n_states} states: the exact metrics are recorded {points} times per run (each record costs more)."
         )

@@ -64,15 +64,15 @@ class Run:
     records: dict = field(default_factory=lambda: {c: [] for c in COLUMNS})
 
 
-def record_schedule(config: TrainConfig, n_states: int) -> tuple[int, int]:
+def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple[int, int]:
     """(record points, τ_mix points) per run: as configured up to 200 states; beyond, scaled down by
     (200/S)² (to at least 40 and 5), since the exact metrics cost grows like S³ (78 ms a record on a
     30×30 grid against 0.2 ms on 10×10) and would otherwise take longer than the training itself."""
     if n_states <= 200:
-        return config.record_points, config.tau_points
+        return record_points, tau_points
     scale = (200 / n_states) ** 2
-    points = min(config.record_points, max(40, round(config.record_points * scale)))
-    return points, min(config.tau_points, points, max(5, round(config.tau_points * scale)))
+    points = min(record_points, max(40, round(record_points * scale)))
+    return points, min(tau_points, points, max(5, round(tau_points * scale)))
 
 
 def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
@@ -102,7 +102,9 @@ class Trainer:
         self.phi = features(self.mdp, config.features)
         self.tables = outcome_tables(self.mdp)
         self.j_star, self.optimal_policy = exact.optimal_average_reward(self.mdp)
-        self.record_points, self.tau_points = record_schedule(config, int(self.mdp.reachable.sum()))
+        self.record_points, self.tau_points = record_schedule(
+            config.record_points, config.tau_points, int(self.mdp.reachable.sum())
+        )
         self.lock = threading.Lock()
         self.elapsed = 0.0
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]

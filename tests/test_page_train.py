@@ -118,3 +118,15 @@ def test_the_url_the_page_writes_opens_the_same_experiment():
     back, back_spec, notice = config_from_query(config_to_query(cfg, spec))
     assert notice == "" and back_spec == spec
     assert back.replace(map=spec) == cfg
+
+
+def test_big_grid_with_few_record_points_says_how_many_are_recorded(app_path):
+    from mac_core.grid import empty_grid
+
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.run()
+    at.session_state["grid_spec"] = empty_grid(20)
+    at.switch_page("app_pages/train.py").run()
+    at.number_input(key="record_points").set_value(20).run()
+    assert not at.exception, at.exception
+    assert any("399 states" in c.value and "20 times per run" in c.value for c in at.caption)

@@ -172,9 +172,9 @@ def test_big_grids_record_fewer_points():
     from mac_core.grid import empty_grid
     from mac_core.trainer import record_schedule
 
-    cfg = TrainConfig(record_points=500, tau_points=40)
-    assert record_schedule(cfg, 100) == (500, 40)
-    assert record_schedule(cfg, 900) == (40, 5)
+    assert record_schedule(500, 40, 100) == (500, 40)
+    assert record_schedule(500, 40, 900) == (40, 5)
+    assert record_schedule(20, 20, 900) == (20, 5)
     tr = Trainer(TrainConfig(map=empty_grid(20), method="mac", seeds=(0,), budget=40_000, record_points=500))
     tr.advance(40_000)
     assert tr.record_points == 126  # 500 × (200 / 399)²
