@@ -56,7 +56,11 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="session")
 def app_url():
-    """Start the app on a free port, wait for /_stcore/health, yield its URL, stop it."""
+    """Start the app on a free port, wait for /_stcore/health, yield its URL, stop it.
+
+    numba's cache is filled first (in a subprocess): on a fresh machine the app's own background compile
+    would otherwise hold the server's GIL for ~15 s in the middle of the first tests."""
+    subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
     port = _free_port()
     ARTIFACTS.mkdir(exist_ok=True)
     log = open(ARTIFACTS / "streamlit.log", "w")  # noqa: SIM115 - closed when the server stops

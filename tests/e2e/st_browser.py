@@ -72,6 +72,6 @@ def paint_cell(page, row: int, col: int, char: str = "#") -> None:
     page.wait_for_function(
         "(a) => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[a[0]][a[1]] === a[2]",
         arg=[row, col, char],
-        timeout=15_000,
+        timeout=30_000,
     )
     wait_idle(page)
