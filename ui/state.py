@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import threading
-import time
+import pathlib
+import subprocess
+import sys
 from dataclasses import replace
 
 import streamlit as st
 
 from mac_core import PRESETS, GridSpec
-from mac_core.trainer import warmup
 
 DEFAULT_PRESET = "paper-10x10"
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def current_grid() -> GridSpec:
@@ -29,14 +30,13 @@ def set_grid(spec: GridSpec) -> None:
 
 
 @st.cache_resource(show_spinner=False)
-def warm_up_kernels() -> threading.Thread:
-    """Once per server process: compile the numba code in the background while the first visitor reads,
-    so the first Train does not wait for it (≈ 14 s on a fresh machine)."""
-
-    def compile_after_first_render():
-        time.sleep(2.0)  # let the first page reach the browser before compiling competes with it
-        warmup()
-
-    thread = threading.Thread(target=compile_after_first_render, name="mac-lab-warmup", daemon=True)
-    thread.start()
-    return thread
+def warm_up_kernels() -> subprocess.Popen:
+    """Once per server process: fill numba's on-disk cache in a separate process, so the first Train
+    loads the compiled code (0.4 s) instead of compiling it (≈ 14 s on a fresh machine), and the
+    compiling never holds this server's GIL."""
+    return subprocess.Popen(
+        [sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
