@@ -182,7 +182,9 @@ with right:
                 fig = gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
             else:
                 path = list(s.last_path[: s.last_path_len]) if throttled else None
-                fig = gridviz.policy_figure(tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path)
+                fig = gridviz.policy_figure(
+                    tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path, path_name="last rollout"
+                )
             col.plotly_chart(fig, width="stretch", key=f"grid_{m}", config=live)
 
     live_progress()

@@ -246,7 +246,12 @@ def grid_figure(
 
 
 def policy_figure(
-    mdp: TabularMDP, pi: np.ndarray, title: str = "Policy π(a|s)", path: Sequence | None = None, height: int = 520
+    mdp: TabularMDP,
+    pi: np.ndarray,
+    title: str = "Policy π(a|s)",
+    path: Sequence | None = None,
+    height: int = 520,
+    path_name: str = "shortest path",
 ) -> go.Figure:
     """One arrow per move action in each state, its length and head ∝ π(a|s); `stay` is a dot ∝ π(stay|s).
 
@@ -315,7 +320,7 @@ def policy_figure(
         )
     )
     if path:
-        fig.add_trace(path_trace(_cells(path, mdp)))
+        fig.add_trace(path_trace(_cells(path, mdp), name=path_name))
     fig.update_layout(hoverdistance=-1)
     return _grid_layout(fig, n_r, n_c, title, height, legend=True)
 
