@@ -79,7 +79,6 @@ try:
         vanilla_rollout=int(ss["vanilla_rollout"]), lr_actor=float(ss["lr_actor"]), lr_critic=float(ss["lr_critic"]),
         lr_reward=float(ss["lr_reward"]), schedule=ss["schedule"], optimizer=ss["optimizer"], features=ss["features"],
         seeds=tuple(range(int(ss["seeds"]))), budget=int(ss["budget"]), record_points=int(ss["record_points"]),
-        tau_points=min(D.tau_points, int(ss["record_points"])),
     )  # fmt: skip
     config_error = ""
 except ValueError as e:

@@ -56,7 +56,7 @@ class TrainConfig:
     record_points: int = 500
     """How many times per run the exact metrics are recorded (20 to 5,000; fewer on grids over 200 states, where each record costs more)."""
     tau_points: int = 40
-    """How many of those record points also compute the mixing time τ_mix(θ_t) (the costly one; 0 to record_points)."""
+    """How many of those record points also compute the mixing time τ_mix(θ_t) (the costly one; 0 to 5,000, at most every record)."""
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(self.seeds) if not isinstance(self.seeds, int) else (self.seeds,))
@@ -92,7 +92,7 @@ class TrainConfig:
             raise ConfigError("seeds: must be distinct")
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
         _integer("record_points", self.record_points, 20, 5_000)
-        _integer("tau_points", self.tau_points, 0, self.record_points)
+        _integer("tau_points", self.tau_points, 0, 5_000)
         if self.optimizer == "adagrad" and self.schedule == "theory":
             raise ConfigError(
                 "optimizer: 'adagrad' with the 'theory' schedule would normalise the actor step twice; use one"

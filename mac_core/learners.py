@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .docs import field_docs
 from .estimators import (
     VARIANTS,
     check_t_max,
@@ -128,17 +129,7 @@ class LearnerConfig:
 
 def field_help(cls=LearnerConfig) -> dict[str, str]:
     """{field name: its docstring line} (for the UI's help texts and the CLI's --help)."""
-    import ast
-    import inspect
-    import textwrap
-
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    out = {}
-    for a, b in zip(body, body[1:], strict=False):
-        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
-            out[a.target.id] = str(b.value.value)
-    return out
+    return field_docs(cls)
 
 
 def max_rollout_length(cfg: LearnerConfig) -> int:

@@ -69,7 +69,7 @@ def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple
     (200/S)² (to at least 40 and 5), since the exact metrics cost grows like S³ (78 ms a record on a
     30×30 grid against 0.2 ms on 10×10) and would otherwise take longer than the training itself."""
     if n_states <= 200:
-        return record_points, tau_points
+        return record_points, min(tau_points, record_points)
     scale = (200 / n_states) ** 2
     points = min(record_points, max(40, round(record_points * scale)))
     return points, min(tau_points, points, max(5, round(tau_points * scale)))
@@ -101,12 +101,11 @@ class Trainer:
         self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
         self.phi = features(self.mdp, config.features)
         self.tables = outcome_tables(self.mdp)
-        self.j_star, self.optimal_policy = exact.optimal_average_reward(self.mdp)
+        self.j_star, _ = exact.optimal_average_reward(self.mdp)
         self.record_points, self.tau_points = record_schedule(
             config.record_points, config.tau_points, int(self.mdp.reachable.sum())
         )
         self.lock = threading.Lock()
-        self.elapsed = 0.0
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
         # every run starts from θ = 0, ω = 0, η = 0: the first record is the same for all, computed once
         self._record(self.runs[0], force_tau=True)
@@ -148,7 +147,6 @@ class Trainer:
     # -- advancing -----------------------------------------------------------------------------
     def advance(self, n_samples: int, should_stop=None, workers: int | None = None) -> None:
         """Move every unfinished run `n_samples` further (not past the budget), recording on the way."""
-        t0 = time.perf_counter()
         todo = [r for r in self.runs if not self.run_done(r)]
         workers = workers or min(len(todo), os.cpu_count() or 1)
         # runs are spread over the cores; multi-threaded BLAS inside the exact metrics would fight them
@@ -159,11 +157,9 @@ class Trainer:
             else:
                 with ThreadPoolExecutor(max_workers=workers) as pool:
                     list(pool.map(lambda r: self._advance_run(r, r.state.samples + n_samples, should_stop), todo))
-        self.elapsed += time.perf_counter() - t0
 
     def step(self) -> None:
         """One iteration of every unfinished run, recorded (for stepping through by hand)."""
-        t0 = time.perf_counter()
         for run in self.runs:
             if self.run_done(run):
                 continue
@@ -172,7 +168,6 @@ class Trainer:
                 self._record(run, force_tau=False)
                 while self._threshold(run.next_record) <= run.state.samples:
                     run.next_record += 1
-        self.elapsed += time.perf_counter() - t0
 
     def _threshold(self, i: int) -> int:
         return round(i * self.budget / self.record_points)

@@ -67,8 +67,6 @@ def config_from_query(query: dict[str, str]) -> tuple[TrainConfig | None, GridSp
                 changes[name] = kind(query[name])
         if "seeds" in query:
             changes["seeds"] = tuple(range(int(query["seeds"])))
-        record_points = changes.get("record_points", DEFAULTS.record_points)
-        changes["tau_points"] = min(DEFAULTS.tau_points, record_points) if isinstance(record_points, int) else 0
         cfg = DEFAULTS.replace(**changes, map=spec or DEFAULTS.map)
         return cfg, spec, ""
     except (ValueError, GridError, ConfigError) as e:
