@@ -24,8 +24,8 @@ if notice:
     st.warning(notice)
 
 spec = state.current_grid()
-for lr_key in ("lr_actor", "lr_critic", "lr_reward"):
-    if st.session_state[lr_key] not in LR_GRID:
+for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
+    if st.session_state[lr_key] not in LR_GRID and st.session_state[lr_key] != 0:
         LR_GRID = sorted({*LR_GRID, st.session_state[lr_key]})
 
 # -- controls -----------------------------------------------------------------------------------------
@@ -52,9 +52,14 @@ with left:
     st.select_slider("Actor step size α", LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
     st.select_slider("Critic step size β", LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
     st.select_slider("Reward-tracker step size γ", LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
+    st.select_slider("Vanilla's step size (all three)", [0.0, *LR_GRID], key="lr_vanilla", help=H("lr_vanilla"),
+                     format_func=lambda x: "same as MAC" if x == 0 else f"{x:g}")  # fmt: skip
     st.selectbox("Step-size schedule", ["constant", "theory"], key="schedule", help=H("schedule"))
-    st.selectbox("Optimiser", ["sgd", "adagrad"], key="optimizer", help=H("optimizer"))
+    st.selectbox("Optimiser", ["sgd", "adagrad", "adagrad-mac"], key="optimizer", help=H("optimizer"))
     st.selectbox("Critic features", ["tabular", "coords"], key="features", help=H("features"))
+    st.radio("Rollouts start", ["continue", "restart"], key="rollout_start", horizontal=True, help=H("rollout_start"),
+             format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
+    st.number_input("Episode length (0 = none)", 0, 1_000_000, step=50, key="episode_length", help=H("episode_length"))
     st.number_input("Seeds", 1, 10, key="seeds", help=H("seeds"))
     st.number_input("Sample budget per run", 1_000, 1_000_000_000, step=100_000, key="budget", help=H("budget"))
     st.number_input("Record points", 20, 5_000, step=50, key="record_points", help=H("record_points"))
@@ -78,6 +83,7 @@ try:
         map=spec, method=ss["method"], t_max=int(ss["t_max"]), mlmc_variant=ss["mlmc_variant"],
         vanilla_rollout=int(ss["vanilla_rollout"]), lr_actor=float(ss["lr_actor"]), lr_critic=float(ss["lr_critic"]),
         lr_reward=float(ss["lr_reward"]), schedule=ss["schedule"], optimizer=ss["optimizer"], features=ss["features"],
+        rollout_start=ss["rollout_start"], episode_length=int(ss["episode_length"]), lr_vanilla=float(ss["lr_vanilla"]),
         seeds=tuple(range(int(ss["seeds"]))), budget=int(ss["budget"]), record_points=int(ss["record_points"]),
     )  # fmt: skip
     config_error = ""

@@ -10,7 +10,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from .config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from .config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
 from .figures import LABELS, reproduce_figure, t_quantile
 
 
@@ -87,6 +87,12 @@ def main(argv=None) -> int:
 
     p_train = sub.add_parser("train", help="train MAC and/or vanilla AC; write CSV, config JSON and an HTML figure")
     _add_config_options(p_train, TrainConfig())
+    p_train.add_argument(
+        "--protocol",
+        choices=sorted(PROTOCOLS),
+        default=None,
+        help="apply a named protocol's settings first (see mac_core.config.PROTOCOLS); other options override it",
+    )
     p_train.add_argument("--out", default="out", help="output folder (default: out)")
     p_train.add_argument("--name", default="train", help="file name stem (default: train)")
 
@@ -104,7 +110,10 @@ def main(argv=None) -> int:
 
     try:
         if args.command == "train":
-            config = _config_from_args(args, TrainConfig())
+            base = TrainConfig()
+            if args.protocol:
+                base = protocol_config(base.replace(map=args.map or base.map), args.protocol)
+            config = _config_from_args(args, base)
             name, title = args.name, "MAC vs vanilla actor-critic"
         else:
             overrides = {}

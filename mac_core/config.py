@@ -13,7 +13,9 @@ from .grid import PRESETS, GridError, GridSpec
 METHODS = ("mac", "vanilla", "both")
 VARIANTS = ("paper", "reference-code")
 SCHEDULES = ("constant", "theory")
-OPTIMIZERS = ("sgd", "adagrad")
+OPTIMIZERS = ("sgd", "adagrad", "adagrad-mac")
+ROLLOUT_STARTS = ("continue", "restart")
+MAX_EPISODE = 1_000_000
 FEATURES = ("tabular", "coords")
 MAX_SEEDS = 10
 MAX_BUDGET = 1_000_000_000
@@ -43,10 +45,16 @@ class TrainConfig:
     """Critic step size β; in (0, 1000]."""
     lr_reward: float = 0.005
     """Average-reward tracker step size γ; in (0, 1000]."""
+    lr_vanilla: float = 0.0
+    """Vanilla AC's own step size for all three (α, β, γ), so each method can run at its own best; 0 = the same three as MAC; else in (0, 1000]."""
     schedule: str = "constant"
     """Step-size schedule: 'constant' (the paper's experiments) or 'theory' (polynomial decay, AdaGrad-normalised actor)."""
     optimizer: str = "sgd"
-    """'sgd' (the paper) or 'adagrad' (per-coordinate AdaGrad on actor and critic, what the authors' code used for MAC only)."""
+    """'sgd' (the paper), 'adagrad' (per-coordinate AdaGrad on actor and critic, both methods) or 'adagrad-mac' (AdaGrad for MAC, SGD for vanilla: what the authors' code ran)."""
+    rollout_start: str = "continue"
+    """Where each rollout starts: 'continue' (where the last one ended: the paper's continuing chain) or 'restart' (every rollout from the start cell S, as a simulator that can only be reset). A fixed N never sees a reward more than N steps from S under 'restart'; MLMC's random length can."""
+    episode_length: int = 0
+    """Episodes: 0 = none (the paper); L > 0: an episode ends at the goal or after L samples, each rollout is cut where its episode ends, and a timed-out episode restarts at S (the authors' code: 200); 0 to 1,000,000."""
     features: str = "tabular"
     """Critic features φ(s): 'tabular' (one-hot, exact up to a constant) or 'coords' (normalised row, column and bias: approximation error shows)."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
@@ -78,12 +86,12 @@ class TrainConfig:
         if self.t_max & (self.t_max - 1):
             raise ConfigError(f"t_max: must be a power of two (2, 4, 8, ..., 1024), got {self.t_max}")
         _integer("vanilla_rollout", self.vanilla_rollout, 0, 1024)
+        _choice("rollout_start", self.rollout_start, ROLLOUT_STARTS)
+        _integer("episode_length", self.episode_length, 0, MAX_EPISODE)
+        if self.lr_vanilla is False or self.lr_vanilla != 0:  # 0: vanilla uses MAC's step sizes
+            _step("lr_vanilla", self.lr_vanilla)
         for name in ("lr_actor", "lr_critic", "lr_reward"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ConfigError(f"{name}: must be a number, got {value!r}")
-            if not (0 < value <= 1000):
-                raise ConfigError(f"{name}: must be in (0, 1000], got {value!r}")
+            _step(name, getattr(self, name))
         if not (1 <= len(self.seeds) <= MAX_SEEDS):
             raise ConfigError(f"seeds: give 1 to {MAX_SEEDS} seeds, got {len(self.seeds)}")
         for s in self.seeds:
@@ -93,9 +101,9 @@ class TrainConfig:
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
         _integer("record_points", self.record_points, 20, 5_000)
         _integer("tau_points", self.tau_points, 0, 5_000)
-        if self.optimizer == "adagrad" and self.schedule == "theory":
+        if self.optimizer != "sgd" and self.schedule == "theory":
             raise ConfigError(
-                "optimizer: 'adagrad' with the 'theory' schedule would normalise the actor step twice; use one"
+                f"optimizer: {self.optimizer!r} with the 'theory' schedule would normalise the actor step twice; use one"
             )
         if self.features == "coords" and self.grid_spec() is None:
             raise ConfigError("features: 'coords' needs a grid map")
@@ -172,6 +180,13 @@ def _choice(name, value, allowed):
         raise ConfigError(f"{name}: must be one of {', '.join(map(repr, allowed))}, got {value!r}")
 
 
+def _step(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name}: must be a number, got {value!r}")
+    if not (0 < value <= 1000):
+        raise ConfigError(f"{name}: must be in (0, 1000], got {value!r}")
+
+
 def _integer(name, value, lo, hi):
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{name}: must be a whole number, got {value!r}")
@@ -193,3 +208,46 @@ PAPER_COMMON = dict(
 def paper_config(name: str, **overrides) -> TrainConfig:
     """The TrainConfig of one of the paper's experiments ('fig1a' or 'fig1b')."""
     return TrainConfig(**{**PAPER_COMMON, **PAPER_EXPERIMENTS[name], **overrides})
+
+
+PROTOCOLS = {
+    "paper": dict(mlmc_variant="paper", optimizer="sgd", schedule="constant", lr_vanilla=0.0),
+    "authors-code": dict(
+        mlmc_variant="reference-code", optimizer="adagrad-mac", schedule="constant", lr_vanilla=0.0, episode_length=200
+    ),
+    "fair": dict(mlmc_variant="paper", optimizer="sgd", schedule="constant"),
+}
+"""Named protocols, the settings that differ between them (the rest of a config is the experiment's):
+
+- `paper`: Algorithm 1 as written: the unbiased level rule, plain SGD at constant step sizes, one step size
+  for both methods (the paper's table: 0.01 on 6×6, 0.005 on 10×10), vanilla N below MAC's mean rollout.
+- `authors-code`: as the authors' code ran it: levels redrawn until 2^J ≤ T_max, AdaGrad for MAC and SGD for
+  vanilla, episodes of 200 samples that restart at S. Approximated: tabular softmax actor and tabular critic
+  instead of their small MLPs on (row, col, goal row, goal col); the average-reward tracker steps on the
+  MLMC-combined f like the other estimates (theirs is an exponential average of rollout-mean rewards).
+- `fair`: one optimiser and schedule for both (SGD, constant); each method (and each T_max or N) gets its own
+  best step size (`lr_vanilla` for vanilla in a side-by-side run), chosen by the sweep on tuning seeds from
+  one grid of values, then reported on fresh seeds (`python -m mac_core sweep --protocol fair`).
+"""
+PAPER_STEP = {"paper-6x6": 0.01, "paper-10x10": 0.005}
+"""The paper's step size (all three) on its two grids."""
+
+
+def protocol_config(config: TrainConfig, protocol: str) -> TrainConfig:
+    """`config` with a protocol's settings (and the paper's step size on the paper's grids for `paper` and
+    `authors-code`)."""
+    if protocol not in PROTOCOLS:
+        raise ConfigError(f"protocol: must be one of {', '.join(map(repr, PROTOCOLS))}, got {protocol!r}")
+    changes = dict(PROTOCOLS[protocol])
+    lr = PAPER_STEP.get(config.map) if isinstance(config.map, str) else None
+    if protocol != "fair" and lr is not None:
+        changes.update(lr_actor=lr, lr_critic=lr, lr_reward=lr)
+    return config.replace(**changes)
+
+
+def protocol_of(config: TrainConfig) -> str:
+    """The name of the protocol whose settings `config` has ('paper' before 'fair'), or 'custom'."""
+    for name, settings in PROTOCOLS.items():
+        if all(getattr(config, k) == v for k, v in settings.items()):
+            return name
+    return "custom"

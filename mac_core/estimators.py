@@ -152,6 +152,17 @@ def mlmc_weights(J: int, t_max: int) -> np.ndarray:
     return w
 
 
+def cut_mlmc_weights(n: int) -> np.ndarray:
+    """MLMC weights of a rollout cut short to n samples (an episode ended inside it), as the authors' code
+    combines what it has: x_0 + n (mean of all n - mean of the first ⌊n/2⌋), so w_0 = 2 - n/⌊n/2⌋,
+    w_i = 1 - n/⌊n/2⌋ for 0 < i < ⌊n/2⌋ and w_i = 1 after; [1] for n = 1. For n = 2^J these are exactly
+    `mlmc_weights` (0, -1, ..., +1, ...)."""
+    if n == 1:
+        return np.ones(1)
+    half = n // 2
+    return np.array([(1.0 if i == 0 else 0.0) + 1.0 - (n / half if i < half else 0.0) for i in range(n)])
+
+
 def fixed_weights(N: int) -> np.ndarray:
     """Weights of the plain mean of N samples (vanilla AC): 1/N each."""
     if N < 1:

@@ -27,6 +27,8 @@ from .learners import (
     LearnerConfig,
     LearnerState,
     _check_shapes,
+    draws_start,
+    initial_tables,
     outcome_tables,
     uniforms_needed,
 )
@@ -62,8 +64,11 @@ def _kernel(
     # model
     out_next,
     out_reward,
+    out_done,
     cum_out,
     n_out,
+    init_states,
+    init_cum,
     phi,
     # config
     is_mac,
@@ -81,6 +86,9 @@ def _kernel(
     nu,
     sigma,
     eps,
+    draw_start,
+    restart,
+    ep_len,
     # state (arrays are updated in place)
     theta,
     omega,
@@ -96,6 +104,7 @@ def _kernel(
     h_sq_sum,
     reward_sum,
     last_path_len,
+    ep,
     # randomness and budget
     u,
     pos,
@@ -105,7 +114,8 @@ def _kernel(
     n_s, n_a = theta.shape
     k = omega.shape[0]
     n_max = (1 << jm) if is_mac else vanilla_n
-    need = (1 if is_mac else 0) + 2 * n_max
+    need = (1 if draw_start else 0) + (1 if is_mac else 0) + 2 * n_max
+    n_init = init_states.shape[0]
     n_u = u.shape[0]
 
     pi = np.empty((n_s, n_a))
@@ -142,6 +152,18 @@ def _kernel(
     done = 0
     while samples < max_samples and done < max_iters and n_u - pos >= need:
         done += 1
+        # line 4: the first state (a draw from the initial law on "restart" or after an episode's time-out)
+        s = cur
+        ep_new = ep
+        if draw_start:
+            if restart or ep >= ep_len:
+                ui = u[pos]
+                q = 0
+                for z in range(n_init - 1):
+                    q += ui >= init_cum[z]
+                s = init_states[q]
+                ep_new = 0
+            pos += 1
         # line 3: level and rollout length
         if is_mac:
             uj = u[pos]
@@ -162,8 +184,8 @@ def _kernel(
         else:
             N = vanilla_n
 
-        # lines 4-7: rollout
-        s = cur
+        # lines 4-7: rollout, cut where an episode ends
+        n = N
         for i in range(N):
             ua = u[pos]
             uo = u[pos + 1]
@@ -171,26 +193,38 @@ def _kernel(
             a = 0
             for b in range(n_a - 1):
                 a += ua >= cum[s, b]
-            if det[s, a]:
-                s2 = out_next[s, a, 0]
-                rw = out_reward[s, a, 0]
-            else:
-                o = 0
+            o = 0
+            if not det[s, a]:
                 for q in range(n_out[s, a] - 1):
                     o += uo >= cum_out[s, a, q]
-                s2 = out_next[s, a, o]
-                rw = out_reward[s, a, o]
+            s2 = out_next[s, a, o]
+            rw = out_reward[s, a, o]
             ps[i] = s
             pa[i] = a
             pr[i] = rw
             s = s2
+            if ep_len > 0:
+                ep_new += 1
+                if out_done[ps[i], a, o] or ep_new >= ep_len:
+                    n = i + 1
+                    if out_done[ps[i], a, o]:
+                        ep_new = 0
+                    break
+        cut = n < N
+        N = n
         ps[N] = s
+        half = N // 2
 
         # line 8: weighted per-sample terms
         n_t = 0
         f = 0.0
         for i in range(N):
-            if is_mac:
+            if is_mac and cut:
+                if N == 1:
+                    w = 1.0
+                else:  # estimators.cut_mlmc_weights
+                    w = (1.0 if i == 0 else 0.0) + 1.0 - (N / half if i < half else 0.0)
+            elif is_mac:
                 if i == 0:
                     w = 0.0 if N > 1 else 1.0
                 elif i < N // 2:
@@ -380,6 +414,7 @@ def _kernel(
         h_sq_sum = new_h_sq
 
         cur = ps[N]
+        ep = ep_new
         t += 1
         samples += N
         for i in range(N):
@@ -389,7 +424,7 @@ def _kernel(
         for i in range(N + 1):
             last_path[i] = ps[i]
         last_path_len = N + 1
-    return pos, eta, cur, t, samples, h_sq_sum, reward_sum, last_path_len, status
+    return pos, eta, cur, t, samples, h_sq_sum, reward_sum, last_path_len, ep, status
 
 
 def run_fast(
@@ -411,6 +446,7 @@ def run_fast(
     if state.status != 0:
         return int(pos)
     cum_out, n_out = outcome_tables(mdp) if tables is None else tables
+    init_states, init_cum = initial_tables(mdp)
     u = np.ascontiguousarray(u, dtype=np.float64)
     need = uniforms_needed(cfg)
     if len(u) - pos < need or state.samples >= max_samples or max_iters <= 0:
@@ -418,8 +454,11 @@ def run_fast(
     out = _kernel(
         mdp.out_next,
         mdp.out_reward,
+        mdp.out_done,
         cum_out,
         n_out,
+        init_states,
+        init_cum,
         np.ascontiguousarray(phi, dtype=np.float64),
         cfg.method == "mac",
         cfg.mlmc_variant == "paper",
@@ -436,6 +475,9 @@ def run_fast(
         float(cfg.nu),
         float(cfg.sigma),
         float(cfg.adagrad_eps),
+        draws_start(cfg),
+        cfg.rollout_start == "restart",
+        int(cfg.episode_length),
         state.theta,
         state.omega,
         state.actor_accum,
@@ -450,6 +492,7 @@ def run_fast(
         float(state.h_sq_sum),
         float(state.reward_sum),
         int(state.last_path_len),
+        int(state.episode_samples),
         u,
         int(pos),
         int(max_samples),
@@ -464,15 +507,17 @@ def run_fast(
         state.h_sq_sum,
         state.reward_sum,
         state.last_path_len,
+        state.episode_samples,
         status,
     ) = out
     state.status = int(status)
     state.eta, state.h_sq_sum, state.reward_sum = float(state.eta), float(state.h_sq_sum), float(state.reward_sum)
-    state.state, state.t, state.samples, state.last_path_len = (
+    state.state, state.t, state.samples, state.last_path_len, state.episode_samples = (
         int(state.state),
         int(state.t),
         int(state.samples),
         int(state.last_path_len),
+        int(state.episode_samples),
     )
     return int(pos)
 

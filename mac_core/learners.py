@@ -17,12 +17,20 @@ The paper's update (eq. Critic_update_MAC) has typos that are fixed here as DESI
 the reward-tracking and critic steps (f = r - η is an ascent direction for η, TD(0) moves ω *along* δφ),
 and the actor steps with α_t times h (h already contains δ), not η_t δ h.
 
-The next iteration starts where this one ended (s^1_{t+1} = s^{N+1}_t).
+Where a rollout starts (line 4) and where it may be cut are the only differences between three
+formulations (`rollout_start`, `episode_length`):
+- "continue", no episodes (the paper): the next iteration starts where this one ended, s^1_{t+1} = s^{N+1}_t;
+- "continue" with episodes of L samples (the authors' code, L = 200): an episode ends on reaching the goal
+  (or a trap) or after L samples; a rollout is cut where its episode ends (the MLMC estimate then combines
+  the n < N samples it has, `estimators.cut_mlmc_weights`; vanilla averages them) and after a time-out
+  the next rollout starts from the initial distribution;
+- "restart": every rollout starts from the initial distribution (a simulator that can only be reset).
 
 **Randomness is an input**: `run` reads pre-drawn uniforms u[pos], u[pos+1], ... in a fixed pattern: MAC
 takes 1 uniform for the level, then 2 per rollout step (the action, by inversion of the cumulative
 softmax row; the outcome (next state, reward), by inversion of the cumulative outcome row), always 2 per
-step even where the outcome is deterministic. Vanilla AC takes 2 per step. `kernels.run_fast` does the same
+step even where the outcome is deterministic. Vanilla AC takes 2 per step. With "restart" or episodes, every iteration first takes 1 uniform for
+a draw of s^1_t from the initial distribution (used where the rollout starts afresh). `kernels.run_fast` does the same
 maths on the same uniforms and is tested equal to this file; where the order of floating-point operations
 matters (softmax, dot products, squared norms) this file fixes it with small helpers (`policy_row`,
 `dot`, `squared_norm`) so that the compiled kernel can reproduce it bit for bit.
@@ -40,6 +48,7 @@ from .estimators import (
     VARIANTS,
     check_t_max,
     check_variant,
+    cut_mlmc_weights,
     default_vanilla_rollout,
     fixed_weights,
     max_rollout,
@@ -53,6 +62,8 @@ METHODS = ("mac", "vanilla")
 SCHEDULES = ("constant", "theory")
 OPTIMIZERS = ("sgd", "adagrad")
 FEATURES = ("tabular", "coords")
+ROLLOUT_STARTS = ("continue", "restart")
+MAX_EPISODE = 1_000_000
 
 EXPLODE = 1e6
 """|θ|, |ω| or |η| above this stops a run with status `STATUS_EXPLODED`."""
@@ -92,6 +103,10 @@ class LearnerConfig:
     """Exponent σ of the "theory" schedule for α_t, in (0, 1), σ > ν for two timescales."""
     adagrad_eps: float = 1e-10
     """AdaGrad's ε in step/(sqrt(Σ grad²) + ε), > 0 (torch's default)."""
+    rollout_start: str = "continue"
+    """Where a rollout starts: "continue" (where the last one ended: the paper) or "restart" (every rollout from the initial distribution)."""
+    episode_length: int = 0
+    """Episodes: 0 = none (the paper); L > 0: an episode ends at the goal or after L samples, a rollout is cut where its episode ends, and a timed-out episode restarts from the initial distribution (the authors' code: 200)."""
 
     def __post_init__(self):
         def choice(name, options):
@@ -102,6 +117,10 @@ class LearnerConfig:
         choice("schedule", SCHEDULES)
         choice("optimizer", OPTIMIZERS)
         choice("features", FEATURES)
+        choice("rollout_start", ROLLOUT_STARTS)
+        L = self.episode_length
+        if isinstance(L, bool) or not isinstance(L, (int, np.integer)) or not 0 <= L <= MAX_EPISODE:
+            raise ValueError(f"episode_length must be an integer in 0..{MAX_EPISODE:,}, got {L!r}")
         check_variant(self.mlmc_variant)
         check_t_max(self.t_max)
         v = self.vanilla_rollout
@@ -137,9 +156,15 @@ def max_rollout_length(cfg: LearnerConfig) -> int:
     return max_rollout(cfg.t_max) if cfg.method == "mac" else cfg.vanilla_rollout
 
 
+def draws_start(cfg: LearnerConfig) -> bool:
+    """Whether each iteration takes a uniform for a draw of its first state from the initial distribution."""
+    return cfg.rollout_start == "restart" or cfg.episode_length > 0
+
+
 def uniforms_needed(cfg: LearnerConfig) -> int:
-    """The most uniforms one iteration may consume: (1 for the level if MAC) + 2 per step × N_max."""
-    return (1 if cfg.method == "mac" else 0) + 2 * max_rollout_length(cfg)
+    """The most uniforms one iteration may consume: (1 for the start if it may restart) + (1 for the level if
+    MAC) + 2 per step × N_max."""
+    return int(draws_start(cfg)) + (1 if cfg.method == "mac" else 0) + 2 * max_rollout_length(cfg)
 
 
 def histogram_size(cfg: LearnerConfig) -> int:
@@ -199,6 +224,8 @@ class LearnerState:
     """Total reward received (running mean reward = reward_sum / samples)."""
     last_path_len: int = 0
     """Number of valid entries of `last_path` (N + 1, or 0 before the first iteration)."""
+    episode_samples: int = 0
+    """Samples taken in the current episode (with `episode_length` > 0; reaching it starts a new episode)."""
     status: int = STATUS_OK
     """0 ok, 1 non-finite, 2 exploded (|θ|, |ω| or |η| > 1e6): the run stopped; the state is the last good one."""
     extra: dict = field(default_factory=dict)
@@ -250,7 +277,7 @@ class LearnerState:
         kw["eta"] = float(kw["eta"])
         kw["h_sq_sum"] = float(kw.get("h_sq_sum", 0.0))
         kw["reward_sum"] = float(kw.get("reward_sum", 0.0))
-        for k in ("state", "t", "samples", "last_path_len", "status"):
+        for k in ("state", "t", "samples", "last_path_len", "status", "episode_samples"):
             if k in kw:
                 kw[k] = int(kw[k])
         kw["extra"] = dict(kw.get("extra", {}))
@@ -307,11 +334,23 @@ def outcome_tables(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray]:
     return np.cumsum(mdp.out_prob, axis=2), n_out.astype(np.int64)
 
 
-def env_step(mdp: TabularMDP, tables, s: int, a: int, u: float) -> tuple[int, float]:
-    """(s', r) ~ the joint outcome law of (s, a), by inversion of its cumulative row with one uniform."""
+def env_step(mdp: TabularMDP, tables, s: int, a: int, u: float) -> tuple[int, float, bool]:
+    """(s', r, episode ends) ~ the joint outcome law of (s, a), by inversion of its cumulative row with one uniform."""
     cum_out, n_out = tables
     k = int(np.sum(u >= cum_out[s, a, : n_out[s, a] - 1]))
-    return int(mdp.out_next[s, a, k]), float(mdp.out_reward[s, a, k])
+    return int(mdp.out_next[s, a, k]), float(mdp.out_reward[s, a, k]), bool(mdp.out_done[s, a, k])
+
+
+def initial_tables(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray]:
+    """(the states with positive initial probability, their cumulative probabilities): what a start draw inverts."""
+    support = np.flatnonzero(mdp.initial > 0).astype(np.int64)
+    return support, np.cumsum(mdp.initial[support])
+
+
+def draw_initial(init, u: float) -> int:
+    """s ~ the initial distribution, by inversion with one uniform (no comparison at all for a single start)."""
+    support, cum = init
+    return int(support[np.sum(u >= cum[:-1])])
 
 
 def step_sizes(cfg: LearnerConfig, t: int, h_sq_sum: float) -> tuple[float, float, float]:
@@ -326,8 +365,22 @@ def step_sizes(cfg: LearnerConfig, t: int, h_sq_sum: float) -> tuple[float, floa
 
 # -- Algorithm 1 -------------------------------------------------------------------------------------------
 def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState, u, pos: int, tables) -> int:
-    """One iteration t of Algorithm 1 on `state` (in place); returns the new position in `u`."""
+    """One iteration t of Algorithm 1 on `state` (in place); returns the new position in `u`.
+
+    `tables` is `(outcome_tables(mdp), initial_tables(mdp))`."""
     theta, omega, eta, t = state.theta, state.omega, state.eta, state.t
+    out_tables, init = tables
+    L = cfg.episode_length
+    episode_samples = state.episode_samples
+
+    # line 4 (first half): the rollout's first state s^1_t: where the last one ended ("continue"), or a draw
+    # from the initial distribution ("restart", or a new episode after a time-out)
+    s1 = state.state
+    if draws_start(cfg):
+        if cfg.rollout_start == "restart" or episode_samples >= L:
+            s1 = draw_initial(init, u[pos])
+            episode_samples = 0
+        pos += 1
 
     # line 3: the rollout length. MAC: level J_t ~ Geom(1/2), N = 2^J_t (or 1), MLMC weights; vanilla: fixed N, 1/N
     if cfg.method == "mac":
@@ -339,16 +392,27 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
         N = cfg.vanilla_rollout
         w = fixed_weights(N)
 
-    # lines 4-7: a_i ~ π_θt(·|s_i), (s_{i+1}, r_i) ~ P(·|s_i, a_i), from the current state
+    # lines 4-7: a_i ~ π_θt(·|s_i), (s_{i+1}, r_i) ~ P(·|s_i, a_i); with episodes, cut where the episode ends
     s = np.empty(N + 1, dtype=np.int64)
     a = np.empty(N, dtype=np.int64)
     r = np.empty(N)
-    s[0] = state.state
+    s[0] = s1
+    n = N
     for i in range(N):
         _, cum_pi = policy_row(theta[s[i]])
         a[i] = np.sum(u[pos] >= cum_pi[:-1])  # inversion of the cumulative softmax row
-        s[i + 1], r[i] = env_step(mdp, tables, s[i], a[i], u[pos + 1])
+        s[i + 1], r[i], done = env_step(mdp, out_tables, s[i], a[i], u[pos + 1])
         pos += 2
+        if L > 0:
+            episode_samples += 1
+            if done or episode_samples >= L:  # the episode ends here, and so does this rollout
+                n = i + 1
+                if done:
+                    episode_samples = 0  # the goal (or a trap) already sent the chain to the initial law
+                break
+    if n < N:
+        w = cut_mlmc_weights(n) if cfg.method == "mac" else fixed_weights(n)
+        N = n
 
     # line 8: per-sample terms (eqs. mlmc_2 - mlmc_4), combined with the weights w
     f = 0.0
@@ -398,14 +462,15 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     state.h_sq_sum = h_sq_sum
     # bookkeeping: the next rollout starts where this one ended
     state.state = int(s[N])
+    state.episode_samples = episode_samples
     state.t += 1
     state.samples += N
     np.add.at(state.visits, s[:N], 1)
     state.rollout_counts[N] += 1
-    for r_i in r:
+    for r_i in r[:N]:
         state.reward_sum += r_i
     state.reward_sum = float(state.reward_sum)
-    state.last_path[: N + 1] = s
+    state.last_path[: N + 1] = s[: N + 1]
     state.last_path_len = N + 1
     return pos
 
@@ -426,7 +491,7 @@ def run(
     An iteration is atomic (it may overshoot max_samples by less than N).
     """
     _check_shapes(mdp, cfg, phi, state)
-    tables = outcome_tables(mdp)
+    tables = (outcome_tables(mdp), initial_tables(mdp))
     need = uniforms_needed(cfg)
     done = 0
     while state.samples < max_samples and done < max_iters and len(u) - pos >= need and state.status == STATUS_OK:
@@ -453,6 +518,7 @@ __all__ = [
     "LearnerState",
     "METHODS",
     "OPTIMIZERS",
+    "ROLLOUT_STARTS",
     "SCHEDULES",
     "VARIANTS",
     "features",

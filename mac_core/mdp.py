@@ -1,9 +1,12 @@
 """`TabularMDP`: the model as arrays, built once and read by sampling, exact maths and the fast kernel.
 
 Besides `P[s, a, s']` and the expected reward `R[s, a]`, the MDP keeps its *outcome tables*
-(`out_prob`, `out_next`, `out_reward`, each (S, A, K)): the joint law of (next state, reward) after
-(s, a), as gymnasium's toy_text `P[s][a] = [(prob, next, reward, done), ...]`. Samplers draw an outcome
-from these, so a slippery step onto the goal pays its reward only when it really lands there.
+(`out_prob`, `out_next`, `out_reward`, `out_done`, each (S, A, K)): the joint law of (next state, reward,
+episode end) after (s, a), as gymnasium's toy_text `P[s][a] = [(prob, next, reward, done), ...]`. Samplers
+draw an outcome from these, so a slippery step onto the goal pays its reward only when it really lands
+there. `out_done` marks the outcomes that end an episode (landing on the goal or a trap, a gymnasium
+terminal transition): the continuing task already sends them back to the initial distribution, and
+learners with episodes (`episode_length` > 0) cut their rollout there.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ class TabularMDP:
     """A finite MDP with a continuing task.
 
     Attributes: `P` (S, A, S'), `R` (S, A), `initial` (S,), outcome tables `out_prob`, `out_next`,
-    `out_reward` (S, A, K), `reachable` (S,) bool (reachable from `initial`), and for drawing: `shape` (rows, cols) or None, `coords` (S, 2) int (row, col)
+    `out_reward`, `out_done` (S, A, K), `reachable` (S,) bool (reachable from `initial`), and for drawing: `shape` (rows, cols) or None, `coords` (S, 2) int (row, col)
     or None, `kinds` (S,) cell characters or None, `name`, `grid` (the GridSpec it came from, or None).
     """
 
@@ -50,14 +53,23 @@ class TabularMDP:
             outcomes = _outcomes_from_P(P, R)
         else:
             outcomes = _check_outcomes(P, R, outcomes)
-        self.out_prob, self.out_next, self.out_reward = (np.ascontiguousarray(x) for x in outcomes)
+        self.out_prob, self.out_next, self.out_reward, self.out_done = (np.ascontiguousarray(x) for x in outcomes)
         self.shape = shape
         self.coords = None if coords is None else np.asarray(coords, dtype=np.int64)
         self.kinds = None if kinds is None else np.asarray(kinds)
         self.name = name
         self.grid = grid
         self.reachable = _reachable(P, initial)
-        for x in (self.P, self.R, self.initial, self.out_prob, self.out_next, self.out_reward, self.reachable):
+        for x in (
+            self.P,
+            self.R,
+            self.initial,
+            self.out_prob,
+            self.out_next,
+            self.out_reward,
+            self.out_done,
+            self.reachable,
+        ):
             x.setflags(write=False)
 
     @property
@@ -95,15 +107,15 @@ class TabularMDP:
         table: list[list[dict]] = [[{} for _ in range(n_a)] for _ in range(n_s)]
 
         def land(s, r, c):
-            """(next state, reward) of a move that targets cell (r, c) from state s."""
+            """(next state, reward, episode ends) of a move that targets cell (r, c) from state s."""
             if not (0 <= r < n_r and 0 <= c < n_c) or spec.rows[r][c] == "#":
-                return s, 0.0
+                return s, 0.0, False
             ch = spec.rows[r][c]
             if ch == "G":
-                return start, float(spec.goal_reward)
+                return start, float(spec.goal_reward), True
             if ch == "H":
-                return start, float(spec.trap_reward)
-            return index[(r, c)], 0.0
+                return start, float(spec.trap_reward), True
+            return index[(r, c)], 0.0, False
 
         for s, (r, c) in enumerate(cells):
             sticky = spec.rows[r][c] == "~"
@@ -116,7 +128,7 @@ class TabularMDP:
                     dr, dc = MOVES[b]
                     moves = [(1.0, land(s, r + dr, c + dc))]
                     if sticky and b != 0:
-                        moves = [(spec.stick, (s, 0.0)), (1.0 - spec.stick, moves[0][1])]
+                        moves = [(spec.stick, (s, 0.0, False)), (1.0 - spec.stick, moves[0][1])]
                     for p, key in moves:
                         if p > 0.0:
                             table[s][a][key] = table[s][a].get(key, 0.0) + pb * p
@@ -147,7 +159,7 @@ class TabularMDP:
                 for prob, nxt, rew, done in u.P[s][a]:
                     targets = restart if done else [(int(nxt), 1.0)]
                     for s2, p2 in targets:
-                        key = (int(s2), float(rew))
+                        key = (int(s2), float(rew), bool(done))
                         table[s][a][key] = table[s][a].get(key, 0.0) + float(prob) * p2
         shape = coords = kinds = None
         desc = getattr(u, "desc", None)
@@ -170,20 +182,21 @@ class TabularMDP:
         out_prob = np.zeros((n_s, n_a, k))
         out_next = np.zeros((n_s, n_a, k), dtype=np.int64)
         out_reward = np.zeros((n_s, n_a, k))
+        out_done = np.zeros((n_s, n_a, k), dtype=np.bool_)
         P = np.zeros((n_s, n_a, n_s))
         R = np.zeros((n_s, n_a))
         for s in range(n_s):
             for a in range(n_a):
                 items = sorted(table[s][a].items())
                 total = sum(p for _, p in items)
-                for i, ((s2, rew), p) in enumerate(items):
+                for i, ((s2, rew, done), p) in enumerate(items):
                     p = p / total  # removes rounding drift so rows sum to one
-                    out_prob[s, a, i], out_next[s, a, i], out_reward[s, a, i] = p, s2, rew
+                    out_prob[s, a, i], out_next[s, a, i], out_reward[s, a, i], out_done[s, a, i] = p, s2, rew, done
                     P[s, a, s2] += p
                     R[s, a] += p * rew
                 # pad with copies of the first outcome at probability 0 (never sampled)
                 out_next[s, a, len(items) :] = out_next[s, a, 0]
-        return cls(P, R, initial, outcomes=(out_prob, out_next, out_reward), **kw)
+        return cls(P, R, initial, outcomes=(out_prob, out_next, out_reward, out_done), **kw)
 
 
 def _reachable(P, initial):
@@ -199,13 +212,16 @@ def _reachable(P, initial):
 
 
 def _check_outcomes(P, R, outcomes):
-    """Outcome tables must be (S, A, K) laws whose marginals are exactly P and R."""
-    out_prob, out_next, out_reward = (np.asarray(x) for x in outcomes)
+    """Outcome tables must be (S, A, K) laws whose marginals are exactly P and R (`out_done`, optional, is
+    all False when not given)."""
+    if len(outcomes) == 3:
+        outcomes = (*outcomes, np.zeros(np.shape(outcomes[0]), dtype=np.bool_))
+    out_prob, out_next, out_reward, out_done = (np.asarray(x) for x in outcomes)
     n_s, n_a, _ = P.shape
     if (
         out_prob.ndim != 3
         or out_prob.shape[:2] != (n_s, n_a)
-        or not (out_prob.shape == out_next.shape == out_reward.shape)
+        or not (out_prob.shape == out_next.shape == out_reward.shape == out_done.shape)
     ):
         raise ValueError(f"outcome tables must all have shape ({n_s}, {n_a}, K)")
     out_prob = out_prob.astype(np.float64)
@@ -220,7 +236,7 @@ def _check_outcomes(P, R, outcomes):
     np.add.at(P_out, (s_idx, a_idx, out_next), out_prob)
     if np.abs(P_out - P).max() > 1e-8 or np.abs((out_prob * out_reward).sum(axis=2) - R).max() > 1e-8:
         raise ValueError("the outcome tables disagree with P or R")
-    return out_prob, out_next, out_reward
+    return out_prob, out_next, out_reward, out_done.astype(np.bool_)
 
 
 def _outcomes_from_P(P, R):
@@ -230,10 +246,11 @@ def _outcomes_from_P(P, R):
     out_prob = np.zeros((n_s, n_a, k))
     out_next = np.zeros((n_s, n_a, k), dtype=np.int64)
     out_reward = np.repeat(R[:, :, None], k, axis=2).copy()
+    out_done = np.zeros((n_s, n_a, k), dtype=np.bool_)
     for s in range(n_s):
         for a in range(n_a):
             nz = np.flatnonzero(P[s, a] > 0)
             out_prob[s, a, : len(nz)] = P[s, a, nz] / P[s, a, nz].sum()
             out_next[s, a, : len(nz)] = nz
             out_next[s, a, len(nz) :] = nz[0]
-    return out_prob, out_next, out_reward
+    return out_prob, out_next, out_reward, out_done

@@ -78,17 +78,25 @@ def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple
 def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
     """The per-method learner settings of an experiment."""
     n_vanilla = config.vanilla_rollout or default_vanilla_rollout(config.t_max, config.mlmc_variant)
+    lrs = (config.lr_actor, config.lr_critic, config.lr_reward)
+    if method == "vanilla" and config.lr_vanilla:
+        lrs = (config.lr_vanilla,) * 3
+    optimizer = config.optimizer
+    if optimizer == "adagrad-mac":
+        optimizer = "adagrad" if method == "mac" else "sgd"
     return LearnerConfig(
         method=method,
         t_max=config.t_max,
         mlmc_variant=config.mlmc_variant,
         vanilla_rollout=n_vanilla,
-        lr_actor=config.lr_actor,
-        lr_critic=config.lr_critic,
-        lr_reward=config.lr_reward,
+        lr_actor=lrs[0],
+        lr_critic=lrs[1],
+        lr_reward=lrs[2],
         schedule=config.schedule,
-        optimizer=config.optimizer,
+        optimizer=optimizer,
         features=config.features,
+        rollout_start=config.rollout_start,
+        episode_length=config.episode_length,
     )
 
 

@@ -26,11 +26,20 @@ CONFIGS = [
     L.LearnerConfig(t_max=12, optimizer="adagrad", lr_actor=0.3, lr_critic=0.3),
     L.LearnerConfig(critic_radius=0.05, lr_critic=0.5),  # the projection binds
     L.LearnerConfig(critic_radius=0.05, lr_critic=0.5, features="coords", method="vanilla"),
+    # the three formulations: every rollout from the start; episodes cut at the goal / a trap / a time-out
+    L.LearnerConfig(rollout_start="restart", t_max=16),
+    L.LearnerConfig(rollout_start="restart", method="vanilla", vanilla_rollout=6),
+    L.LearnerConfig(episode_length=7, t_max=16, mlmc_variant="paper"),
+    L.LearnerConfig(episode_length=5, method="vanilla", vanilla_rollout=4, optimizer="adagrad"),
+    L.LearnerConfig(episode_length=3, rollout_start="restart", t_max=8, features="coords"),
 ]
 
 
 def _label(cfg):
-    return f"{cfg.method}-{cfg.mlmc_variant}-{cfg.schedule}-{cfg.optimizer}-{cfg.features}-R{cfg.critic_radius}"
+    return (
+        f"{cfg.method}-{cfg.mlmc_variant}-{cfg.schedule}-{cfg.optimizer}-{cfg.features}-R{cfg.critic_radius}"
+        f"-{cfg.rollout_start}-L{cfg.episode_length}"
+    )
 
 
 def _assert_same(a: L.LearnerState, b: L.LearnerState):
@@ -39,7 +48,7 @@ def _assert_same(a: L.LearnerState, b: L.LearnerState):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     for name in ("eta", "h_sq_sum", "reward_sum"):
         assert getattr(a, name) == getattr(b, name), name
-    for name in ("state", "t", "samples", "last_path_len", "status"):
+    for name in ("state", "t", "samples", "last_path_len", "status", "episode_samples"):
         assert getattr(a, name) == getattr(b, name), name
     for name in ("visits", "rollout_counts"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)

@@ -225,6 +225,6 @@ def test_outcome_draw_never_picks_a_zero_probability_entry():
     mdp = TabularMDP(P, R, [1.0, 0.0], outcomes=(prob, nxt, rew))
     tables = L.outcome_tables(mdp)
     assert tables[1].tolist() == [[3], [1]]
-    assert L.env_step(mdp, tables, 0, 0, 0.29) == (0, 0.0)
-    assert L.env_step(mdp, tables, 0, 0, 0.3) == (1, 1.0)
-    assert L.env_step(mdp, tables, 0, 0, 1 - 2**-53) == (1, 1.0)
+    assert L.env_step(mdp, tables, 0, 0, 0.29) == (0, 0.0, False)
+    assert L.env_step(mdp, tables, 0, 0, 0.3) == (1, 1.0, False)
+    assert L.env_step(mdp, tables, 0, 0, 1 - 2**-53) == (1, 1.0, False)

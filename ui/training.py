@@ -85,6 +85,9 @@ CONTROL_FIELDS = (
     "schedule",
     "optimizer",
     "features",
+    "rollout_start",
+    "episode_length",
+    "lr_vanilla",
     "budget",
     "record_points",
 )
@@ -113,15 +116,25 @@ def restore_controls() -> str:
             set_grid(spec)
         ss["train_saved"] = _control_values(cfg or DEFAULTS)
     preset = ss.pop("train_preset", None)
-    if preset in PAPER_EXPERIMENTS:
+    if isinstance(preset, str) and preset in PAPER_EXPERIMENTS:
+        preset = paper_config(preset)
+    if isinstance(preset, TrainConfig):
         reset()
-        ss["train_saved"] = _control_values(paper_config(preset))
+        set_grid(preset.grid_spec())
+        ss["train_saved"] = _control_values(preset)
         for key, value in ss["train_saved"].items():
             ss[key] = value
     for key, value in ss["train_saved"].items():
         if key not in ss:
             ss[key] = value
     return notice
+
+
+def open_in_train(cfg: TrainConfig) -> None:
+    """Switch to Train & compare with `cfg` (its grid and every control), dropping this session's runs:
+    the one-click "open this experiment" of the theory, findings and lessons pages."""
+    st.session_state["train_preset"] = cfg
+    st.switch_page("app_pages/train.py")
 
 
 def save_controls() -> None:
