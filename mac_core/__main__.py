@@ -27,6 +27,70 @@ def _add_config_options(parser: argparse.ArgumentParser, defaults: TrainConfig) 
             parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None, help=helptext)
 
 
+def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
+    from .sweep import CONFIG_OPTIONS, FORMULATIONS
+
+    defaults = TrainConfig()
+    for name in CONFIG_OPTIONS:
+        default = getattr(defaults, name)
+        kind = type(default) if isinstance(default, (int, float)) and not isinstance(default, bool) else str
+        helptext = f"{TrainConfig.help(name)} (one or more values)".replace("%", "%%")
+        if name == "map":
+            helptext = "grids: preset or study-grid names (mac_core.sweep.STUDY_GRIDS), map files or map text"
+        parser.add_argument("--" + name.replace("_", "-"), dest=name, type=kind, nargs="+", default=None, help=helptext)
+    parser.add_argument("--lr", type=float, nargs="+", default=None, help="step sizes that set α, β and γ together")
+    parser.add_argument(
+        "--formulation",
+        choices=sorted(FORMULATIONS),
+        nargs="+",
+        default=None,
+        help="continue (the paper), episodes (of 200, the authors' code) or restart (every rollout at S); "
+        "sets rollout_start and episode_length together",
+    )
+    parser.add_argument(
+        "--protocol",
+        choices=["custom", *sorted(PROTOCOLS)],
+        nargs="+",
+        default=["custom"],
+        help="named protocols to run (fair: each method × setting tuned over --lr on --tune-seeds, then run on "
+        "--seeds); default custom (the options as given)",
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (default 0 1 2)")
+    parser.add_argument(
+        "--tune-seeds", type=int, nargs="+", default=[1000, 1001], help="fair: tuning seeds (default 1000 1001)"
+    )
+    parser.add_argument("--out", required=True, help="output folder (sweep.csv goes there)")
+    parser.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
+    parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address, e.g. tcp://host:8786")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _sweep(args, parser) -> int:
+    from .sweep import CONFIG_OPTIONS, expand, run_fair, run_sweep
+
+    options = {name: getattr(args, name) for name in CONFIG_OPTIONS if getattr(args, name) is not None}
+    if args.lr is not None:
+        options["lr"] = args.lr
+    if args.formulation is not None:
+        options["formulation"] = args.formulation
+    kw = dict(workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    t0 = time.perf_counter()
+    rows = []
+    try:
+        for protocol in args.protocol:
+            if protocol == "fair":
+                lrs = options.get("lr") or options.get("lr_actor")
+                if not lrs:
+                    parser.error("--protocol fair needs the step sizes to tune over: --lr V1 V2 ...")
+                rows += run_fair(options, lrs, args.tune_seeds, args.seeds, args.out, **kw)
+            else:
+                rows += run_sweep(expand(options, args.seeds, protocol=protocol), args.out, desc=protocol, **kw)
+    except ConfigError as e:
+        parser.error(str(e))
+    print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s; rows in {os.path.join(args.out, 'sweep.csv')}")
+    return 0
+
+
 def _config_from_args(args, base: TrainConfig) -> TrainConfig:
     changes = {f.name: getattr(args, f.name) for f in fields(TrainConfig) if getattr(args, f.name, None) is not None}
     if "map" in changes and os.path.isfile(changes["map"]):
@@ -104,7 +168,18 @@ def main(argv=None) -> int:
 
     sub.add_parser("bench", help="print speed figures of the kernels, the trainer and the exact diagnostics")
 
+    p_sweep = sub.add_parser(
+        "sweep",
+        help="train every combination of the given values × seeds; one row per run in OUT/sweep.csv (resumable)",
+        description="Every option takes several values; the sweep runs their product × --seeds, one single-threaded "
+        "run per process on every local core (or on a Dask cluster with --scheduler). Finished rows are kept "
+        "and not rerun.",
+    )
+    _add_sweep_options(p_sweep)
+
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        return _sweep(args, p_sweep)
 
     from .trainer import train
 

@@ -42,8 +42,17 @@ COLUMNS = (
     "critic_error",
     "tau_mix",
     "wall_time",
+    "collapsed",
 )
-"""Recorded metrics, per run (plus `method` and `seed` in tables)."""
+"""Recorded metrics, per run (plus `method` and `seed` in tables). `collapsed` is 1 from the record where the
+run was flagged collapsed on (see `collapse_rule`), else 0."""
+COLLAPSE_FLOOR, COLLAPSE_PEAK = 0.01, 0.1
+
+
+def collapse_rule(ratio: float, peak: float, j: float, j0: float) -> bool:
+    """Collapsed: exact J below 1% of J* after having passed 10% of J* (`peak`), or below 1% of J* and below a
+    tenth of the starting policy's J `j0` (the policy locked onto a loop that never reaches the goal)."""
+    return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or j < j0 / 10)
 
 
 @dataclass
@@ -60,6 +69,10 @@ class Run:
     pos: int = 0
     next_record: int = 0
     stop_reason: str = ""
+    collapsed_at: int = 0
+    """Samples at the record where the run was flagged collapsed (0: never)."""
+    peak_ratio: float = 0.0
+    """The highest exact J / J* recorded so far."""
     wall: float = 0.0
     records: dict = field(default_factory=lambda: {c: [] for c in COLUMNS})
 
@@ -238,7 +251,14 @@ class Trainer:
             "critic_error": crit,
             "tau_mix": tau,
             "wall_time": run.wall,
+            "collapsed": 0.0,
         }
+        if self.j_star > 0 and rec["J"]:
+            ratio = J / self.j_star
+            if not run.collapsed_at and collapse_rule(ratio, run.peak_ratio, J, rec["J"][0]):
+                run.collapsed_at = st.samples
+            run.peak_ratio = max(run.peak_ratio, ratio)
+            row["collapsed"] = float(bool(run.collapsed_at))
         if not all(math.isfinite(v) or (k == "tau_mix" and v == math.inf) for k, v in row.items()):
             with self.lock:
                 run.stop_reason = f"diverged after {st.samples:,} samples: non-finite metrics"
@@ -272,7 +292,11 @@ class Trainer:
 
     def results(self) -> Results:
         return Results(
-            self.config, self.table(), self.j_star, {f"{r.method}/{r.seed}": r.stop_reason for r in self.runs}
+            self.config,
+            self.table(),
+            self.j_star,
+            {f"{r.method}/{r.seed}": r.stop_reason for r in self.runs},
+            {f"{r.method}/{r.seed}": r.collapsed_at for r in self.runs if r.collapsed_at},
         )
 
     # -- save / load ---------------------------------------------------------------------------
@@ -288,6 +312,8 @@ class Trainer:
                     "pos": r.pos,
                     "next_record": r.next_record,
                     "stop_reason": r.stop_reason,
+                    "collapsed_at": r.collapsed_at,
+                    "peak_ratio": r.peak_ratio,
                     "wall": r.wall,
                     "records": {k: list(v) for k, v in r.records.items()},
                 }
@@ -314,22 +340,54 @@ class Trainer:
             run.pos = saved["pos"]
             run.next_record = saved["next_record"]
             run.stop_reason = saved["stop_reason"]
+            run.collapsed_at = int(saved.get("collapsed_at", 0))
+            run.peak_ratio = float(saved.get("peak_ratio", 0.0))
             run.wall = saved["wall"]
-            run.records = {k: list(saved["records"][k]) for k in COLUMNS}
+            run.records = {k: list(saved["records"].get(k, [0.0] * len(saved["records"]["J"]))) for k in COLUMNS}
         return self
 
 
 class Results:
     """Recorded metrics of a finished (or partial) experiment."""
 
-    def __init__(self, config: TrainConfig, table: dict, j_star: float, stops: dict):
+    def __init__(self, config: TrainConfig, table: dict, j_star: float, stops: dict, collapsed: dict | None = None):
         self.config = config
         self._table = table
         self.j_star = j_star
         self.stops = stops
+        self.collapsed = collapsed or {}
+        """{"method/seed": samples at which the run was flagged collapsed} (runs that never collapsed: absent)."""
+
+    def _curve(self, method: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        t = self._table
+        m = (t["method"] == method) & (t["seed"] == seed)
+        return t["samples"][m].astype(np.float64), t["J"][m] / self.j_star
+
+    def samples_to(self, ratio: float) -> dict[tuple[str, int], float]:
+        """{(method, seed): the first recorded sample count where exact J ≥ ratio · J*} (NaN: not reached)."""
+        out = {}
+        for method in self.config.methods:
+            for seed in self.config.seeds:
+                x, y = self._curve(method, seed)
+                hit = np.flatnonzero(y >= ratio)
+                out[(method, seed)] = float(x[hit[0]]) if len(hit) else math.nan
+        return out
+
+    def auc(self) -> dict[tuple[str, int], float]:
+        """{(method, seed): the area under J/J* against samples, over the budget (trapezoids; 1 = J* from the
+        start)}: one number for how fast and how far a run learnt."""
+        out = {}
+        for method in self.config.methods:
+            for seed in self.config.seeds:
+                x, y = self._curve(method, seed)
+                if len(x) < 2:
+                    out[(method, seed)] = math.nan
+                    continue
+                out[(method, seed)] = float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2) / (x[-1] - x[0]))
+        return out
 
     def table(self) -> dict[str, np.ndarray]:
-        """Equal-length arrays: method, seed, samples, iterations, J, grad_norm, eta, mean_reward, critic_error, tau_mix, wall_time."""
+        """Equal-length arrays: method, seed, samples, iterations, J, grad_norm, eta, mean_reward, critic_error, tau_mix, wall_time, collapsed."""
         return self._table
 
     def final(self, method: str) -> np.ndarray:

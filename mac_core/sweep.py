@@ -1,0 +1,352 @@
+"""Sweeps: every combination of several values of the config options × seeds, one run a row of `sweep.csv`.
+
+`expand(options, seeds)` turns {"map": [...], "method": [...], "lr": [...], ...} into runs (one method and
+one seed each, duplicates folded: MAC ignores `vanilla_rollout`, vanilla with a fixed N ignores `t_max`);
+`run_sweep(runs, out)` trains them, one single-threaded run per process on every local core (or on a Dask
+distributed cluster with `scheduler=ADDRESS`), appends a row to `out/sweep.csv` as each finishes, and skips
+the runs whose row is already there (a sweep resumes where it stopped). `run_fair` is the `fair` protocol:
+each method × setting gets its own best step size from one grid of values, chosen on tuning seeds by the
+area under J/J*, then reported on fresh seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import fields
+from functools import cache
+
+from tqdm import tqdm
+
+from .config import ConfigError, TrainConfig, protocol_config
+from .grid import PRESETS, GridSpec
+
+COLUMNS = (
+    "map",
+    "tau_mix_uniform",
+    "j_star",
+    "protocol",
+    "phase",
+    "rollout_start",
+    "episode_length",
+    "method",
+    "t_max",
+    "mlmc_variant",
+    "vanilla_rollout",
+    "optimizer",
+    "schedule",
+    "lr_actor",
+    "lr_critic",
+    "lr_reward",
+    "seed",
+    "budget",
+    "final_j_ratio",
+    "auc_j_ratio",
+    "samples_to_50",
+    "samples_to_90",
+    "collapsed_at",
+    "stop_reason",
+    "wall_time",
+    "run_id",
+)
+"""Columns of sweep.csv. J ratios are to J*; samples_to_* and collapsed_at are empty where not reached."""
+FORMULATIONS = {
+    "continue": dict(rollout_start="continue", episode_length=0),
+    "episodes": dict(rollout_start="continue", episode_length=200),
+    "restart": dict(rollout_start="restart", episode_length=0),
+}
+"""Shorthands of `--formulation`: the paper's continuing chain, the authors' episodes of 200, every rollout at S."""
+RECORD_POINTS = 100
+"""Exact records per sweep run (J only: a sweep computes no τ_mix along the way)."""
+CONFIG_OPTIONS = tuple(f.name for f in fields(TrainConfig) if f.name not in ("seeds", "record_points", "tau_points"))
+
+
+# -- grids ---------------------------------------------------------------------------------------------
+def _serpentine(n_rows: int, width: int) -> str:
+    rows = []
+    for r in range(n_rows):
+        if r % 2 == 0:
+            rows.append("." * width)
+        else:
+            rows.append("#" * (width - 1) + "." if (r // 2) % 2 == 0 else "." + "#" * (width - 1))
+    rows[0] = "S" + rows[0][1:]
+    last = rows[-1]
+    rows[-1] = last[:-1] + "G" if ((n_rows - 1) // 2) % 2 == 0 else "G" + last[1:]
+    return "\n".join(rows)
+
+
+STUDY_GRIDS = {
+    "serpentine-7x8": GridSpec.from_text(_serpentine(7, 8), name="serpentine-7x8"),
+    "serpentine-9x10": GridSpec.from_text(_serpentine(9, 10), name="serpentine-9x10"),
+    "serpentine-11x12": GridSpec.from_text(_serpentine(11, 12), name="serpentine-11x12"),
+    "sticky-corridor-20": GridSpec.from_text("S" + "~" * 18 + "G", name="sticky-corridor-20", stick=0.9),
+    "sticky-corridor-30": GridSpec.from_text("S" + "~" * 28 + "G", name="sticky-corridor-30", stick=0.9),
+    "sticky-corridor-30-95": GridSpec.from_text("S" + "~" * 28 + "G", name="sticky-corridor-30-95", stick=0.95),
+}
+"""Slow-mixing grids of the regime map besides the presets: serpentine corridors (one path, folded), and
+1-wide corridors of sticky cells (a move succeeds with probability 1 - stick)."""
+
+
+def grid(name_or_text: str) -> GridSpec:
+    """A preset, a study grid, a path to a map file, or map text."""
+    if name_or_text in PRESETS:
+        return PRESETS[name_or_text]
+    if name_or_text in STUDY_GRIDS:
+        return STUDY_GRIDS[name_or_text]
+    if "\n" not in name_or_text and os.path.isfile(name_or_text):
+        with open(name_or_text, encoding="utf-8") as fh:
+            return GridSpec.from_text(fh.read())
+    return TrainConfig(map=name_or_text).grid_spec()
+
+
+@cache
+def _grid_facts(spec_json: str) -> tuple[float, float]:
+    """(τ_mix of the uniform policy (inf if not mixed by 100,000), J*) of a grid, once per process."""
+    from . import exact
+    from .mdp import TabularMDP
+
+    mdp = TabularMDP.from_grid(GridSpec.from_json(spec_json))
+    tau = exact.mixing_time(mdp, exact.uniform_policy(mdp), cap=100_000)
+    return (math.inf if tau is None else float(tau)), float(exact.optimal_average_reward(mdp)[0])
+
+
+# -- expanding options into runs ----------------------------------------------------------------------
+def expand(options: dict[str, Iterable], seeds: Iterable[int], protocol: str = "custom", phase: str = "report"):
+    """The runs of the product of `options` (TrainConfig field -> values; also "lr" for all three step sizes,
+    "formulation" for rollout_start + episode_length) × `seeds`, each a dict {"config": fields, "protocol",
+    "phase", "map_name"}, with duplicates folded. A `protocol` other than "custom" is applied first (on the
+    paper's grids `paper` and `authors-code` set the paper's step size) and the options override it."""
+    options = {k: list(v) for k, v in options.items()}
+    for k in options:
+        if k not in CONFIG_OPTIONS and k not in ("lr", "formulation"):
+            raise ConfigError(f"{k}: not a sweep option (options: {', '.join(CONFIG_OPTIONS)}, lr, formulation)")
+    options.setdefault("map", ["paper-10x10"])
+    options.setdefault("method", ["mac", "vanilla"])
+    keys = list(options)
+    runs, seen = [], set()
+    for values in itertools.product(*(options[k] for k in keys)):
+        choice = dict(zip(keys, values, strict=True))
+        map_name = choice.pop("map")
+        method_value = choice.pop("method")
+        methods = ("mac", "vanilla") if method_value == "both" else (method_value,)
+        if "lr" in choice:
+            lr = choice.pop("lr")
+            choice.update(lr_actor=lr, lr_critic=lr, lr_reward=lr)
+        if "formulation" in choice:
+            f = choice.pop("formulation")
+            if f not in FORMULATIONS:
+                raise ConfigError(f"formulation: must be one of {', '.join(FORMULATIONS)}, got {f!r}")
+            choice.update(FORMULATIONS[f])
+        for method in methods:
+            base = TrainConfig(map=map_name if map_name in PRESETS else grid(map_name), method=method)
+            if protocol != "custom":
+                base = protocol_config(base, protocol)
+            cfg = _normalise(base.replace(**choice, record_points=RECORD_POINTS, tau_points=0))
+            for seed in seeds:
+                run = {"config": cfg.replace(seeds=(int(seed),)).to_dict(), "protocol": protocol, "phase": phase}
+                run["map_name"] = map_name if (map_name in PRESETS or map_name in STUDY_GRIDS) else cfg.grid_spec().name
+                run["run_id"] = run_id(run)
+                if run["run_id"] not in seen:
+                    seen.add(run["run_id"])
+                    runs.append(run)
+    return runs
+
+
+def _normalise(cfg: TrainConfig) -> TrainConfig:
+    """Fold settings a method does not read, so equal runs get equal ids."""
+    if cfg.method == "mac":
+        return cfg.replace(vanilla_rollout=0)
+    changes = {}
+    if cfg.vanilla_rollout:  # a fixed N: T_max and the level rule are not read
+        changes.update(t_max=TrainConfig.t_max, mlmc_variant=TrainConfig.mlmc_variant)
+    if cfg.optimizer == "adagrad-mac":
+        changes["optimizer"] = "sgd"
+    return cfg.replace(**changes)
+
+
+def run_id(run: dict) -> str:
+    """A stable id of a run (its config, protocol and phase): the key that makes a sweep resumable."""
+    key = json.dumps([run["config"], run["protocol"], run["phase"]], sort_keys=True)
+    return hashlib.sha1(key.encode()).hexdigest()[:16]
+
+
+# -- one run ------------------------------------------------------------------------------------------------
+def run_one(run: dict) -> dict:
+    """Train one run (single-threaded) and return its sweep.csv row."""
+    import time
+
+    from .trainer import Trainer
+
+    cfg = TrainConfig.from_dict(run["config"])
+    t0 = time.perf_counter()
+    trainer = Trainer(cfg)
+    while not trainer.done:
+        trainer.advance(cfg.budget, workers=1)
+    res = trainer.results()
+    key = (cfg.method, cfg.seeds[0])
+    final = res.final(cfg.method)
+    to50, to90 = res.samples_to(0.5)[key], res.samples_to(0.9)[key]
+    return {
+        **_describe(run),
+        "phase": run["phase"],
+        "lr_actor": cfg.lr_actor,
+        "lr_critic": cfg.lr_critic,
+        "lr_reward": cfg.lr_reward,
+        "seed": cfg.seeds[0],
+        "final_j_ratio": float(final[-1]) / res.j_star if len(final) else math.nan,
+        "auc_j_ratio": res.auc()[key],
+        "samples_to_50": "" if math.isnan(to50) else int(to50),
+        "samples_to_90": "" if math.isnan(to90) else int(to90),
+        "collapsed_at": res.collapsed.get(f"{cfg.method}/{cfg.seeds[0]}", ""),
+        "stop_reason": res.stops.get(f"{cfg.method}/{cfg.seeds[0]}", ""),
+        "wall_time": round(time.perf_counter() - t0, 3),
+        "run_id": run["run_id"],
+    }
+
+
+def _init_worker() -> None:
+    # one run per process, each single-threaded: BLAS threads would fight the other processes for the cores
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
+# -- many runs ------------------------------------------------------------------------------------------------
+def read_rows(path: str) -> list[dict]:
+    """The rows of a sweep.csv (as strings), [] if there is none."""
+    if not os.path.isfile(path):
+        return []
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def run_sweep(
+    runs: list[dict],
+    out: str,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    desc: str = "sweep",
+) -> list[dict]:
+    """Train the runs whose row is not yet in `out/sweep.csv`, appending each row as it finishes; returns
+    every row of this sweep (finished before or now). `workers` processes (default: every local core), or
+    the Dask distributed cluster at `scheduler` (e.g. "tcp://10.0.0.5:8786")."""
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, "sweep.csv")
+    done = {r["run_id"]: r for r in read_rows(path)}
+    todo = [r for r in runs if r["run_id"] not in done]
+    new_file = not os.path.isfile(path)
+    with open(path, "a", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+        if new_file:
+            writer.writeheader()
+        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
+        for row in _execute(todo, workers, scheduler):
+            writer.writerow(row)
+            fh.flush()
+            done[row["run_id"]] = {k: str(v) for k, v in row.items()}
+            bar.update(1)
+        bar.close()
+    return [done[r["run_id"]] for r in runs]
+
+
+def _execute(todo: list[dict], workers: int | None, scheduler: str | None):
+    """Yield the rows of `todo` as they finish (longest runs first, so the cores stay busy to the end)."""
+    if not todo:
+        return
+    todo = sorted(todo, key=lambda r: -r["config"]["budget"])
+    if scheduler:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+
+        with Client(scheduler) as client:
+            futures = client.map(run_one, todo, pure=False)
+            for fut in dask_completed(futures):
+                yield fut.result()
+        return
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        for run in todo:
+            yield run_one(run)
+        return
+    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+        futures = [pool.submit(run_one, run) for run in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def _group_key(row: dict) -> tuple:
+    """What a tuned step size is chosen for: every setting but the step sizes and the seed."""
+    skip = {"lr_actor", "lr_critic", "lr_reward", "seed", "final_j_ratio", "auc_j_ratio", "samples_to_50"}
+    skip |= {"samples_to_90", "collapsed_at", "stop_reason", "wall_time", "run_id", "phase"}
+    return tuple((k, str(row[k])) for k in COLUMNS if k not in skip)
+
+
+def best_step_sizes(rows: list[dict]) -> dict[tuple, float]:
+    """{group: the lr_actor whose tuning runs have the highest mean area under J/J*} (a diverged or collapsed
+    run counts with its area so far)."""
+    by: dict[tuple, dict[float, list[float]]] = {}
+    for row in rows:
+        auc = float(row["auc_j_ratio"]) if row["auc_j_ratio"] not in ("", "nan") else 0.0
+        by.setdefault(_group_key(row), {}).setdefault(float(row["lr_actor"]), []).append(auc)
+    return {g: max(lrs, key=lambda lr: (sum(lrs[lr]) / len(lrs[lr]), -lr)) for g, lrs in by.items()}
+
+
+def run_fair(
+    options: dict[str, Iterable],
+    lrs: Iterable[float],
+    tune_seeds: Iterable[int],
+    seeds: Iterable[int],
+    out: str,
+    **kw,
+) -> list[dict]:
+    """The `fair` protocol: tune (every lr in `lrs` × `tune_seeds`), pick each group's best lr by mean area
+    under J/J*, then report that lr on the fresh `seeds`. Returns the report rows."""
+    options = {k: v for k, v in options.items() if k not in ("lr", "lr_actor", "lr_critic", "lr_reward")}
+    tune = expand({**options, "lr": list(lrs)}, tune_seeds, protocol="fair", phase="tune")
+    tuned = run_sweep(tune, out, desc="fair: tuning", **kw)
+    best = best_step_sizes(tuned)
+    report = []
+    for run in expand({**options, "lr": list(lrs)}, [next(iter(seeds))], protocol="fair", phase="report"):
+        probe = {k: "" for k in COLUMNS}
+        probe.update(_describe(run))
+        lr = best.get(_group_key(probe))
+        if lr is None or float(run["config"]["lr_actor"]) != lr:
+            continue
+        for seed in seeds:
+            r = {**run, "config": {**run["config"], "seeds": [int(seed)]}}
+            r["run_id"] = run_id(r)
+            report.append(r)
+    return run_sweep(report, out, desc="fair: report", **kw)
+
+
+def _describe(run: dict) -> dict:
+    """The setting columns of a run's row, without training it (for matching a tuned group)."""
+    from .estimators import default_vanilla_rollout
+
+    cfg = TrainConfig.from_dict(run["config"])
+    tau, j_star = _grid_facts(cfg.grid_spec().to_json())
+    is_mac = cfg.method == "mac"
+    return {
+        "map": run["map_name"],
+        "tau_mix_uniform": tau,
+        "j_star": j_star,
+        "protocol": run["protocol"],
+        "rollout_start": cfg.rollout_start,
+        "episode_length": cfg.episode_length,
+        "method": cfg.method,
+        "t_max": cfg.t_max if is_mac else "",
+        "mlmc_variant": cfg.mlmc_variant if is_mac else "",
+        "vanilla_rollout": ""
+        if is_mac
+        else cfg.vanilla_rollout or default_vanilla_rollout(cfg.t_max, cfg.mlmc_variant),
+        "optimizer": ("adagrad" if is_mac else "sgd") if cfg.optimizer == "adagrad-mac" else cfg.optimizer,
+        "schedule": cfg.schedule,
+        "budget": cfg.budget,
+    }
