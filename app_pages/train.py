@@ -2,7 +2,7 @@
 
 import streamlit as st
 
-from mac_core import exact, figures, gridviz
+from mac_core import exact, figures, gridviz, verdict
 from mac_core.config import TrainConfig
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.trainer import record_schedule
@@ -96,9 +96,17 @@ if wanted is not None:
 with right:
     tr = tu.trainer()
     b1, b2, b3, b4 = st.columns(4)
-    if b1.button("Train", key="train_start", type="primary", width="stretch",
-                 disabled=wanted is None and tr is None, help="Start, or resume after Pause."):  # fmt: skip
-        tu.start(tr.config if tr is not None else wanted, ss["speed"])
+    # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
+    finished = tr is not None and tr.done
+    if b1.button("Train a fresh run" if finished else "Train", key="train_start", type="primary", width="stretch",
+                 disabled=wanted is None and tr is None,
+                 help="Start, or resume after Pause. After a finished run: drop it and train a fresh one "
+                 "with the current settings (download its results first to keep them)."):  # fmt: skip
+        cfg = tr.config if tr is not None and not (finished and wanted is not None) else wanted
+        if finished:
+            tu.reset()
+            ss["fresh_run_notice"] = f"The last run had finished ({tr.budget:,} samples per run): this is a fresh run."
+        tu.start(cfg, ss["speed"])
     if b2.button("Pause", key="train_pause", width="stretch", help="Stop the worker; Train resumes."):
         tu.pause()
     if b3.button("Step", key="train_step", width="stretch", disabled=wanted is None and tr is None,
@@ -138,19 +146,31 @@ with right:
             return
         now_running = tu.is_running()
         with st.container(key="progress"):
+            if ss.get("fresh_run_notice"):
+                st.info(ss["fresh_run_notice"])
             cols = st.columns(len(tr.config.methods) + 1)
-            total = tr.samples()
-            cols[0].metric("samples processed", f"{total}", help="Environment steps, summed over all runs.")
+            # one sample count on screen: samples per run (as on the charts' x axis), reached by every run
+            per_run = tu.samples_per_run(tr)
+            cols[0].metric("samples per run", f"{per_run:,}",
+                           help="Environment steps that every run has taken (the x axis of the charts); "
+                           f"{len(tr.runs)} runs = {len(tr.config.methods)} method(s) × {len(tr.config.seeds)} seed(s).")  # fmt: skip
             for col, m in zip(cols[1:], tr.config.methods, strict=True):
                 col.metric(f"{figures.LABELS[m]} samples/s (one core)", f"{tr.samples_per_second(m):,.0f}",
-                           help=f"{tr.samples(m):,} samples over {len(tr.config.seeds)} seeds")  # fmt: skip
-            frac = total / (tr.budget * len(tr.runs))
-            st.progress(min(1.0, frac), text=f"{100 * frac:.1f}% of {tr.budget:,} samples × {len(tr.runs)} runs"
+                           help="Environment steps per second of one core, over this method's runs.")  # fmt: skip
+            frac = per_run / tr.budget
+            st.progress(min(1.0, frac), text=f"{per_run:,} of {tr.budget:,} samples per run"
                         + (" — running" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
-        st.plotly_chart(figures.learning_figure(tr.table(), tr.j_star), width="stretch", key="chart_J", config=live)
+        table = tr.table()
+        # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
+        with st.container(key="verdict"):
+            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
+            if v is not None:
+                st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
+                st.markdown("  \n".join(f"{figures.LABELS[m]}: J/J* = {e.text()}" for m, e in v.estimates.items()))
+        st.plotly_chart(figures.learning_figure(table, tr.j_star), width="stretch", key="chart_J", config=live)
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
 

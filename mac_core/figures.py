@@ -1,7 +1,7 @@
 """Pure functions: recorded training metrics -> plotly Figures (used by the Train page and the CLI).
 
 Every curve is the mean over seeds with a 95% band (Student t, n − 1 degrees of freedom), drawn against
-samples processed, with MAC and vanilla AC in fixed colours.
+samples per run, with MAC and vanilla AC in fixed colours.
 """
 
 from __future__ import annotations
@@ -99,27 +99,42 @@ def _add_band(fig, table, method, metric, name=None, dash=None, band=True, axes=
     )
 
 
-def log_ticks(values) -> dict:
-    """Tick values 1-2-5 per decade over the positive finite `values`, each labelled in full ("0.002",
-    "500"): plotly's own log ticks label minor ticks with a bare digit, unreadable on a projector."""
+def log_ticks(values, max_ticks: int = 7) -> dict:
+    """At most `max_ticks` tick values over the positive finite `values`, each labelled in full ("0.002",
+    "500", "10⁻⁸"): 1-2-…-9 per decade on a narrow range, 1-2-5, 1 per decade, or every k-th decade on a
+    wide one (plotly's own log ticks label minor ticks with a bare digit, and many decades overlap)."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v) & (v > 0)]
     if len(v) == 0:
         return {}
     lo, hi = v.min(), v.max()
+    k0, k1 = math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1
     ticks = []
-    for mantissas in ((1, 2, 5), (1, 2, 3, 4, 5, 6, 7, 8, 9)):
-        ticks = [
-            m * 10.0**k
-            for k in range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1)
-            for m in mantissas
-            if lo / 1.2 <= m * 10.0**k <= hi * 1.2
-        ]
-        if len(ticks) >= 3:
+    for mantissas in ((1, 2, 3, 4, 5, 6, 7, 8, 9), (1, 2, 5), (1,)):
+        ticks = [m * 10.0**k for k in range(k0, k1 + 1) for m in mantissas if lo / 1.2 <= m * 10.0**k <= hi * 1.2]
+        if len(ticks) <= max_ticks:
             break
+    every = 1
+    while len(ticks) > max_ticks:  # many decades: every 2nd, 3rd, … decade
+        every += 1
+        ticks = [10.0**k for k in range(k0, k1 + 1) if k % every == 0 and lo / 1.2 <= 10.0**k <= hi * 1.2]
     if len(ticks) < 3:  # a narrow range: five geometric steps, two significant digits
         ticks = sorted({float(f"{t:.2g}") for t in np.geomspace(lo, hi, 5)})
-    return {"tickvals": ticks, "ticktext": [f"{t:,.0f}" if t >= 1 else f"{t:.2g}" for t in ticks]}
+    ticks = [float(f"{t:.6g}") for t in ticks]
+    return {"tickvals": ticks, "ticktext": [_tick_label(t) for t in ticks]}
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _tick_label(t: float) -> str:
+    """ "0.002", "500", "1,000"; powers of ten below 10⁻³ or from 10⁶ on as "10⁻⁸"; others as "2·10⁻⁸"."""
+    if 1e-3 <= t < 1e6:
+        return f"{t:,.0f}" if t >= 1 else f"{t:.2g}"
+    k = math.floor(math.log10(t) + 1e-9)
+    m = round(t / 10.0**k, 1)
+    power = "10" + str(k).translate(_SUPERSCRIPT)
+    return power if m == 1 else f"{m:g}·{power}"
 
 
 def _rgba(hex_color: str, alpha: float) -> str:
@@ -131,7 +146,7 @@ def _rgba(hex_color: str, alpha: float) -> str:
 def _layout(fig, title, ytitle, log_y=False, height=360):
     fig.update_layout(
         title={"text": title, "x": 0.01},
-        xaxis={"title": {"text": "samples processed"}},
+        xaxis={"title": {"text": "samples per run"}},
         yaxis={"title": {"text": ytitle}},
         height=height,
         margin={"l": 60, "r": 20, "t": 50, "b": 40},
@@ -169,7 +184,7 @@ def metrics_panel(table: dict) -> go.Figure:
             else:
                 _add_band(fig, table, method, metric, axes=axes, showlegend=i == 0)
         (x0, x1), (y0, y1) = domains[i]
-        layout["xaxis" + k] = {"domain": [x0, x1], "anchor": axes[1], "title": {"text": "samples processed"}}
+        layout["xaxis" + k] = {"domain": [x0, x1], "anchor": axes[1], "title": {"text": "samples per run"}}
         yaxis = {"domain": [y0, y1], "anchor": axes[0], "title": {"text": ytitle}}
         if log:
             yaxis.update(type="log", **log_ticks(table[metric]))

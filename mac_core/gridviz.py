@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import plotly.graph_objects as go
 
-from .figures import new_figure
+from .figures import log_ticks, new_figure
 from .grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
 from .mdp import TabularMDP
 
@@ -478,13 +478,15 @@ def _line_layout(fig, title, xtitle, ytitle, height, log_x=False, log_y=False):
         legend=dict(orientation="h", yanchor="bottom", y=1.02, xanchor="left", x=0.0, font=dict(size=FONT_SIZE - 3)),
         hovermode="x unified",
     )
-    # on log axes, label decades only: plotly's default 2 and 5 minor labels crowd small charts
-    fig.update_xaxes(title_text=xtitle, type="log" if log_x else "linear", **(_DECADES if log_x else {}))
-    fig.update_yaxes(title_text=ytitle, type="log" if log_y else "linear", **(_DECADES if log_y else {}))
+    # on log axes, a few ticks each labelled in full (decades alone leave a narrow range with one tick)
+    fig.update_xaxes(title_text=xtitle, type="log" if log_x else "linear", **(_log_ticks(fig, "x") if log_x else {}))
+    fig.update_yaxes(title_text=ytitle, type="log" if log_y else "linear", **(_log_ticks(fig, "y") if log_y else {}))
     return fig
 
 
-_DECADES = dict(dtick=1, exponentformat="power")
+def _log_ticks(fig, axis: str) -> dict:
+    values = [np.asarray(getattr(t, axis), dtype=float).ravel() for t in fig.data if getattr(t, axis) is not None]
+    return log_ticks(np.concatenate(values)) if values else {}
 
 
 def _palette(n: int) -> list[str]:

@@ -43,6 +43,22 @@ def test_log_ticks_label_every_tick_in_full():
     assert figures.log_ticks([23, 846, float("inf")])["ticktext"] == ["20", "50", "100", "200", "500", "1,000"]
 
 
+def test_log_ticks_stay_few_and_distinct_over_many_decades():
+    # ‖∇J‖ at step sizes 1 spans 8 decades: 1-2-5 ticks there (24 labels) overlapped into a solid column
+    t = figures.log_ticks([9.7e-11, 4.5e-3])
+    assert 3 <= len(t["tickvals"]) <= 7
+    assert len(set(t["ticktext"])) == len(t["ticktext"])
+    assert all("e" not in x for x in t["ticktext"])  # 10⁻⁸, not 1e-08
+    assert np.all(np.diff(np.log10(t["tickvals"])) >= 1)
+
+
+def test_a_log_line_chart_over_a_narrow_range_has_several_ticks():
+    # the Mixing explorer's τ_mix against slip (42 … 90 steps) showed one tick with decades-only ticks
+    fig = gridviz.line_figure([("τ", [0, 0.1, 0.5], [90.0, 60.0, 42.0])], "t", "slip", "τ_mix", log_y=True)
+    y = _valid(fig).to_dict()["layout"]["yaxis"]
+    assert len(y["tickvals"]) >= 3 and all(42 / 1.2 <= v <= 90 * 1.2 for v in y["tickvals"])
+
+
 def test_seed_band_is_the_mean_with_a_t_interval():
     table = {
         "method": np.array(["mac"] * 6, dtype=object),

@@ -128,3 +128,55 @@ def test_big_grid_with_few_record_points_says_how_many_are_recorded(app_path):
     at.number_input(key="record_points").set_value(20).run()
     assert not at.exception, at.exception
     assert any("399 states" in c.value and "20 times per run" in c.value for c in at.caption)
+
+
+# -- the verdict, one sample count, Train after a finished run -----------------------------------------
+def _finished_run(app_path):
+    at = _open(app_path, {"map": "paper-6x6", "t_max": "8", "budget": "4000", "seeds": "3"})
+    _button(at, "train_start").click().run()
+    tr = at.session_state["trainer"]
+    deadline = time.monotonic() + 60
+    while not tr.done and time.monotonic() < deadline:
+        time.sleep(0.05)
+    _stop(at)
+    at.run()
+    assert not at.exception, at.exception
+    return at, tr
+
+
+def _markdown(at) -> str:
+    return "\n".join(m.value for m in at.markdown)
+
+
+def test_the_verdict_is_shown_and_kept_after_the_run(app_path):
+    from mac_core import figures, verdict
+
+    at, tr = _finished_run(app_path)
+    v = verdict.verdict(tr.table(), tr.j_star)
+    text = _markdown(at)
+    assert f"Verdict at 4,000 samples per run: {v.sentence}." in text
+    verdict_md = next(m for m in at.markdown if "Verdict at" in m.value)
+    assert verdict_md.help == verdict.RULE
+    for m, e in v.estimates.items():
+        assert e.n_seeds == 3 and f"{figures.LABELS[m]}: J/J* = {e.text()}" in text
+        assert e.low < e.mean < e.high
+
+
+def test_one_sample_count_per_run_with_separators(app_path):
+    at, tr = _finished_run(app_path)
+    counts = [m for m in at.metric if "samples" in m.label and "samples/s" not in m.label]
+    assert [(m.label, m.value) for m in counts] == [("samples per run", "4,000")]
+    progress = at.get("progress")[0].proto.text
+    assert progress.startswith("4,000 of 4,000 samples per run"), progress
+
+
+def test_train_after_a_finished_run_starts_a_fresh_one(app_path):
+    at, tr = _finished_run(app_path)
+    train = _button(at, "train_start")
+    assert train.label == "Train a fresh run"
+    train.click().run()
+    assert not at.exception, at.exception
+    fresh = at.session_state["trainer"]
+    assert fresh is not tr
+    assert any("this is a fresh run" in i.value for i in at.info)
+    _stop(at)

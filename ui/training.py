@@ -207,6 +207,7 @@ def reset() -> None:
     pause()
     st.session_state["trainer"] = None
     st.session_state.pop("worker_error", None)
+    st.session_state.pop("fresh_run_notice", None)
 
 
 def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
@@ -221,3 +222,15 @@ def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
         elif a != b:
             out.append(f"{f.name} {a} → {b}")
     return out
+
+
+# -- what the page shows of a training -------------------------------------------------------------
+def stopped_runs(tr: Trainer) -> set[tuple[str, int]]:
+    """(method, seed) of the runs that stopped early (diverged)."""
+    return {(r.method, r.seed) for r in tr.runs if r.stop_reason}
+
+
+def samples_per_run(tr: Trainer) -> int:
+    """The samples every run still going has processed (all runs, if all stopped early): the x axis's unit."""
+    going = [r.state.samples for r in tr.runs if not r.stop_reason] or [r.state.samples for r in tr.runs]
+    return min(going)

@@ -26,7 +26,7 @@ def _button(page, key: str):
 
 
 def _samples(page) -> int:
-    """The 'samples processed' metric (a plain integer), or -1 while it is not on the page."""
+    """The 'samples per run' metric (an integer with separators), or -1 while it is not on the page."""
     loc = page.locator(PROGRESS).first
     if loc.count() == 0:
         return -1

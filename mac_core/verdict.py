@@ -1,0 +1,113 @@
+"""The verdict: which method is ahead at the samples per run reached so far, judged over the seeds.
+
+A pure function of a trainer's table (see `Trainer.table`): at the largest sample count that every run
+still training has reached, each seed's exact J(θ_t) is read off its records (linearly between them, as
+the chart draws it), divided by J*, and each method gets the mean over its seeds with a 95% Student t
+interval (n − 1 degrees of freedom). The rule, stated on screen in `RULE`: one method is ahead when its
+interval lies wholly above the other's; otherwise there is no clear difference yet.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .figures import LABELS, t_quantile
+
+RULE = (
+    "At the samples per run every run has reached, each method's exact J(θ)/J* is averaged over its seeds, "
+    "with a 95% Student t interval (n − 1 degrees of freedom). One method is **ahead** when its whole interval "
+    "lies above the other's; when the intervals overlap, or there is only one seed (no interval), there is "
+    "**no clear difference yet**."
+)
+"""The verdict's rule, in words (the help text of the verdict on the Train page and in the report)."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One method's J/J* over its seeds at a sample count: mean and 95% interval (low = high = mean for one seed)."""
+
+    method: str
+    n_seeds: int
+    mean: float
+    low: float
+    high: float
+
+    @property
+    def has_interval(self) -> bool:
+        return self.n_seeds > 1
+
+    def text(self) -> str:
+        if not self.has_interval:
+            return f"{self.mean:.3f} (one seed: no interval)"
+        return f"{self.mean:.3f} (95% interval {self.low:.3f} to {self.high:.3f}, {self.n_seeds} seeds)"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    samples: int
+    """Samples per run at which the methods are compared."""
+    estimates: dict[str, Estimate]
+    outcome: str
+    """"mac", "vanilla", "none" (no clear difference yet) or "single" (one method only: nothing to compare)."""
+    sentence: str
+
+
+SENTENCES = {"mac": "MAC ahead", "vanilla": "vanilla ahead", "none": "no clear difference yet"}
+
+
+def _value_at(x: np.ndarray, y: np.ndarray, at: float) -> float:
+    return float(np.interp(at, x, y)) if len(x) > 1 else float(y[0])
+
+
+def estimate(values, method: str) -> Estimate:
+    """Mean and 95% t interval of `values` (one per seed)."""
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    mean = float(v.mean())
+    if n < 2:
+        return Estimate(method, n, mean, mean, mean)
+    half = t_quantile(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
+    return Estimate(method, n, mean, mean - half, mean + half)
+
+
+def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = None) -> Verdict | None:
+    """The verdict at the samples per run that every run has reached (None for an empty table).
+
+    `stopped` holds the (method, seed) of runs that stopped early (diverged): they do not hold the others
+    back, and drop out of their method's seeds once the comparison passes their last record.
+    """
+    stopped = stopped or set()
+    methods = [m for m in ("mac", "vanilla") if np.any(table["method"] == m)]
+    if not methods or not len(table["samples"]):
+        return None
+    series = {}
+    for m in methods:
+        sel_m = table["method"] == m
+        for s in np.unique(table["seed"][sel_m]):
+            sel = sel_m & (table["seed"] == s)
+            series[(m, int(s))] = (table["samples"][sel].astype(float), table["J"][sel].astype(float))
+    going = [x[-1] for key, (x, _) in series.items() if key not in stopped]
+    at = min(going) if going else max(x[-1] for x, _ in series.values())
+    estimates = {}
+    for m in methods:
+        values = [_value_at(x, y, at) / j_star for (mm, _), (x, y) in series.items() if mm == m and x[-1] >= at]
+        if values:
+            estimates[m] = estimate(values, m)
+    if len(methods) == 1:
+        only = estimates.get(methods[0])
+        return Verdict(int(at), estimates, "single", f"only {LABELS[methods[0]]} is training: nothing to compare"
+                       + ("" if only is None else f" (J/J* = {only.text()})"))  # fmt: skip
+    mac, van = estimates.get("mac"), estimates.get("vanilla")
+    outcome = "none"
+    if mac is not None and van is not None and mac.has_interval and van.has_interval:
+        if mac.low > van.high:
+            outcome = "mac"
+        elif van.low > mac.high:
+            outcome = "vanilla"
+    sentence = SENTENCES[outcome]
+    if outcome == "none" and any(e is not None and not e.has_interval for e in (mac, van)):
+        sentence += " (one seed: no interval to judge by)"
+    return Verdict(int(at), estimates, outcome, sentence)
