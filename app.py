@@ -1,15 +1,20 @@
-"""MAC Lab: entry point. Sets the page config and registers the pages; nothing else."""
+"""MAC Lab: entry point. Sets the page config, registers the pages and shows the lesson being followed."""
 
 import streamlit as st
+
+from ui.lessons import sidebar as lesson_sidebar
 
 st.set_page_config(page_title="MAC Lab", page_icon=":material/explore:", layout="wide")
 
 pages = [
     st.Page("app_pages/home.py", title="Home", icon=":material/home:", default=True),
+    st.Page("app_pages/lessons.py", title="Lessons", icon=":material/school:"),
     st.Page("app_pages/grid_builder.py", title="Grid builder", icon=":material/grid_on:"),
     st.Page("app_pages/train.py", title="Train & compare", icon=":material/monitoring:"),
     st.Page("app_pages/mlmc.py", title="MLMC estimator lab", icon=":material/casino:"),
     st.Page("app_pages/mixing.py", title="Mixing explorer", icon=":material/cyclone:"),
     st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
 ]
-st.navigation(pages).run()
+page = st.navigation(pages)
+lesson_sidebar(page.title)  # the step being followed, beside the page it is about
+page.run()

@@ -156,7 +156,8 @@ with right:
         key="map_text",
         height=min(60 + 22 * spec.shape[0], 420),
         on_change=_on_text,
-        help=f"Characters: {legend} (FrozenLake's `F` reads as free). Press Ctrl+Enter or click outside to apply.",
+        help=f"Characters: {legend} (FrozenLake's `F` reads as free). Rows and columns count from 0, as on the grid's "
+        "axes. Press Ctrl+Enter or click outside to apply.",
     )
     _error("text")
 

@@ -1,7 +1,8 @@
-"""Home: what MAC Lab is, a 60-second first lesson, and where each page is."""
+"""Home: what MAC Lab is, where to start (the lessons), and where each page is."""
 
 import streamlit as st
 
+from ui import lessons
 from ui.state import warm_up_kernels
 
 warm_up_kernels()  # compiles the training code in the background while this page is read
@@ -17,24 +18,21 @@ the critic's error and the mixing time of the chain the policy induces.
 """
 )
 
-st.subheader("Your first lesson (60 seconds)")
+st.subheader("Start here")
 st.markdown(
-    """
-1. **Grid builder** — pick the preset *paper-10x10*. Read the live facts: the uniform random policy earns
-   J ≈ 0.0013 per step while the best policy earns J* = 1/18, and its chain forgets its start after τ_mix = 64 steps.
-   Paint a few walls with the brush and watch τ_mix change.
-2. **Mixing explorer** — drag *β* from 0 to 6. The policy walks more and more straight to the goal, J rises,
-   and τ_mix explodes (64 → 846): *the better the policy, the slower its chain mixes.* That is the problem MAC solves.
-3. **Train & compare** — press Train. MAC draws rollouts of random length 2^J (J ~ Geom(1/2), capped by T_max);
-   vanilla AC uses a fixed length. Both curves are plotted against samples processed, next to the exact J*.
-4. **Paper & theory** — the algorithm with the paper's typos fixed, Proposition 3.1 in words, and one click to
-   rerun each of the paper's two experiments.
-"""
+    "The **Lessons** page walks through the ideas step by step: each step sets up one experiment with one click "
+    "and says what to watch. Lesson 1 is about mixing: what τ_mix measures, why bottlenecks and sticky cells mix "
+    "slowly, and what sharpening a policy does to it."
 )
+if st.button("Start lesson 1: mixing", key="home_lesson1", icon=":material/school:", type="primary",
+             on_click=lessons.go_to, args=(0, 0), help="Opens the Lessons page at lesson 1, step 1."):  # fmt: skip
+    st.switch_page(lessons.LESSONS_PAGE)
 
 st.subheader("Pages")
 c1, c2, c3 = st.columns(3)
 with c1:
+    st.page_link("app_pages/lessons.py", label="Lessons", icon=":material/school:")
+    st.caption("Guided steps, one click each; every claim checked against the data.")
     st.page_link("app_pages/grid_builder.py", label="Grid builder", icon=":material/grid_on:")
     st.caption("Presets, painting, text maps, upload/download; exact J*, τ_mix.")
 with c2:

@@ -23,10 +23,12 @@ def _spec_named(choice: str) -> GridSpec:
 st.title("Mixing explorer")
 st.markdown(
     "The mixing time τ_mix(θ) is how many steps the chain of policy π_θ needs before the state no longer "
-    "remembers where it started (worst start, total-variation distance ≤ 1/4). MAC's theory is about how it "
-    "**grows during training**: as the policy sharpens toward the goal, the chain becomes slower and slower to "
-    "forget. Here the policy is π_β = softmax(β · 1[a = the move along a shortest path to the goal]): "
-    "β = 0 is the uniform random walk, large β walks straight to the goal."
+    "remembers where it started (worst start, total-variation distance ≤ 1/4). It depends on the policy, so it "
+    "changes during training; MAC assumes no bound on it in advance. Here the policy is "
+    "π_β = softmax(β · 1[a = the move along a shortest path to the goal]): β = 0 is the uniform random walk, large "
+    "β walks straight to the goal. On an open grid τ_mix first **falls** as β grows (a drift toward the goal "
+    "forgets the start sooner), then **climbs** once the policy is nearly deterministic (its chain goes round one "
+    "loop S → … → G → S and is nearly periodic)."
 )
 
 top = st.columns([2, 1, 1], vertical_alignment="bottom")
@@ -200,8 +202,8 @@ if setups:
         lines.append(
             f"- An N tuned for **{short}** (N = {needed[short]}) leaves **{long_}** with b_N ≈ "
             f"{occ_long[1][i]:.3f}, {occ_long[1][i] / tol:.1f}× the tolerance. MAC does not fix N: it draws "
-            "N = 2^J with J ~ Geom(1/2), so long rollouts happen (rarely) whatever the mixing time is, and the "
-            "MLMC weights 2^J make the average as if N were T_max (Prop. 3.1)."
+            "N = 2ʲ with a level j ~ Geom(1/2), so long rollouts happen (rarely) whatever the mixing time is, and the "
+            "MLMC weights 2ʲ make the average as if N were T_max (Prop. 3.1)."
         )
     st.markdown("\n".join(lines))
     st.caption(

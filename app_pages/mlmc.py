@@ -10,12 +10,14 @@ from ui import widgets as W
 
 st.title("MLMC estimator lab")
 st.markdown(
-    """
+    r"""
 Fix a policy π_θ. Each **estimate** rolls out a fresh trajectory and combines its per-sample policy-gradient terms
-h_i = δ_i ∇log π_θ(a_i|s_i) (with the *exact* critic, so only the estimator is on trial):
-**MLMC** draws a level J ~ Geom(1/2) and uses l⁰ + 2ᴶ(lᴶ − lᴶ⁻¹) with 2ᴶ samples; the **fixed-N average**
-(vanilla AC) uses N samples; the **average of T_max samples** is l^{j_max}, what MLMC aims at.
-Each is compared with the exact ∇J(θ): bias, variance and cost (samples per estimate), against T_max.
+$h_i = \delta_i \nabla\log\pi_\theta(a_i|s_i)$ (with the *exact* critic, so only the estimator is on trial).
+Write $l^j$ for the average of the first $2^j$ terms ($l^0 = h_0$, the first term alone).
+**MLMC** draws a level $j \sim \mathrm{Geom}(1/2)$ (the paper's $J_t$; $P(j) = 2^{-j}$ for $j = 1, 2, \dots$) and
+returns $l^0 + 2^j(l^j - l^{j-1})$ from a rollout of $2^j$ samples; the **fixed-N average** (vanilla AC) is the
+average of N samples; the **average of T_max samples** is $l^{j_{\max}}$ with $j_{\max} = \lfloor\log_2 T_{\max}\rfloor$,
+what MLMC aims at. Each is compared with the exact ∇J(θ): bias, variance and cost (samples per estimate), against T_max.
 """
 )
 spec = state.current_grid()
@@ -67,18 +69,13 @@ elif kind == "trained":
         theta = run.state.theta.copy()
         policy_note = f"{figures.LABELS[run.method]} seed {run.seed} after {run.state.samples:,} samples"
 start = "stationary" if start_kind == "stationary" else mdp.start_state
-t_maxes = [2**k for k in range(1, int(np.log2(t_top)) + 1)]
+t_maxes = lab.t_max_range(t_top)
 inputs = (spec.to_json(), theta.tobytes(), start, tuple(t_maxes), n, seed)
 
 if st.button("Run the comparison", key="lab_run_button", type="primary",
              help="Draws the estimates; takes a few seconds on big grids."):  # fmt: skip
     with st.spinner("Drawing estimates…"):
-        st.session_state["lab_result"] = (
-            inputs,
-            policy_note,
-            lab.sweep(mdp, theta, ["paper", "reference-code", "fixed", "level"], t_maxes, n, seed, start=start),
-            {t: lab.exact_reward_means(mdp, theta, t, start) for t in t_maxes},
-        )
+        st.session_state["lab_result"] = (inputs, policy_note, *lab.comparison(mdp, theta, t_top, n, seed, start=start))
 result = st.session_state.get("lab_result")
 if result is None:
     st.info("Choose a policy and press **Run the comparison**.")
@@ -87,6 +84,14 @@ done_inputs, note, sweep, exact_means = result
 if done_inputs != inputs:
     st.caption("The charts show the last comparison; press the button again for the current settings.")
 st.subheader(f"Results for the {note}")
+far = exact_means[max(exact_means)]
+if done_inputs[2] != "stationary" and far["level"] < 0.5 * far["J"]:
+    st.info(
+        f"From S even the average of {max(exact_means)} samples expects a reward of {far['level']:.2g} per step, "
+        f"{far['level'] / far['J']:.0%} of J = {far['J']:.2g}: most rollouts this long never reach the goal, so "
+        "every estimator sees little of the reward. Sharpen the policy (β) or raise the largest T_max to see the "
+        "bias fall with T_max."
+    )
 
 g1, g2 = st.columns(2)
 g1.plotly_chart(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True),
@@ -98,7 +103,7 @@ g3.plotly_chart(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", 
                 width="stretch", key="lab_cost")  # fmt: skip
 with g4:
     t_show = st.select_slider("T_max for the level law", t_maxes, value=t_maxes[-1], key="lab_t_show",
-                              help="Shows the law of J and N at this T_max.")  # fmt: skip
+                              help="Shows the law of the level j (and so of the rollout length N) at this T_max.")  # fmt: skip
     variant = st.radio("Variant", ["paper", "reference-code"], horizontal=True, key="lab_variant",
                        help="Which MLMC level rule to draw.")  # fmt: skip
     levels = estimators.sample_levels(np.random.default_rng(seed).random(n), variant, t_show)
@@ -107,12 +112,12 @@ with g4:
 
 st.subheader("Proposition 3.1, seen exactly")
 st.markdown(
-    """
-**In words:** with levels drawn as in the paper (J ~ Geom(1/2), the correction dropped when 2ᴶ > T_max), the MLMC
+    r"""
+**In words:** with levels drawn as in the paper ($j \sim \mathrm{Geom}(1/2)$, the correction dropped when $2^j > T_{\max}$), the MLMC
 estimate costs only about log₂T_max samples on average, yet its *expectation equals that of the plain average of
 T_max samples* — the telescoping sum of the corrections cancels exactly. Its bias is therefore the bias of a
-T_max-sample average, which shrinks like τ_mix / T_max (the paper's Õ(τ_mix log T_max / T_max) term). The authors' code redraws J until
-2ᴶ ≤ T_max: the corrections are then over-weighted by 1/(1 − 2^{−j_max}) and the expectation moves away.
+T_max-sample average, which shrinks like τ_mix / T_max (the paper's Õ(τ_mix log T_max / T_max) term). The authors' code redraws j until
+$2^j \le T_{\max}$: the corrections are then over-weighted by $1/(1 - 2^{-j_{\max}})$ and the expectation moves away.
 """
 )
 rows = []

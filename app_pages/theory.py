@@ -58,9 +58,12 @@ st.markdown(
     "**Initialise** θ₀, ω₀, η₀, step sizes α_t (actor), β_t (critic), γ_t (average-reward tracker), "
     "s ~ μ₀, maximum rollout length T_max. **For** t = 0, 1, …, T−1:"
 )
-st.markdown("1. Draw the level J_t ~ Geom(1/2) on {1, 2, …} and set the rollout length")
+st.markdown(
+    "1. Draw the level $j_t \\sim \\mathrm{Geom}(1/2)$ on {1, 2, …} (the paper writes $J_t$; here J is the "
+    "average reward) and set the rollout length"
+)
 st.latex(
-    r"N_t=\begin{cases}2^{J_t} & \text{if } 2^{J_t}\le T_{\max}\\ 1 & \text{otherwise (the correction is dropped)}\end{cases}"
+    r"N_t=\begin{cases}2^{j_t} & \text{if } 2^{j_t}\le T_{\max}\\ 1 & \text{otherwise (the correction is dropped)}\end{cases}"
 )
 st.markdown(
     "2. Roll out N_t steps with π_θt from the current state, collecting (s_i, a_i, r_i, s_{i+1}); the next "
@@ -73,7 +76,7 @@ st.latex(
 )
 st.markdown("4. MLMC estimates (the same for l = f, g, h), with l^j the mean of the first 2^j terms:")
 st.latex(
-    r"l_t^{MLMC}=l_t^0+\begin{cases}2^{J_t}\big(l_t^{J_t}-l_t^{J_t-1}\big)&\text{if }2^{J_t}\le T_{\max}\\"
+    r"l_t^{MLMC}=l_t^0+\begin{cases}2^{j_t}\big(l_t^{j_t}-l_t^{j_t-1}\big)&\text{if }2^{j_t}\le T_{\max}\\"
     r"0&\text{otherwise}\end{cases},\qquad l_t^j=\frac1{2^j}\sum_{i=1}^{2^j} l_i"
 )
 st.markdown("5. Updates (Π projects onto the ball ‖ω‖ ≤ R_ω):")
@@ -84,32 +87,34 @@ st.latex(
 )
 st.markdown(
     "Vanilla actor-critic is the same loop with a **fixed** N and the plain mean of the N terms instead of "
-    "step 4. The app's `reference-code` variant redraws J_t until 2^{J_t} ≤ T_max (what the authors' code does)."
+    "step 4. The app's `reference-code` variant redraws $j_t$ until $2^{j_t} \\le T_{\\max}$ (what the authors' code does)."
 )
 
 with st.expander(
     "The typos in the paper's Algorithm 1 and eq. (Critic_update_MAC), and how they are fixed", expanded=True
 ):
     st.markdown(
-        """
+        r"""
 | # | The paper writes | Fixed to | Why |
 |---|---|---|---|
-| 1 | θ_{t+1} = θ_t + **η_t** · δ · h_t^MLMC | θ_{t+1} = θ_t + **α_t** · h_t^MLMC | η_t is the average-reward estimate, not a step size; α_t (actor step) is declared in the initialisation and used by the theorems (AdaGrad α_t). |
-| 2 | … + η_t · **δ^{π_θt}** · h_t^MLMC | no extra δ | h_i = δ_i ∇log π(a_i∣s_i) already contains the TD error (eq. mlmc_2); multiplying again would square it. |
-| 3 | ω_{t+1} = Π[ω_t **−** β_t g_t^MLMC] | ω_{t+1} = Π[ω_t **+** β_t g_t^MLMC] | g = δφ; TD(0) moves ω *along* δφ. With the minus the critic diverges. |
-| 4 | η_{t+1} = η_t **−** γ_t f_t^MLMC with f = r − η (eq. mlmc_3) | η_{t+1} = η_t **+** γ_t f_t^MLMC | The vanilla scheme defines f = η − r, where the minus is right; with MAC's f = r − η the sign must flip so η tracks J. |
-| 5 | Prop. 3.1 / Lemma: correction applied "if 2^{J_t} **≥** T_max" | "if 2^{J_t} **≤** T_max" | As in eq. (MLMC_Gradient); only rollouts that fit in T_max are corrected. |
-| 6 | j_max = ⌊log T_max⌋ | j_max = ⌊log₂ T_max⌋ | Levels are powers of two. |
+| 1 | $\theta_{t+1} = \theta_t + \boldsymbol{\eta_t} \cdot \delta \cdot h_t^{MLMC}$ | $\theta_{t+1} = \theta_t + \boldsymbol{\alpha_t} \cdot h_t^{MLMC}$ | η_t is the average-reward estimate, not a step size; α_t (actor step) is declared in the initialisation and used by the theorems (AdaGrad α_t). |
+| 2 | $\dots + \eta_t \cdot \boldsymbol{\delta^{\pi_{\theta_t}}} \cdot h_t^{MLMC}$ | no extra δ | h_i = δ_i ∇log π(a_i∣s_i) already contains the TD error (eq. mlmc_2); multiplying again would square it. |
+| 3 | $\omega_{t+1} = \Pi[\omega_t \boldsymbol{-} \beta_t g_t^{MLMC}]$ | $\omega_{t+1} = \Pi[\omega_t \boldsymbol{+} \beta_t g_t^{MLMC}]$ | g = δφ; TD(0) moves ω *along* δφ. With the minus the critic diverges. |
+| 4 | $\eta_{t+1} = \eta_t \boldsymbol{-} \gamma_t f_t^{MLMC}$ with f = r − η (eq. mlmc_3) | $\eta_{t+1} = \eta_t \boldsymbol{+} \gamma_t f_t^{MLMC}$ | The vanilla scheme defines f = η − r, where the minus is right; with MAC's f = r − η the sign must flip so η tracks J. |
+| 5 | Prop. 3.1 / Lemma: correction applied "if $2^{J_t} \boldsymbol{\ge} T_{\max}$" | "if $2^{j_t} \boldsymbol{\le} T_{\max}$" | As in eq. (MLMC_Gradient); only rollouts that fit in T_max are corrected. |
+| 6 | $j_{\max} = \lfloor\log T_{\max}\rfloor$ | $j_{\max} = \lfloor\log_2 T_{\max}\rfloor$ | Levels are powers of two. |
 """
     )
 
 # -- Prop 3.1 -----------------------------------------------------------------------------------------------------
 st.subheader("Proposition 3.1 in words")
 st.markdown(
-    "Fix the policy and a T_max at least as large as its mixing time, and let j_max = ⌊log₂ T_max⌋. Then:\n"
-    "- **Mean.** On average, the MLMC estimate equals the plain average over 2^{j_max} consecutive samples, "
+    r"Fix the policy and a T_max at least as large as its mixing time, and let $j_{\max} = \lfloor\log_2 T_{\max}\rfloor$; "
+    r"write $l^j$ for the average of the first $2^j$ terms of a rollout. Then:\n"
+    r"- **Mean.** On average, the MLMC estimate equals the plain average over $2^{j_{\max}}$ consecutive samples, "
     "although the average rollout is only about log₂ T_max samples long. The geometric level probabilities "
-    "2^{−j} cancel the weights 2^j, so the corrections telescope: E[l^0] + Σ_j (E[l^j] − E[l^{j−1}]) = E[l^{j_max}].\n"
+    r"$2^{-j}$ cancel the weights $2^j$, so the corrections telescope: "
+    r"$E[l^0] + \sum_j (E[l^j] - E[l^{j-1}]) = E[l^{j_{\max}}]$.\n"
     "- **Second moment.** E‖l^MLMC‖² = Õ(G_L² · τ_mix · log T_max): the price of the rare long rollouts is "
     "a variance that grows with the mixing time only linearly and with T_max only logarithmically.\n\n"
     "So MAC gets the low bias of a long rollout at the cost of a short one, *without knowing τ_mix* — provided "
@@ -172,13 +177,13 @@ st.markdown(
 |---|---|---|
 | Grid map (Grid builder) | cells by kind; the step onto G earns the goal reward and returns to S | continuing task (DESIGN §2) |
 | TV curve (Grid builder, Mixing explorer) | worst-start distance of the state after t steps to stationarity; the diamond is τ_mix | max_s ‖Pᵗ(s,·) − d‖_TV, def. of τ_mix(ε) |
-| τ_mix(β), J(β) (Mixing explorer) | how the chain slows down as π_β sharpens, while J(π_β) rises | π_β = softmax(β·1[shortest-path move]) |
+| τ_mix(β), J(β) (Mixing explorer) | how fast the chain forgets its start as π_β sharpens (on open grids τ_mix first falls, then climbs), while J(π_β) rises | π_β = softmax(β·1[shortest-path move]) |
 | Rollout bias (Mixing explorer) | bias of a fixed-N average; where it crosses the tolerance is the N a vanilla AC would need | b_N = max_s ‖(1/N)Σ_{t<N} Pᵗ(s,·) − d‖_TV |
 | J(θ_t) learning curves (Train & compare) | exact average reward of the current policy vs samples processed, mean and 95% band over seeds; J* dashed | J(θ) = d_θ · r_θ |
 | ‖∇J(θ_t)‖ (Train & compare) | exact policy-gradient norm: the quantity the convergence theorem bounds | ∂J/∂θ[s,a] = d(s) π(a∣s)(Q(s,a) − V(s)) |
 | Critic error (Train & compare) | distance of φᵀω_t to the true differential value, constants ignored | ‖Φω − V‖_d after centring |
 | η_t vs J (Train & compare) | the reward tracker against the truth | η ← η + γ f |
-| τ_mix(θ_t) (Train & compare) | mixing time of the policy being trained — grows as it sharpens | def. of τ_mix |
-| Rollout lengths (Train & compare, MLMC lab) | histogram of N = 2^J; mean ≈ log₂ T_max | J ~ Geom(1/2) |
+| τ_mix(θ_t) (Train & compare) | mixing time of the policy being trained; it changes as the policy learns (lesson 1 shows how it depends on the policy) | def. of τ_mix |
+| Rollout lengths (Train & compare, MLMC lab) | histogram of N = 2^j; mean ≈ log₂ T_max | level j ~ Geom(1/2) |
 """
 )

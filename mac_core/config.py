@@ -36,7 +36,7 @@ class TrainConfig:
     t_max: int = 16
     """MAC's maximum rollout length T_max: a power of two from 2 to 1024 (the paper: 8 on 6×6, 16 on 10×10)."""
     mlmc_variant: str = "paper"
-    """MLMC level rule: 'paper' (2^J > T_max drops the correction, unbiased) or 'reference-code' (J redrawn until 2^J ≤ T_max, as the authors' code)."""
+    """MLMC level rule: 'paper' (a level j with 2^j > T_max drops the correction, unbiased) or 'reference-code' (j redrawn until 2^j ≤ T_max, as the authors' code)."""
     vanilla_rollout: int = 0
     """Vanilla AC's fixed rollout length N in samples per update; 0 = auto (the largest integer below MAC's mean rollout length: 3 for T_max 8, 4 for 16)."""
     lr_actor: float = 0.005

@@ -318,9 +318,9 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
         probs.append(1.0 - float(np.sum(exact_probs)))
         freq.append(float(np.mean(sampled > jm)))
     fig = new_figure()
-    fig.add_trace(go.Bar(x=labels, y=probs, name="exact P(J = j)", marker_color="#999"))
+    fig.add_trace(go.Bar(x=labels, y=probs, name="exact P(level = j)", marker_color="#999"))
     fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
     fig.update_layout(barmode="group")
-    fig = _layout(fig, f"Level J ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
+    fig = _layout(fig, f"Level j ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
     fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"}, type="category")
     return fig

@@ -44,7 +44,8 @@ ACTION_NAMES = ("stay", "up", "down", "left", "right")
 
 
 class GridError(ValueError):
-    """A map or a grid parameter is invalid; the message says what and where (1-based row/column)."""
+    """A map or a grid parameter is invalid; the message says what and where (row and column counted from 0,
+    as on the grid figures' axes: row 0 is the top row)."""
 
 
 @dataclass(frozen=True)
@@ -167,7 +168,7 @@ class GridSpec:
         """A copy with cell (r, c) (0-based) set to `char` (validated like any grid)."""
         n_r, n_c = self.shape
         if not (0 <= r < n_r and 0 <= c < n_c):
-            raise GridError(f"cell (row {r + 1}, column {c + 1}) is outside the {n_r}×{n_c} grid")
+            raise GridError(f"cell (row {r}, column {c}) is outside the {n_r}×{n_c} grid")
         if not isinstance(char, str) or len(char) != 1:
             raise GridError(f"a cell is one character, got {char!r}")
         char = ALIASES.get(char, char)
@@ -219,7 +220,7 @@ def _validate(spec: GridSpec) -> None:
     for i, row in enumerate(rows):
         if len(row) != width:
             raise GridError(
-                f"ragged rows: row {i + 1} has {len(row)} cells but row 1 has {width}; every row must have the same length"
+                f"ragged rows: row {i} has {len(row)} cells but row 0 has {width}; every row must have the same length"
             )
     if len(rows) > MAX_SIZE or width > MAX_SIZE:
         raise GridError(f"the grid is {len(rows)}×{width}; the largest allowed is {MAX_SIZE}×{MAX_SIZE}")
@@ -227,12 +228,12 @@ def _validate(spec: GridSpec) -> None:
         for j, ch in enumerate(row):
             if ch not in CELL_KINDS:
                 allowed = " ".join(f"'{k}' {v}" for k, v in CELL_KINDS.items())
-                raise GridError(f"unknown character {ch!r} at row {i + 1}, column {j + 1}; allowed: {allowed}")
+                raise GridError(f"unknown character {ch!r} at row {i}, column {j}; allowed: {allowed}")
     starts = spec.find("S")
     if not starts:
         raise GridError("no start: put one 'S' on the map")
     if len(starts) > 1:
-        where = ", ".join(f"(row {r + 1}, column {c + 1})" for r, c in starts)
+        where = ", ".join(f"(row {r}, column {c})" for r, c in starts)
         raise GridError(f"several starts at {where}; the map needs exactly one 'S'")
     if not spec.find("G"):
         raise GridError("no goal: put at least one 'G' on the map")
@@ -243,7 +244,7 @@ def _validate(spec: GridSpec) -> None:
     if _bfs(rows) is None:
         r, c = starts[0]
         raise GridError(
-            f"the goal cannot be reached from the start (row {r + 1}, column {c + 1}) without crossing walls or traps"
+            f"the goal cannot be reached from the start (row {r}, column {c}) without crossing walls or traps"
         )
 
 

@@ -120,3 +120,16 @@ def exact_reward_means(mdp: TabularMDP, theta: np.ndarray, t_max: int, start) ->
         "fixed": float(fixed),
         "J": exact.average_reward(mdp, pi),
     }
+
+
+def t_max_range(t_top: int) -> list[int]:
+    """The T_max values the lab sweeps: the powers of two from 2 to `t_top`."""
+    return [2**k for k in range(1, int(np.log2(t_top)) + 1)]
+
+
+def comparison(mdp: TabularMDP, theta: np.ndarray, t_top: int, n: int, seed: int, start="stationary"):
+    """What the MLMC lab page shows for one policy: (`sweep` of the four estimators over `t_max_range(t_top)`,
+    {T_max: `exact_reward_means`}). The page and the lessons call this one function."""
+    t_maxes = t_max_range(t_top)
+    stats = sweep(mdp, theta, estimators.ESTIMATORS, t_maxes, n, seed, start=start)
+    return stats, {t: exact_reward_means(mdp, theta, t, start) for t in t_maxes}

@@ -67,15 +67,15 @@ def test_numpy_numbers_are_accepted_and_stored_as_float():
 # -- validation: every invalid map names its problem ---------------------------------------------------
 INVALID = [
     ("no start", "...\n..G", {}, ["no start"]),
-    ("several starts", "S.S\n..G", {}, ["several starts", "(row 1, column 1)", "(row 1, column 3)"]),
+    ("several starts", "S.S\n..G", {}, ["several starts", "(row 0, column 0)", "(row 0, column 2)"]),
     ("no goal", "S..\n...", {}, ["no goal"]),
-    ("goal behind wall", "S#G", {}, ["cannot be reached", "(row 1, column 1)"]),
+    ("goal behind wall", "S#G", {}, ["cannot be reached", "(row 0, column 0)"]),
     ("goal behind traps", "S.\nHH\n.G", {}, ["cannot be reached", "walls or traps"]),
     ("goal walled in", "S...\n..##\n..#G", {}, ["cannot be reached"]),
-    ("ragged", "S..\n.G", {}, ["ragged", "row 2 has 2 cells", "row 1 has 3"]),
-    ("unknown char", "S.x\n..G", {}, ["unknown character 'x'", "row 1, column 3"]),
-    ("unknown char later", "S..\n..G\n.?.", {}, ["unknown character '?'", "row 3, column 2"]),
-    ("inner space", "S . G", {}, ["unknown character ' '", "row 1, column 2"]),
+    ("ragged", "S..\n.G", {}, ["ragged", "row 1 has 2 cells", "row 0 has 3"]),
+    ("unknown char", "S.x\n..G", {}, ["unknown character 'x'", "row 0, column 2"]),
+    ("unknown char later", "S..\n..G\n.?.", {}, ["unknown character '?'", "row 2, column 1"]),
+    ("inner space", "S . G", {}, ["unknown character ' '", "row 0, column 1"]),
     ("empty", "", {}, ["empty"]),
     ("blank", "  \n\n \t ", {}, ["empty"]),
     ("too wide", "S" + "." * MAX_SIZE + "G", {}, ["1×32", "30×30"]),
@@ -138,13 +138,13 @@ def test_with_cell():
     h = g.with_cell(2, 3, "#")
     assert h.rows[2][3] == "#" and g.rows[2][3] == "." and h.name == g.name
     assert g.with_cell(1, 1, "F").rows[1][1] == "."
-    with pytest.raises(GridError, match=r"cell \(row 7, column 1\) is outside the 6×6 grid"):
+    with pytest.raises(GridError, match=r"cell \(row 6, column 0\) is outside the 6×6 grid"):
         g.with_cell(6, 0, "#")
     with pytest.raises(GridError, match="outside"):
         g.with_cell(-1, 0, "#")
     with pytest.raises(GridError, match="one character"):
         g.with_cell(0, 1, "##")
-    with pytest.raises(GridError, match="unknown character 'x' at row 1, column 2"):
+    with pytest.raises(GridError, match="unknown character 'x' at row 0, column 1"):
         g.with_cell(0, 1, "x")
     with pytest.raises(GridError, match="several starts"):
         g.with_cell(3, 3, "S")

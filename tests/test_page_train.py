@@ -70,7 +70,7 @@ def test_changes_during_a_run_apply_on_reset(app_path):
     _button(at, "train_step").click().run()
     at.select_slider(key="t_max").set_value(32).run()
     assert at.session_state["trainer"].config.t_max == 16
-    assert any("apply on **Reset**" in i.value and "t_max 16 → 32" in i.value for i in at.info)
+    assert any("apply on **Reset**" in i.value and "T_max 16 → 32" in i.value for i in at.info)
 
 
 def test_config_lives_in_the_url(app_path):

@@ -210,8 +210,35 @@ def reset() -> None:
     st.session_state.pop("fresh_run_notice", None)
 
 
+LABELS = {
+    "method": "Methods",
+    "t_max": "T_max",
+    "mlmc_variant": "MLMC variant",
+    "vanilla_rollout": "Vanilla rollout N",
+    "lr_actor": "Actor step size α",
+    "lr_critic": "Critic step size β",
+    "lr_reward": "Reward-tracker step size γ",
+    "schedule": "Step-size schedule",
+    "optimizer": "Optimiser",
+    "features": "Critic features",
+    "seeds": "Seeds",
+    "budget": "Sample budget per run",
+    "record_points": "Record points",
+}
+"""What the Train page calls each TrainConfig field (its widget's label), for messages about them."""
+
+
+def _shown(name: str, value) -> str:
+    if name == "seeds":
+        return str(len(value))
+    if isinstance(value, int) and not isinstance(value, bool):
+        return f"{value:,}"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
-    """Human-readable differences between the running config and the one the controls describe."""
+    """Human-readable differences between the running config and the one the controls describe, named as the
+    controls are ("T_max 16 → 32", not the field name)."""
     out = []
     for f in fields(TrainConfig):
         a, b = getattr(active, f.name), getattr(wanted, f.name)
@@ -220,7 +247,8 @@ def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
             if a != b:
                 out.append("the grid")
         elif a != b:
-            out.append(f"{f.name} {a} → {b}")
+            label = LABELS.get(f.name, f.name.replace("_", " "))
+            out.append(f"{label} {_shown(f.name, a)} → {_shown(f.name, b)}")
     return out
 
 

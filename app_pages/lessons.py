@@ -1,0 +1,49 @@
+"""Lessons: numbered steps, each set up with one click on the page it is about (content: mac_core/lessons.py)."""
+
+import streamlit as st
+
+from mac_core.lessons import LESSONS, PAGES
+from ui import lessons as ul
+
+ss = st.session_state
+st.title("Lessons")
+st.caption(
+    "Each step sets up one experiment with one click and says what to watch. Every sentence about a result is "
+    "checked by a test that runs the same experiment with the same seeds."
+)
+
+i, k = ul.position()
+choice = st.selectbox(
+    "Lesson",
+    range(len(LESSONS)),
+    index=i,
+    format_func=lambda j: LESSONS[j].title,
+    key="lesson_select",
+    help="Pick a lesson; it starts at step 1.",
+)
+if choice != i:
+    i, k = choice, 0
+    ul.go_to(i, k)
+lesson = LESSONS[i]
+step = lesson.steps[k]
+st.markdown(lesson.goal)
+st.markdown("\n".join(f"{n + 1}. " + (f"**{s.title}** ← you are here" if n == k else s.title)
+                      for n, s in enumerate(lesson.steps)))  # fmt: skip
+
+with st.container(border=True, key="lesson_step"):
+    st.subheader(f"Step {k + 1} of {len(lesson.steps)}: {step.title}")
+    st.markdown(step.setup)
+    if st.button(f"Set it up: open the {PAGES[step.page]}", key="lesson_run", type="primary",
+                 icon=":material/play_arrow:", on_click=ul.prepare, args=(step,),
+                 help="Sets the grid and the page's controls for this step, then opens the page."):  # fmt: skip
+        ul.open_page(step)
+    st.markdown(f"**What to watch.** {step.watch}")
+
+c1, c2, _ = st.columns([1, 1, 4])
+if c1.button("Previous", key="lesson_prev", disabled=k == 0, icon=":material/chevron_left:", width="stretch"):
+    ul.go_to(i, k - 1)
+    st.rerun()
+if c2.button("Next", key="lesson_next", disabled=k + 1 == len(lesson.steps), icon=":material/chevron_right:",
+             width="stretch", help="The next step (its setup is one click away)."):  # fmt: skip
+    ul.go_to(i, k + 1)
+    st.rerun()

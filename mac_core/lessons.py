@@ -1,0 +1,407 @@
+"""The guided lessons, as data: each step says what its one click sets up, what to watch, and how to check it.
+
+A step names a page, the grid and the session values that page's widgets read (their widget keys), and a
+`check` that runs the very experiment the click sets up, headless and with the same seeds, and returns the
+claims of the step's text as `Finding`s. The Lessons page shows the text and applies the setup; the tests
+run every `check` and assert every finding holds, so a sentence on screen cannot drift from its data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+
+from . import estimators, lab
+from . import mixing as mx
+from .grid import PRESETS, GridSpec
+from .mdp import TabularMDP
+
+PAGES = {
+    "builder": "Grid builder",
+    "mixing": "Mixing explorer",
+    "mlmc": "MLMC estimator lab",
+    "train": "Train & compare",
+}
+"""The pages a step can open (key -> title as in the navigation)."""
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One checked claim of a step: the sentence, whether it holds on the data, and the numbers seen."""
+
+    claim: str
+    holds: bool
+    seen: str
+
+
+@dataclass(frozen=True)
+class Step:
+    """One numbered step: a click that sets up an experiment on a page, and what to watch there."""
+
+    title: str
+    page: str
+    """Key of `PAGES`."""
+    setup: str
+    """What the click sets up and what to press there (markdown)."""
+    watch: str
+    """What to watch: the claims, in words (markdown); every one is checked by `check`."""
+    grid: GridSpec
+    """The grid the page uses."""
+    state: dict = field(default_factory=dict)
+    """Session values for the page's widgets, by widget key."""
+    check: Callable[[Step], list[Finding]] | None = None
+    """Runs the step's experiment and returns its claims checked on the data."""
+
+    def findings(self) -> list[Finding]:
+        return self.check(self) if self.check is not None else []
+
+
+@dataclass(frozen=True)
+class Lesson:
+    title: str
+    goal: str
+    steps: tuple[Step, ...]
+
+
+def _f(claim: str, holds, seen) -> Finding:
+    return Finding(claim, bool(holds), str(seen))
+
+
+# -- lesson 1: mixing ----------------------------------------------------------------------------------------
+STICKY_WALL = GridSpec.from_text(
+    "\n".join(["S....~...."] + [".....~...."] * 8 + [".....~...G"]), stick=0.9, name="sticky-wall"
+)
+"""The paper's open 10×10 grid with its middle column made of sticky cells (stick 0.9)."""
+
+
+@cache
+def _grid_facts(spec: GridSpec) -> mx.GridFacts:
+    return mx.grid_facts(spec)
+
+
+def _tau_uniform(spec: GridSpec) -> int | None:
+    return _grid_facts(spec).tau_uniform
+
+
+def _check_open_grid(step: Step) -> list[Finding]:
+    g = _grid_facts(step.grid)
+    return [
+        _f("τ_mix(uniform) = 64", g.tau_uniform == 64, g.tau_uniform),
+        _f("J(uniform) ≈ 0.0013", round(g.J_uniform, 4) == 0.0013, g.J_uniform),
+        _f("J* = 1/18", abs(g.J_star - 1 / 18) < 1e-9, g.J_star),
+        _f("the TV curve crosses 1/4 at t = 64", g.tv[g.tv_t >= 64][0] <= 0.25 < g.tv[g.tv_t < 64][-1], "curve"),
+    ]
+
+
+def _check_bottleneck(step: Step) -> list[Finding]:
+    g, open_ = _grid_facts(step.grid), _grid_facts(PRESETS["paper-10x10"])
+    return [
+        _f("about 100 states, like the open 10×10", abs(g.n_states - 100) <= 2, g.n_states),
+        _f("τ_mix(uniform) = 242", g.tau_uniform == 242, g.tau_uniform),
+        _f("almost 4× the open grid's 64", 3.5 < g.tau_uniform / open_.tau_uniform < 4, g.tau_uniform / 64),
+    ]
+
+
+def _check_sticky(step: Step) -> list[Finding]:
+    from dataclasses import replace
+
+    taus = {p: _tau_uniform(replace(step.grid, stick=p)) for p in (0.0, 0.9, 0.95)}
+    return [
+        _f("τ_mix(uniform) = 112 at stick 0.9", taus[0.9] == 112, taus),
+        _f("64 at stick 0 (the open grid)", taus[0.0] == 64 == _tau_uniform(PRESETS["paper-10x10"]), taus),
+        _f("194 at stick 0.95", taus[0.95] == 194, taus),
+    ]
+
+
+@cache
+def _beta_facts(spec: GridSpec, beta: float) -> mx.PolicyFacts:
+    return mx.beta_sweep(TabularMDP.from_grid(spec), [beta])[0]
+
+
+def _check_sharpen_falls(step: Step) -> list[Finding]:
+    taus = [_beta_facts(step.grid, b).tau for b in (0.0, 1.0, 2.0)]
+    js = [_beta_facts(step.grid, b).J for b in (0.0, 2.0)]
+    return [
+        _f("τ_mix 64 → 43 → 33 for β = 0, 1, 2", taus == [64, 43, 33], taus),
+        _f("J rises from 0.0013 to 0.031", round(js[0], 4) == 0.0013 and round(js[1], 3) == 0.031, js),
+    ]
+
+
+def _check_sharpen_climbs(step: Step) -> list[Finding]:
+    betas = (2.0, 3.0, 4.0, 5.0, 6.0)
+    taus = [_beta_facts(step.grid, b).tau for b in betas]
+    js = [_beta_facts(step.grid, b).J for b in betas]
+    j_star = _grid_facts(step.grid).J_star
+    return [
+        _f("τ_mix 57 at β = 3, 128 at β = 4, 846 at β = 6", (taus[1], taus[2], taus[4]) == (57, 128, 846), taus),
+        _f(
+            "τ_mix climbs at every step of β from 2 to 6",
+            all(a < b for a, b in zip(taus, taus[1:], strict=False)),
+            taus,
+        ),
+        _f("J keeps rising", all(a < b for a, b in zip(js, js[1:], strict=False)), js),
+        _f("J = 0.055 at β = 6, near J* = 0.0556", round(js[-1], 3) == 0.055 and js[-1] / j_star > 0.98, js[-1]),
+    ]
+
+
+PAPER_10 = PRESETS["paper-10x10"]
+MIXING = Lesson(
+    title="1. Mixing: how fast a chain forgets where it started",
+    goal="What τ_mix measures, why bottlenecks and sticky cells mix slowly, and what sharpening a policy does to it.",
+    steps=(
+        Step(
+            title="τ_mix on the paper's grid",
+            page="builder",
+            setup="Opens the **Grid builder** on the paper's open 10×10 grid (S top-left, G bottom-right).",
+            watch=(
+                "Under *Live facts*: the uniform random policy earns J ≈ 0.0013 per step, against J* = 1/18 for the "
+                "best policy, and its chain needs **τ_mix = 64** steps before the state no longer remembers where it "
+                "started. The curve below is the distance of Pᵗ(s,·) from the stationary law d, from the worst start "
+                "s; τ_mix is where it crosses 1/4, at t = 64."
+            ),
+            grid=PAPER_10,
+            check=_check_open_grid,
+        ),
+        Step(
+            title="A bottleneck",
+            page="builder",
+            setup="Opens the Grid builder on *bottleneck*: two rooms joined only by a 3-cell corridor along the bottom.",
+            watch=(
+                "About as many states as the open 10×10 (about 100), but **τ_mix = 242**, almost 4× its 64: a random "
+                "walk started in one room finds the corridor rarely, so for a long time its position still tells "
+                "which room it started in."
+            ),
+            grid=PRESETS["bottleneck"],
+            check=_check_bottleneck,
+        ),
+        Step(
+            title="Sticky cells",
+            page="builder",
+            setup=(
+                "Opens the Grid builder on the open 10×10 grid with its middle column made of sticky cells `~` "
+                "(a move out of one fails with probability 0.9)."
+            ),
+            watch=(
+                "Nothing is walled off, yet **τ_mix = 112** instead of 64: the chain crosses the sticky column "
+                "rarely. Drag *Stick probability* to 0: back to 64, the open grid. Drag it to 0.95: 194."
+            ),
+            grid=STICKY_WALL,
+            check=_check_sticky,
+        ),
+        Step(
+            title="Sharpening first speeds mixing up",
+            page="mixing",
+            setup=(
+                "Opens the **Mixing explorer** on paper-10x10 with β = 2. The policy π_β puts logit β on the move "
+                "along a shortest path to the goal: β = 0 is the uniform random walk."
+            ),
+            watch=(
+                "On this open grid τ_mix first **falls**: 64 at β = 0, 43 at β = 1, 33 at β = 2 (the *Mixing time "
+                "as the policy sharpens* chart). A drift toward the goal carries every start to G and back to S "
+                "sooner than a random walk does, so starts are forgotten sooner. J rises from 0.0013 to 0.031."
+            ),
+            grid=PAPER_10,
+            state={"mix_grid": "paper-10x10", "beta": 2.0},
+            check=_check_sharpen_falls,
+        ),
+        Step(
+            title="…then a sharp policy mixes slowly",
+            page="mixing",
+            setup="Sets β = 6 on the Mixing explorer (paper-10x10).",
+            watch=(
+                "Past β = 2, τ_mix **climbs** at every step: 57 at β = 3, 128 at β = 4, 846 at β = 6, while J keeps "
+                "rising, to 0.055 at β = 6, near J* = 0.0556. A near-deterministic policy goes round one loop "
+                "S → … → G → S: the chain is nearly periodic, so the distance to d stays high for long (the TV "
+                "curves below). So τ_mix depends on the policy, and a learner's policy changes it as it improves: "
+                "first down, then up — the paper's reason not to assume one mixing time for every θ."
+            ),
+            grid=PAPER_10,
+            state={"mix_grid": "paper-10x10", "beta": 6.0},
+            check=_check_sharpen_climbs,
+        ),
+    ),
+)
+
+
+# -- lesson 2: the MLMC estimator ------------------------------------------------------------------------------
+LAB_BASE = {"lab_policy": "sharpened", "lab_beta": 3.0, "lab_tmax": 256, "lab_seed": 0}
+
+
+@cache
+def _lab_run(spec: GridSpec, policy: str, beta: float, start: str, t_top: int, n: int, seed: int):
+    """The MLMC lab page's computation for these widget values (see app_pages/mlmc.py)."""
+    mdp = TabularMDP.from_grid(spec)
+    theta = mx.sharpened_logits(mdp, beta) if policy == "sharpened" else np.zeros((mdp.n_states, mdp.n_actions))
+    return lab.comparison(mdp, theta, t_top, n, seed, start="stationary" if start == "stationary" else mdp.start_state)
+
+
+def lab_run(step: Step):
+    """(sweep, exact means) of the MLMC lab for the step's widget values."""
+    s = step.state
+    return _lab_run(step.grid, s["lab_policy"], s["lab_beta"], s["lab_start"], s["lab_tmax"], s["lab_n"], s["lab_seed"])
+
+
+def _series(sweep, name: str, attr: str) -> np.ndarray:
+    return np.array([getattr(x, attr) for x in sweep[name]])
+
+
+def _check_stationary(step: Step) -> list[Finding]:
+    sweep, _ = lab_run(step)
+    ratios = {name: _series(sweep, name, "grad_bias") / _series(sweep, name, "grad_noise") for name in sweep}
+    worst = max(float(r.max()) for r in ratios.values())
+    return [_f("every bias within 2× its noise floor, at every T_max", worst <= 2.0, f"worst ratio {worst:.2f}")]
+
+
+def _check_from_start(step: Step) -> list[Finding]:
+    sweep, _ = lab_run(step)
+    t = np.array([x.t_max for x in sweep["level"]])
+    level = _series(sweep, "level", "grad_bias")
+    mlmc, mlmc_noise = _series(sweep, "paper", "grad_bias"), _series(sweep, "paper", "grad_noise")
+    fixed, fixed_noise = _series(sweep, "fixed", "grad_bias"), _series(sweep, "fixed", "grad_noise")
+    fixed_n = _series(sweep, "fixed", "cost")
+    return [
+        _f("average of T_max: bias 0.0053 at T_max 2", round(level[0], 4) == 0.0053, level[0]),
+        _f("… below 0.0001 at T_max 256", t[-1] == 256 and level[-1] < 1e-4, level[-1]),
+        _f("MLMC within 1.5× its noise floor from T_max 32 on", np.all((mlmc / mlmc_noise)[t >= 32] <= 1.5), mlmc / mlmc_noise),
+        _f("MLMC's bias at T_max 2 above 3× its noise floor", mlmc[0] > 3 * mlmc_noise[0], mlmc[0] / mlmc_noise[0]),
+        _f("fixed N = log₂T_max, at most 8", np.array_equal(fixed_n, np.log2(t)), fixed_n),
+        _f("fixed-N bias > 10× its noise floor at T_max 256", fixed[-1] > 10 * fixed_noise[-1], fixed[-1] / fixed_noise[-1]),
+    ]  # fmt: skip
+
+
+def _check_cost(step: Step) -> list[Finding]:
+    sweep, _ = lab_run(step)
+    t = np.array([x.t_max for x in sweep["level"]])
+    level, mlmc = _series(sweep, "level", "cost"), _series(sweep, "paper", "cost")
+    expected = np.array([estimators.expected_rollout_length("paper", int(x)) for x in t])
+    return [
+        _f("the average of T_max costs T_max samples", np.array_equal(level, t), level),
+        _f("MLMC costs about log₂T_max (within 10%)", np.all(np.abs(mlmc / np.log2(t) - 1) < 0.1 + 1 / t), mlmc),
+        _f("≈ 8 at T_max 256", round(mlmc[-1]) == 8, mlmc[-1]),
+        _f("exact E[N] = log₂T_max + 1/T_max", np.allclose(expected, np.log2(t) + 1 / t), expected),
+        _f("sampled cost matches the exact E[N] within 5%", np.all(np.abs(mlmc / expected - 1) < 0.05), expected),
+    ]
+
+
+def _check_variance(step: Step) -> list[Finding]:
+    sweep, _ = lab_run(step)
+    mlmc, level = _series(sweep, "paper", "grad_variance"), _series(sweep, "level", "grad_variance")
+    return [
+        _f("MLMC's variance grows at every doubling of T_max", np.all(np.diff(mlmc) > 0), mlmc),
+        _f("… about 14× from T_max 2 to 256", 12 <= mlmc[-1] / mlmc[0] <= 16, mlmc[-1] / mlmc[0]),
+        _f("the average of T_max: falls at every doubling", np.all(np.diff(level) < 0), level),
+        _f("… more than 50× less from T_max 2 to 256", level[0] / level[-1] > 50, level[0] / level[-1]),
+    ]
+
+
+def _check_prop31(step: Step) -> list[Finding]:
+    _, means = lab_run(step)
+    mdp = TabularMDP.from_grid(step.grid)
+    uniform = lab.exact_reward_means(mdp, np.zeros((mdp.n_states, mdp.n_actions)), 64, mdp.start_state)
+    gap_paper = max(abs(m["paper"] - m["level"]) for m in means.values())
+    return [
+        _f("E[MLMC paper] = E[average of T_max] at every T_max", gap_paper < 1e-12, gap_paper),
+        _f("reference code: 0.031957 against 0.030958 at T_max 32",
+           (round(means[32]["reference-code"], 6), round(means[32]["level"], 6)) == (0.031957, 0.030958), means[32]),
+        _f("every expectation is 0 up to T_max 16", all(abs(v) < 1e-15 for t, m in means.items() if t <= 16
+                                                         for k, v in m.items() if k != "J"), "exact"),
+        _f("the goal is 18 steps from S", step.grid.shortest_path() == 18, step.grid.shortest_path()),
+        _f("uniform policy from S: the average of 64 samples expects 0.00013 against J = 0.0013",
+           (round(uniform["level"], 5), round(uniform["J"], 4)) == (0.00013, 0.0013), uniform),
+    ]  # fmt: skip
+
+
+MLMC = Lesson(
+    title="2. The MLMC estimator: bias, variance and cost against T_max",
+    goal=(
+        "Why MLMC mixes long and short rollouts: it has the bias of an average of T_max samples at a cost of about "
+        "log₂T_max samples — Proposition 3.1, seen exactly."
+    ),
+    steps=(
+        Step(
+            title="From the stationary law nothing is biased",
+            page="mlmc",
+            setup=(
+                "Opens the **MLMC estimator lab** on paper-10x10 with the policy sharpened toward the goal (β = 3), "
+                "rollouts started from the stationary law d_θ, T_max from 2 to 256, 2,000 estimates a point. "
+                "Press **Run the comparison** (a few seconds)."
+            ),
+            watch=(
+                "On the bias chart every estimator sits on its dotted noise floor (within 2× of it) at every T_max. "
+                "A rollout started from d_θ is stationary from its first sample, so every average of its terms — "
+                "short, long or MLMC — has the right mean. Bias only comes from starting somewhere else."
+            ),
+            grid=PAPER_10,
+            state={**LAB_BASE, "lab_start": "stationary", "lab_n": 2000},
+            check=_check_stationary,
+        ),
+        Step(
+            title="From S, short rollouts are biased",
+            page="mlmc",
+            setup="Same policy, but every rollout starts at the start cell S; 5,000 estimates a point. Press **Run the comparison**.",
+            watch=(
+                "The goal is 18 steps from S. The average of T_max samples loses its bias as T_max grows: 0.0053 at "
+                "T_max 2, below 0.0001 at 256. MLMC (paper) follows it down until it meets its noise floor (from "
+                "T_max 32 on it is within 1.5× of it). The fixed-N average of vanilla AC (N = log₂T_max, so at most "
+                "8 samples) stays biased: at T_max 256 its bias is still more than 10× its noise floor."
+            ),
+            grid=PAPER_10,
+            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
+            check=_check_from_start,
+        ),
+        Step(
+            title="What it costs",
+            page="mlmc",
+            setup="The same comparison (press **Run the comparison** if the charts are not there).",
+            watch=(
+                "The cost chart: the average of T_max samples costs T_max samples (256 at the right), MLMC about "
+                "log₂T_max (≈ 8 at T_max 256), its exact mean E[N] = log₂T_max + 1/T_max. MLMC buys the long "
+                "average's mean for the price of a short rollout: a level j ~ Geom(1/2) gives a rollout of 2ʲ "
+                "samples, long ones rarely."
+            ),
+            grid=PAPER_10,
+            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
+            check=_check_cost,
+        ),
+        Step(
+            title="…and its price: variance",
+            page="mlmc",
+            setup="The same comparison.",
+            watch=(
+                "The variance chart: MLMC's variance grows at every doubling of T_max (about 14× from T_max 2 to "
+                "256), because a rare long rollout is weighted by 2ʲ; the average of T_max samples gets *less* noisy "
+                "(more than 50× less). A larger T_max buys MLMC less bias with more noise."
+            ),
+            grid=PAPER_10,
+            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
+            check=_check_variance,
+        ),
+        Step(
+            title="Proposition 3.1, exactly",
+            page="mlmc",
+            setup="The same comparison; scroll to *Proposition 3.1, seen exactly*.",
+            watch=(
+                "The table computes each estimator's expectation from the powers of P_θ, without sampling. "
+                "E[MLMC paper] equals E[average of T_max] at every T_max; the authors' reference-code variant does "
+                "not (0.031957 against 0.030958 at T_max 32). Up to T_max 16 every expectation is 0: no rollout "
+                "that short reaches the goal, 18 steps from S. The uniform policy wanders: from S even the average "
+                "of 64 samples expects only a tenth of J (0.00013 against 0.0013), so every estimator sees almost "
+                "nothing — that is why this lesson sharpens the policy first."
+            ),
+            grid=PAPER_10,
+            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
+            check=_check_prop31,
+        ),
+    ),
+)
+
+LESSONS: tuple[Lesson, ...] = (MIXING, MLMC)
+"""Every lesson, in order."""
+
+
+def all_steps() -> list[tuple[int, int, Step]]:
+    """(lesson index, step index, step) for every step of every lesson."""
+    return [(i, k, s) for i, lesson in enumerate(LESSONS) for k, s in enumerate(lesson.steps)]

@@ -1,0 +1,130 @@
+"""What the pages say is true and readable: notation defined and rendered, notices in the controls' words,
+positions counted as on the axes, no lesson of their own on Home, the falls-then-climbs of τ_mix."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from mac_core import PRESETS, GridError, GridSpec
+from mac_core import gridviz as gv
+from mac_core.config import TrainConfig
+from ui import training as tu
+
+
+def _page(app_path, page, **state):
+    at = AppTest.from_file(app_path, default_timeout=120)
+    for k, v in state.items():
+        at.session_state[k] = v
+    at.run()
+    at.switch_page(page).run()
+    assert not at.exception
+    return at
+
+
+def _text(at) -> str:
+    return "\n".join([m.value for m in at.markdown] + [c.value for c in at.caption] + [i.value for i in at.info])
+
+
+def _outside_math(text: str) -> str:
+    return re.sub(r"\$[^$]*\$", "", text)
+
+
+@pytest.mark.parametrize("page", ["app_pages/mlmc.py", "app_pages/theory.py", "app_pages/mixing.py"])
+def test_no_raw_tex_and_the_level_is_j(app_path, page):
+    text = _text(_page(app_path, page))
+    plain = _outside_math(text)
+    for raw in ("l^{", "2^{", "^{j", "j_{", "ᴶ", "l⁰"):
+        assert raw not in plain, f"raw notation {raw!r} on {page}"
+    for level_as_J in ("J ~ Geom", "2^J", "level J ", "J_t ~"):
+        assert level_as_J not in plain, f"the level is written J on {page}: {level_as_J!r}"
+
+
+def test_mlmc_lab_defines_its_symbols(app_path):
+    text = _text(_page(app_path, "app_pages/mlmc.py"))
+    assert "Write $l^j$ for the average of the first $2^j$ terms" in text
+    assert "$l^0 = h_0$" in text and r"$j_{\max} = \lfloor\log_2 T_{\max}\rfloor$" in text
+
+
+def test_the_level_law_chart_names_the_level_j():
+    from mac_core import estimators, figures
+
+    fig = figures.level_figure(8, estimators.level_probabilities("paper", 8), np.array([1, 1, 2, 3, 4]), "paper")
+    assert fig.layout.title.text.startswith("Level j ~ Geom(1/2)")
+    assert fig.data[0].name == "exact P(level = j)"
+
+
+def test_pending_changes_use_the_controls_names():
+    a = TrainConfig()
+    b = a.replace(t_max=32, budget=1_000_000, seeds=(0, 1), lr_actor=0.01)
+    changes = tu.pending_changes(a, b)
+    assert "T_max 16 → 32" in changes
+    assert "Sample budget per run 10,000,000 → 1,000,000" in changes
+    assert "Seeds 5 → 2" in changes and "Actor step size α 0.005 → 0.01" in changes
+    joined = "; ".join(changes)
+    assert not [f for f in ("t_max", "lr_actor", "record_points", "mlmc_variant") if f in joined]
+
+
+def test_the_labels_are_the_train_pages_own(app_path):
+    at = _page(app_path, "app_pages/train.py")
+    widgets = {w.key: w for w in [*at.select_slider, *at.number_input, *at.radio, *at.selectbox]}
+    for name, label in tu.LABELS.items():
+        assert widgets[name].label.startswith(label), (name, widgets[name].label)
+
+
+def test_grid_errors_count_rows_and_columns_as_the_axes_do():
+    with pytest.raises(GridError) as e:
+        GridSpec.from_text("S...\n....\n.x.G")
+    assert "row 2, column 1" in str(e.value)
+    fig = gv.grid_figure(PRESETS["paper-6x6"])
+    assert list(fig.layout.yaxis.ticktext[:3]) == ["0", "1", "2"]  # the axes count from 0 as well
+    assert list(fig.layout.xaxis.ticktext[:3]) == ["0", "1", "2"]
+
+
+def test_home_points_at_lesson_1_and_keeps_no_lesson_of_its_own(app_path):
+    at = AppTest.from_file(app_path, default_timeout=60).run()
+    assert not at.exception
+    text = _text(at)
+    assert "first lesson" not in text.lower() and "60 seconds" not in text
+    assert "the slower its chain mixes" not in text
+    at.session_state["lesson_at"] = (1, 3)
+    at.button(key="home_lesson1").click().run()
+    assert at.title[0].value == "Lessons"
+    assert at.subheader[0].value.startswith("Step 1 of ")
+    assert at.selectbox(key="lesson_select").value == 0
+
+
+def test_readme_keeps_no_lesson_of_its_own():
+    import pathlib
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "A first lesson" not in readme and "climb as the policies sharpen" not in readme
+    assert "## Lessons" in readme and "grows as\nthe policy sharpens" not in readme
+
+
+@pytest.mark.parametrize("grid", ["paper-6x6", "paper-10x10"])
+def test_mixing_explorer_intro_matches_its_chart(app_path, grid):
+    """The intro says τ_mix first falls, then climbs, on an open grid: the page's own chart shows it."""
+    at = _page(app_path, "app_pages/mixing.py")
+    at.selectbox(key="mix_grid").set_value(grid).run()
+    assert "first **falls**" in _text(at) and "then **climbs**" in _text(at)
+    chart = next(c for c in at.get("plotly_chart") if "mix_tau_beta" in c.proto.id)
+    taus = json.loads(chart.proto.spec)["data"][0]["y"]
+    low = int(np.argmin(taus))
+    assert 0 < low < len(taus) - 1 and taus[-1] > taus[0]
+    assert np.all(np.diff(taus[: low + 1]) < 0) and np.all(np.diff(taus[low:]) > 0)  # down, then up
+
+
+def test_mlmc_lab_says_when_rollouts_from_s_see_little_reward(app_path):
+    at = _page(app_path, "app_pages/mlmc.py")
+    at.radio(key="lab_start").set_value("start")
+    at.select_slider(key="lab_tmax").set_value(16)
+    at.select_slider(key="lab_n").set_value(250).run()
+    at.button(key="lab_run_button").click().run()
+    assert any("never reach the goal" in i.value and "0% of J" in i.value for i in at.info)
+    at.radio(key="lab_policy").set_value("sharpened")
+    at.select_slider(key="lab_tmax").set_value(256).run()
+    at.button(key="lab_run_button").click().run()
+    assert not any("never reach the goal" in i.value for i in at.info)
