@@ -14,8 +14,9 @@ from functools import cache
 
 import numpy as np
 
-from . import estimators, lab
+from . import estimators, exact, lab
 from . import mixing as mx
+from .config import TrainConfig
 from .grid import PRESETS, GridSpec
 from .mdp import TabularMDP
 
@@ -52,6 +53,8 @@ class Step:
     """The grid the page uses."""
     state: dict = field(default_factory=dict)
     """Session values for the page's widgets, by widget key."""
+    train: TrainConfig | None = None
+    """For the Train & compare page: the experiment every control is set to (then press Train)."""
     check: Callable[[Step], list[Finding]] | None = None
     """Runs the step's experiment and returns its claims checked on the data."""
 
@@ -398,7 +401,193 @@ MLMC = Lesson(
     ),
 )
 
-LESSONS: tuple[Lesson, ...] = (MIXING, MLMC)
+
+# -- lesson 3: the paper's claim --------------------------------------------------------------------------------
+def _train_config(map_: str, t_max: int, lr: float, budget: int, rollout_start: str, **kw) -> TrainConfig:
+    return TrainConfig(
+        map=map_, method="both", t_max=t_max, lr_actor=lr, lr_critic=lr, lr_reward=lr, budget=budget,
+        rollout_start=rollout_start, seeds=(0, 1, 2), record_points=100, **kw,
+    )  # fmt: skip
+
+
+@cache
+def _train(cfg: TrainConfig):
+    from .trainer import train
+
+    return train(cfg)
+
+
+def train_run(step: Step):
+    """The Results of the step's experiment (what pressing Train on the page it opens runs)."""
+    return _train(step.train)
+
+
+def _ratios(step: Step) -> tuple[np.ndarray, np.ndarray, float]:
+    r = train_run(step)
+    return r.final("mac") / r.j_star, r.final("vanilla") / r.j_star, r.j_star
+
+
+def _uniform_ratio(step: Step) -> float:
+    mdp = TabularMDP.from_grid(step.grid)
+    return exact.average_reward(mdp, exact.uniform_policy(mdp)) / exact.optimal_average_reward(mdp)[0]
+
+
+def _vanilla_flat_at_uniform(step: Step) -> Finding:
+    r = train_run(step)
+    t = r.table()
+    j = t["J"][t["method"] == "vanilla"] / r.j_star
+    u = _uniform_ratio(step)
+    return _f(
+        f"vanilla stays at the uniform policy's {u:.3f} J* on every seed, all along",
+        np.allclose(j, u, rtol=1e-9, atol=0),
+        (j.min(), j.max()),
+    )
+
+
+def _vanilla_n(step: Step) -> int:
+    from .trainer import learner_config
+
+    return learner_config(step.train, "vanilla").vanilla_rollout
+
+
+def _check_continue_6(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    return [
+        _f("both methods ≥ 0.97 J* on every seed", min(mac.min(), van.min()) >= 0.97, (mac, van)),
+        _f("means within 0.02 J* of each other", abs(mac.mean() - van.mean()) < 0.02, (mac.mean(), van.mean())),
+        _f("vanilla's N = 4", _vanilla_n(step) == 4, _vanilla_n(step)),
+    ]
+
+
+def _check_restart_6(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    p = estimators.level_probabilities("paper", step.train.t_max)
+    return [
+        _vanilla_flat_at_uniform(step),
+        _f("0.047 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.047, _uniform_ratio(step)),
+        _f("MAC ≥ 0.98 J* on every seed", mac.min() >= 0.98, mac),
+        _f("the goal is 10 steps from S, vanilla's rollouts 4", (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4), "path"),
+        _f("one MAC rollout in 16 has 16 samples", p[-1] == 1 / 16 and estimators.max_rollout(16) == 16, p),
+    ]  # fmt: skip
+
+
+def _check_restart_10(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    return [
+        _f("MAC between 0.75 and 0.9 J* on every seed", 0.75 <= mac.min() and mac.max() <= 0.9, mac),
+        _vanilla_flat_at_uniform(step),
+        _f("0.024 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.024, _uniform_ratio(step)),
+        _f("vanilla's N = 8 (auto), the goal 18 steps from S", (_vanilla_n(step), step.grid.shortest_path()) == (8, 18), "N"),
+    ]  # fmt: skip
+
+
+def _check_long_vanilla(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    u = _uniform_ratio(step)
+    mean_n = estimators.expected_rollout_length("paper", step.train.t_max)
+    return [
+        _f("vanilla moves off the uniform policy", van.min() > u * 1.01, (van, u)),
+        _f("… but ends at most 0.03 J*", van.max() <= 0.03, van),
+        _f("MAC between 0.75 and 0.9 J* on every seed", 0.75 <= mac.min() and mac.max() <= 0.9, mac),
+        _f("2M samples are 31,250 updates of N = 64", step.train.budget // _vanilla_n(step) == 31_250, _vanilla_n(step)),
+        _f("MAC's mean rollout ≈ 8 samples (250,000 updates)", round(mean_n) == 8 and round(step.train.budget / mean_n, -4) == 250_000, mean_n),
+    ]  # fmt: skip
+
+
+def _check_continue_10(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    return [
+        _f("both ≥ 0.75 J* on every seed", min(mac.min(), van.min()) >= 0.75, (mac, van)),
+        _f("vanilla's mean inside MAC's seed range", mac.min() <= van.mean() <= mac.max(), (mac, van.mean())),
+        _f("vanilla's seeds within 0.02 J* of each other", np.ptp(van) < 0.02, van),
+    ]
+
+
+CONTINUE_6 = _train_config("paper-6x6", 16, 0.05, 1_000_000, "continue")
+RESTART_10 = _train_config("paper-10x10", 256, 0.05, 2_000_000, "restart")
+CLAIM = Lesson(
+    title="3. The paper's claim: when MAC beats vanilla actor-critic, and when it does not",
+    goal=(
+        "The same learners, step sizes and budgets, with one setting changed: whether a rollout continues "
+        "the chain where the last one ended (the paper's formulation) or restarts at S."
+    ),
+    steps=(
+        Step(
+            title="The paper's formulation: one continuing chain",
+            page="train",
+            setup=(
+                "Opens **Train & compare** on paper-6x6: both methods, T_max 16 (vanilla's N = 4), all step sizes "
+                "0.05, 1M samples per run, 3 seeds, *Rollouts start: where the last ended*. Press **Train** (a few "
+                "seconds)."
+            ),
+            watch=(
+                "Both methods end at 0.97 J* or more on every seed, their means within 0.02 J* of each other: "
+                "level. Each rollout starts where the last one ended, so vanilla's short rollouts still walk the "
+                "whole grid over time and pass the goal."
+            ),
+            grid=PRESETS["paper-6x6"],
+            train=CONTINUE_6,
+            check=_check_continue_6,
+        ),
+        Step(
+            title="Every rollout from S",
+            page="train",
+            setup="The same experiment with *Rollouts start: at S, every time*. Press **Train**.",
+            watch=(
+                "Vanilla's J stays flat at the uniform policy's value, 0.047 J*, on every seed: the goal is 10 steps "
+                "from S and its rollouts are 4 samples long, so it never sees a reward and every estimate is 0. MAC "
+                "reaches 0.98 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal."
+            ),
+            grid=PRESETS["paper-6x6"],
+            train=CONTINUE_6.replace(rollout_start="restart"),
+            check=_check_restart_6,
+        ),
+        Step(
+            title="The 10×10 grid, from S",
+            page="train",
+            setup=(
+                "Opens Train & compare on paper-10x10: T_max 256 (vanilla's N = 8, auto), step sizes 0.05, 2M "
+                "samples per run, 3 seeds, every rollout from S. Press **Train**."
+            ),
+            watch=(
+                "MAC reaches 0.75 to 0.9 J* on every seed by 2M samples; vanilla stays at the uniform policy's "
+                "0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there."
+            ),
+            grid=PAPER_10,
+            train=RESTART_10,
+            check=_check_restart_10,
+        ),
+        Step(
+            title="Longer vanilla rollouts do not rescue it",
+            page="train",
+            setup="The same, with *Vanilla rollout N* = 64. Press **Train**.",
+            watch=(
+                "Now vanilla's rollouts can reach the goal and its J moves off the uniform policy's, barely: it ends "
+                "at 0.03 J* at most: each update costs 64 samples, so 2M samples are only 31,250 updates. MAC's "
+                "mean rollout is about 8 samples (about 250,000 updates), yet its rare long ones reach the goal; "
+                "it ends between 0.75 and 0.9 J* again."
+            ),
+            grid=PAPER_10,
+            train=RESTART_10.replace(vanilla_rollout=64),
+            check=_check_long_vanilla,
+        ),
+        Step(
+            title="Back to a continuing chain",
+            page="train",
+            setup="The 10×10 experiment of step 3 with *Rollouts start: where the last ended*. Press **Train**.",
+            watch=(
+                "Both end at 0.75 J* or more on every seed, and vanilla's mean lies inside MAC's seed-to-seed range: "
+                "no clear difference. In these runs MAC's advantage appears when every rollout has to start from "
+                "S (a simulator that can only be reset), and not in the paper's own continuing formulation."
+            ),
+            grid=PAPER_10,
+            train=RESTART_10.replace(rollout_start="continue"),
+            check=_check_continue_10,
+        ),
+    ),
+)
+
+LESSONS: tuple[Lesson, ...] = (MIXING, MLMC, CLAIM)
 """Every lesson, in order."""
 
 

@@ -20,7 +20,7 @@ def test_every_claim_of_the_step_holds_on_its_data(step):
 
 
 def test_lessons_are_complete():
-    assert len(L.LESSONS) >= 3 or len(L.LESSONS) >= 2  # lesson 3 lands with rollout_start
+    assert [lesson.title[:2] for lesson in L.LESSONS] == ["1.", "2.", "3."]
     for lesson in L.LESSONS:
         assert len(lesson.steps) >= 3 and lesson.title and lesson.goal
         for step in lesson.steps:
@@ -70,6 +70,11 @@ def test_the_click_sets_up_the_checked_experiment(app_path, i, k):
         assert _metric(at, "τ_mix (uniform)") == f"{L._tau_uniform(step.grid)} steps"
     if step.page == "mixing":
         assert _metric(at, "τ_mix(π_β)") == str(L._beta_facts(step.grid, step.state["beta"]).tau)
+    if step.page == "train":  # the page's own run (one Step of it) has exactly the config the check trained
+        at.button(key="train_step").click().run()
+        assert not at.exception
+        config = at.session_state["trainer"].config
+        assert config.grid_spec() == step.grid and config.replace(map=step.train.map) == step.train
 
 
 @pytest.mark.parametrize("k", [0, 1], ids=["stationary", "from-S"])

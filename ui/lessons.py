@@ -44,6 +44,8 @@ def prepare(step: Step) -> None:
         ss.pop(key, None)
     for key, value in step.state.items():
         ss[key] = value
+    if step.train is not None:
+        ss["train_preset"] = step.train  # the Train page sets every control from it (and drops the old runs)
     ss["lesson_open"] = True
 
 

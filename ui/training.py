@@ -224,6 +224,9 @@ LABELS = {
     "seeds": "Seeds",
     "budget": "Sample budget per run",
     "record_points": "Record points",
+    "rollout_start": "Rollouts start",
+    "episode_length": "Episode length",
+    "lr_vanilla": "Vanilla's step size",
 }
 """What the Train page calls each TrainConfig field (its widget's label), for messages about them."""
 
