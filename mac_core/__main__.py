@@ -11,7 +11,8 @@ from dataclasses import fields
 import numpy as np
 
 from .config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
-from .figures import LABELS, reproduce_figure, t_quantile
+from .figures import LABELS, t_quantile
+from .report import write_report
 
 
 def _add_config_options(parser: argparse.ArgumentParser, defaults: TrainConfig) -> None:
@@ -136,8 +137,7 @@ def _write(results, out: str, name: str, title: str) -> None:
     results.to_csv(os.path.join(out, f"{name}.csv"))
     with open(os.path.join(out, f"{name}.config.json"), "w", encoding="utf-8") as fh:
         fh.write(results.config.to_json())
-    fig = reproduce_figure(results.table(), results.j_star, title)
-    fig.write_html(os.path.join(out, f"{name}.html"), include_plotlyjs=True, full_html=True)
+    write_report(results, os.path.join(out, f"{name}.html"), title)  # the Train page's "Download report"
 
 
 def main(argv=None) -> int:
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m mac_core", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p_train = sub.add_parser("train", help="train MAC and/or vanilla AC; write CSV, config JSON and an HTML figure")
+    p_train = sub.add_parser("train", help="train MAC and/or vanilla AC; write CSV, config JSON and an HTML report")
     _add_config_options(p_train, TrainConfig())
     p_train.add_argument(
         "--protocol",

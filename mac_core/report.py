@@ -1,0 +1,190 @@
+"""One self-contained HTML report of an experiment: the verdict, the final numbers, the figures, the config
+and the command that reruns it. Opens offline (plotly's JavaScript is inlined, nothing is fetched).
+
+The Train page's "Download report" and `python -m mac_core train` / `reproduce` all write it with `report_html`.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+import re
+import shlex
+from dataclasses import fields
+
+import numpy as np
+import plotly.graph_objects as go
+
+from . import figures
+from .config import TrainConfig
+from .grid import PRESETS
+from .verdict import RULE, verdict
+
+
+def rerun_command(config: TrainConfig) -> str:
+    """`python -m mac_core train ...` with every option that differs from the defaults (shell-quoted)."""
+    defaults = TrainConfig()
+    parts = ["python", "-m", "mac_core", "train"]
+    for f in fields(TrainConfig):
+        value, default = getattr(config, f.name), getattr(defaults, f.name)
+        if f.name == "map":
+            spec = config.grid_spec()
+            preset = next((name for name, p in PRESETS.items() if p == spec), None)
+            if spec != defaults.grid_spec():
+                parts += ["--map", preset or "\n".join(spec.rows)]
+        elif f.name == "seeds":
+            if value != default:
+                parts += ["--seeds", *(str(s) for s in value)]
+        elif value != default:
+            parts += ["--" + f.name.replace("_", "-"), str(value)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _grid_note(config: TrainConfig) -> str:
+    spec = config.grid_spec()
+    if any(p == spec for p in PRESETS.values()):
+        return ""
+    base = type(spec)(rows=spec.rows)
+    extra = [f"{k} = {getattr(spec, k):g}" for k in ("slip", "goal_reward", "trap_reward", "stick")
+             if getattr(spec, k) != getattr(base, k)]  # fmt: skip
+    if not extra:
+        return ""
+    return (
+        f"The grid's {', '.join(extra)} are not command-line options: to rerun it exactly, load the config "
+        "below with <code>TrainConfig.from_json</code> and call <code>mac_core.train</code>."
+    )
+
+
+def _stopped(results) -> set[tuple[str, int]]:
+    out = set()
+    for key, reason in results.stops.items():
+        if reason:
+            method, seed = key.split("/")
+            out.add((method, int(seed)))
+    return out
+
+
+def _finals(table: dict, method: str, metric: str) -> np.ndarray:
+    """The last recorded value of `metric` of each seed of `method` (finite values only)."""
+    m = table["method"] == method
+    out = []
+    for s in np.unique(table["seed"][m]):
+        v = table[metric][m & (table["seed"] == s)]
+        if len(v) and math.isfinite(v[-1]):
+            out.append(float(v[-1]))
+    return np.asarray(out)
+
+
+def _mean_interval(values: np.ndarray, digits: int = 4) -> str:
+    if len(values) == 0:
+        return "–"
+    mean = values.mean()
+    if len(values) == 1:
+        return f"{mean:.{digits}g} (one seed)"
+    half = figures.t_quantile(len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
+    return f"{mean:.{digits}g} ± {half:.2g}"
+
+
+def final_rows(results) -> list[dict[str, str]]:
+    """The final-numbers table: one row per method (mean ± 95% half-width over seeds of each last record)."""
+    t = results.table()
+    rows = []
+    for method in figures.methods_in(t):
+        rows.append(
+            {
+                "method": figures.LABELS[method],
+                "seeds": str(len(_finals(t, method, "J"))),
+                "final J(θ)": _mean_interval(_finals(t, method, "J")),
+                "final J/J*": _mean_interval(_finals(t, method, "J") / results.j_star, 3),
+                "final ‖∇J(θ)‖": _mean_interval(_finals(t, method, "grad_norm"), 3),
+                "final critic error": _mean_interval(_finals(t, method, "critic_error"), 3),
+                "final τ_mix(θ)": _mean_interval(_finals(t, method, "tau_mix"), 3),
+            }
+        )
+    return rows
+
+
+def _md(text: str) -> str:
+    """Escape, then render **bold**."""
+    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", html.escape(text))
+
+
+def _table(rows: list[dict[str, str]]) -> str:
+    if not rows:
+        return "<p>No records.</p>"
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in rows[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in r.values()) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2rem auto; max-width: 1100px;
+       color: #1F2328; padding: 0 1rem; }
+h1 { font-size: 1.6rem; } h2 { font-size: 1.25rem; margin-top: 2rem; }
+table { border-collapse: collapse; margin: 0.5rem 0; } th, td { border: 1px solid #ccc; padding: 0.3rem 0.6rem; }
+th { background: #F4F5F7; text-align: left; } td { font-variant-numeric: tabular-nums; }
+pre { background: #F4F5F7; padding: 0.8rem; overflow-x: auto; white-space: pre-wrap; }
+.verdict { font-size: 1.2rem; font-weight: bold; } .rule { color: #444; }
+"""
+
+
+def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
+    """The report of `results` (a `trainer.Results`, finished or partial) as one HTML document."""
+    import plotly.offline
+
+    t = results.table()
+    config = results.config
+    v = verdict(t, results.j_star, _stopped(results))
+    if v is None:
+        verdict_html = "<p>No records yet.</p>"
+    else:
+        lines = "".join(
+            f"<li>{html.escape(figures.LABELS[m])}: J/J* = {html.escape(e.text())}</li>" for m, e in v.estimates.items()
+        )
+        verdict_html = (
+            f'<p class="verdict">Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}.</p>'
+            f'<ul>{lines}</ul><p class="rule">{_md(RULE)}</p>'
+        )
+    stops = [f"{k}: {r}" for k, r in results.stops.items() if r]
+    stops_html = "".join(f"<li>{html.escape(s)}</li>" for s in stops)
+    plot_config = {"displaylogo": False, "responsive": True}
+    charts = "".join(
+        go.Figure(fig.to_dict())
+        .update_layout(template="plotly_white")  # validated, styled without the app
+        .to_html(full_html=False, include_plotlyjs=False, config=plot_config)
+        for fig in (figures.learning_figure(t, results.j_star), figures.metrics_panel(t))
+    )
+    spec = config.grid_spec()
+    grid_name = spec.name or next((n for n, p in PRESETS.items() if p == spec), "") or "custom"
+    note = _grid_note(config)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>{_CSS}</style>
+<script type="text/javascript">{plotly.offline.get_plotlyjs()}</script>
+</head><body>
+<h1>{html.escape(title)}</h1>
+<p>Grid <b>{html.escape(grid_name)}</b> ({spec.shape[0]}×{spec.shape[1]}), {len(config.methods)} method(s) ×
+{len(config.seeds)} seed(s), {config.budget:,} samples per run; optimum J* = {results.j_star:.6g}.</p>
+<h2>Verdict</h2>
+{verdict_html}
+<h2>Final numbers</h2>
+<p>Each run's last record; mean ± the 95% Student t half-width over seeds.</p>
+{_table(final_rows(results))}
+{f"<p>Stopped early:</p><ul>{stops_html}</ul>" if stops else ""}
+<h2>Figures</h2>
+{charts}
+<h2>Rerun it</h2>
+<pre>{html.escape(rerun_command(config))}</pre>
+{f"<p>{note}</p>" if note else ""}
+<h2>Config</h2>
+<pre>{html.escape(config.to_json())}</pre>
+<h2>The grid</h2>
+<pre>{html.escape(chr(10).join(spec.rows))}</pre>
+<p>Made with MAC Lab (<code>mac_core</code>): exact J, ∇J and τ_mix from the model, never estimated.</p>
+</body></html>
+"""
+
+
+def write_report(results, path, title: str = "MAC vs vanilla actor-critic") -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(report_html(results, title))
