@@ -1,5 +1,7 @@
 """Train & compare: MAC and vanilla actor-critic side by side, live, with the exact truth beside them."""
 
+import math
+
 import streamlit as st
 
 from mac_core import exact, figures, gridviz, report, verdict
@@ -137,9 +139,12 @@ with right:
     # while training, charts are static images of themselves (no hover layers): far cheaper to redraw
     live = {"staticPlot": True} if running else {}
 
-    @st.fragment(run_every=0.25 if running else None)
+    # redraw periods stretch when many sessions train at once (each redraw costs the server and the browser)
+    slow = tu.redraw_factor()
+
+    @st.fragment(run_every=min(1.0, 0.25 * slow) if running else None)
     def live_progress():
-        """Progress and the main chart, redrawn 4 times a second while training."""
+        """Progress and the main chart, redrawn 4 times a second while training (down to once a second under load)."""
         tr = tu.trainer()
         if tr is None:
             st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
@@ -159,34 +164,39 @@ with right:
                            help="Environment steps per second of one core, over this method's runs.")  # fmt: skip
             frac = per_run / tr.budget
             st.progress(min(1.0, frac), text=f"{per_run:,} of {tr.budget:,} samples per run"
-                        + (" — running" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
+                        + (f" — running{tu.sharing_note()}" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
-        table = tr.table()
+        version = tu.records_version(tr)
+        table = tu.cached("table", version, tr.table)
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: J/J* = {e.text()}" for m, e in v.estimates.items()))
-        st.plotly_chart(figures.learning_figure(table, tr.j_star), width="stretch", key="chart_J", config=live)
+        fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star))
+        st.plotly_chart(fig, width="stretch", key="chart_J", config=live)
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
+        if running and abs(math.log(tu.redraw_factor() / slow)) > math.log(2):
+            st.rerun()  # the server's load changed a lot: redraw at the matching pace
 
-    @st.fragment(run_every=2.0 if running else None)
+    @st.fragment(run_every=min(8.0, 2.0 * slow) if running else None)
     def live_details():
         """The other exact metrics, redrawn every 2 s (the browser redraws the main chart first)."""
         tr = tu.trainer()
         if tr is None:
             return
-        table = tr.table()
-        st.plotly_chart(figures.metrics_panel(table), width="stretch", key="chart_metrics", config=live)
-        counts = {m: tr.rollout_counts(m) for m in tr.config.methods}
-        st.plotly_chart(figures.rollout_histogram(counts), width="stretch", key="chart_rollouts", config=live)
+        version = tu.records_version(tr)
+        fig = tu.cached("metrics", version, lambda: figures.metrics_panel(tu.cached("table", version, tr.table)))
+        st.plotly_chart(fig, width="stretch", key="chart_metrics", config=live)
+        counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
+        st.plotly_chart(tu.cached("rollouts", version, counts), width="stretch", key="chart_rollouts", config=live)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
-    @st.fragment(run_every=(0.5 if throttled else 3.0) if running else None)
+    @st.fragment(run_every=(0.5 if throttled else min(10.0, 3.0 * slow)) if running else None)
     def grid_views():
         tr = tu.trainer()
         if tr is None:
@@ -199,18 +209,19 @@ with right:
         cols = st.columns(len(tr.config.methods))
         for col, m in zip(cols, tr.config.methods, strict=True):
             run = next(r for r in tr.runs if r.method == m and r.seed == seed)
-            s = run.state
-            name = f"{figures.LABELS[m]} (seed {seed})"
-            if view == "critic value":
-                fig = gridviz.value_figure(tr.mdp, tr.phi @ s.omega, title=f"{name}: critic V_ω(s)")
-            elif view == "visits":
-                fig = gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
-            else:
+
+            def build(s=run.state, name=f"{figures.LABELS[m]} (seed {seed})"):
+                if view == "critic value":
+                    return gridviz.value_figure(tr.mdp, tr.phi @ s.omega, title=f"{name}: critic V_ω(s)")
+                if view == "visits":
+                    return gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
                 path = list(s.last_path[: s.last_path_len]) if throttled else None
-                fig = gridviz.policy_figure(
+                return gridviz.policy_figure(
                     tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path, path_name="last rollout"
                 )
-            col.plotly_chart(fig, width="stretch", key=f"grid_{m}", config=live)
+
+            key = (id(tr), view, seed, throttled, run.state.t)
+            col.plotly_chart(tu.cached(f"grid_{m}", key, build), width="stretch", key=f"grid_{m}", config=live)
 
     live_progress()
     live_details()

@@ -437,6 +437,60 @@ def train(config: TrainConfig, progress=None) -> Results:
     return trainer.results()
 
 
+class TrainingSlots:
+    """Turns on the cores, shared by every Worker of a server: at most `slots` train at any moment.
+
+    A Worker trains in turns of about `Worker.chunk_seconds`, each one taken here first; waiting Workers
+    are served first come, first served (a Worker that has just had a turn queues behind the others), so
+    with more trainings than slots every one of them still moves, each a share of the speed, and the cores
+    left over keep the web server and its pages responsive. The app keeps one of these per server process.
+    """
+
+    def __init__(self, slots: int):
+        if slots < 1:
+            raise ValueError(f"slots: at least 1, got {slots}")
+        self.slots = slots
+        self._cond = threading.Condition()
+        self._queue: list[object] = []  # tickets waiting, oldest first
+        self._busy = 0
+        self._users: set[int] = set()  # Workers currently training (holding or waiting for turns)
+
+    def join(self, worker) -> None:
+        with self._cond:
+            self._users.add(id(worker))
+
+    def leave(self, worker) -> None:
+        with self._cond:
+            self._users.discard(id(worker))
+
+    @property
+    def trainings(self) -> int:
+        """How many Workers are training (in a turn or waiting for one)."""
+        with self._cond:
+            return len(self._users)
+
+    def take(self, stop: threading.Event) -> bool:
+        """Wait for a turn (True), or until `stop` is set (False). Give the turn back with `give_back`."""
+        ticket = object()
+        with self._cond:
+            self._queue.append(ticket)
+            try:
+                while self._busy >= self.slots or self._queue[0] is not ticket:
+                    if stop.is_set():
+                        return False
+                    self._cond.wait(0.05)
+                self._busy += 1
+                return True
+            finally:
+                self._queue.remove(ticket)
+                self._cond.notify_all()
+
+    def give_back(self) -> None:
+        with self._cond:
+            self._busy -= 1
+            self._cond.notify_all()
+
+
 class Worker:
     """Advances a Trainer in a background thread until it is done, stopped, or its owner has gone.
 
@@ -444,7 +498,8 @@ class Worker:
     number throttles to that many iterations per second (each one recorded, for watching by eye).
     `alive` (optional) says whether the owner (a browser session) is still there; the worker stops once
     it has said no for `grace` seconds in a row. `threads` runs share the cores: 1 (the default) leaves a
-    core to the web server and the browser, which on a 2-core machine keeps the page live.
+    core to the web server and the browser, which on a 2-core machine keeps the page live. `slots` (a
+    TrainingSlots shared by a server's Workers) makes each chunk wait for its turn on the cores.
     """
 
     def __init__(
@@ -454,8 +509,10 @@ class Worker:
         alive=None,
         grace: float = 10.0,
         threads: int = 1,
+        slots: TrainingSlots | None = None,
     ):
         self.trainer = trainer
+        self.slots = slots
         self.threads = threads
         self.iterations_per_second = iterations_per_second
         self.alive = alive
@@ -489,6 +546,8 @@ class Worker:
         tr = self.trainer
         chunk = 20_000
         last_seen = time.monotonic()
+        if self.slots is not None:
+            self.slots.join(self)
         try:
             while not self._stop.is_set() and not tr.done:
                 gone, last_seen = self._owner_gone(last_seen)
@@ -498,11 +557,22 @@ class Worker:
                     tr.step()
                     self._stop.wait(1.0 / self.iterations_per_second)
                     continue
-                t0 = time.perf_counter()
-                tr.advance(chunk, should_stop=self._stop.is_set, workers=self.threads)
-                dt = time.perf_counter() - t0
+                if self.slots is not None and not self.slots.take(self._stop):
+                    break
+                crowded = self.slots is not None and self.slots.trainings > self.slots.slots
+                try:
+                    t0 = time.perf_counter()
+                    tr.advance(chunk, should_stop=self._stop.is_set, workers=self.threads)
+                    dt = time.perf_counter() - t0
+                finally:
+                    if self.slots is not None:
+                        self.slots.give_back()
                 active = max(1, sum(not tr.run_done(r) for r in tr.runs))
                 rate = chunk * active / max(dt, 1e-3)
-                chunk = int(min(max(rate * self.chunk_seconds / active, 1_000), 50_000_000))
+                turn = self.chunk_seconds / 2 if crowded else self.chunk_seconds  # shorter turns when sharing
+                chunk = int(min(max(rate * turn / active, 1_000), 50_000_000))
         except Exception as e:  # a worker must never die silently: the page shows this
             self.error = f"{type(e).__name__}: {e}"
+        finally:
+            if self.slots is not None:
+                self.slots.leave(self)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mac_core.config import TrainConfig
-from mac_core.trainer import COLUMNS, Trainer, Worker, train
+from mac_core.trainer import COLUMNS, Trainer, TrainingSlots, Worker, train
 
 SMALL = TrainConfig(
     map="paper-6x6",
@@ -179,3 +179,42 @@ def test_big_grids_record_fewer_points():
     tr.advance(40_000)
     assert tr.record_points == 126  # 500 × (200 / 399)²
     assert len(tr.runs[0].records["J"]) == tr.record_points + 1
+
+
+def test_training_slots_take_turns_and_let_waiters_stop():
+    """One slot, three Workers: at most one trains at any moment, all three move, Pause of a waiting one is prompt."""
+    import threading
+    import time
+
+    slots = TrainingSlots(1)
+    inside, most = [0], [0]
+    guard = threading.Lock()
+    trainers = [Trainer(SMALL.replace(budget=500_000_000, seeds=(0,), method="mac")) for _ in range(3)]
+    for tr in trainers:  # count how many advance at once
+        real = tr.advance
+
+        def advance(*a, real=real, **k):
+            with guard:
+                inside[0] += 1
+                most[0] = max(most[0], inside[0])
+            try:
+                real(*a, **k)
+            finally:
+                with guard:
+                    inside[0] -= 1
+
+        tr.advance = advance
+    workers = [Worker(tr, slots=slots).start() for tr in trainers]
+    deadline = time.monotonic() + 30
+    while min(tr.samples() for tr in trainers) == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert slots.trainings == 3
+    assert all(tr.samples() > 0 for tr in trainers), "a Worker never got a turn"
+    assert most[0] == 1
+    t0 = time.monotonic()
+    for w in workers:
+        w.stop()
+    assert time.monotonic() - t0 < 5
+    assert not any(w.running for w in workers) and slots.trainings == 0
+    with pytest.raises(ValueError):
+        TrainingSlots(0)

@@ -6,13 +6,14 @@ resets, and by itself when the session has been disconnected for a few seconds (
 
 from __future__ import annotations
 
+import os
 from dataclasses import fields
 
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
 from mac_core.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
-from mac_core.trainer import Trainer, Worker
+from mac_core.trainer import Trainer, TrainingSlots, Worker
 
 from .state import set_grid
 
@@ -162,7 +163,52 @@ def start(cfg: TrainConfig, speed: str) -> None:
     pause()
     tr = _trainer_for(cfg)
     if not tr.done:
-        st.session_state["worker"] = Worker(tr, iterations_per_second(speed), alive=_session_alive()).start()
+        st.session_state["worker"] = Worker(
+            tr, iterations_per_second(speed), alive=_session_alive(), slots=training_slots()
+        ).start()
+
+
+SLOTS_ENV = "MAC_LAB_TRAINING_SLOTS"
+
+
+@st.cache_resource(show_spinner=False)
+def training_slots() -> TrainingSlots:
+    """The server's turns on the cores, one object per server process shared by every session: at most
+    $MAC_LAB_TRAINING_SLOTS trainings advance at any moment (default: the cores less one, at least 1);
+    the others wait their turn, a fraction of a second, so every session's run still moves."""
+    n = os.environ.get(SLOTS_ENV, "").strip()
+    return TrainingSlots(int(n) if n else max(1, (os.cpu_count() or 2) - 1))
+
+
+def redraw_factor() -> float:
+    """How much slower than alone the live charts redraw: 1 up to two trainings per slot, then in proportion
+    (every session's redraws cost the server's one Python interpreter, and the browser, time)."""
+    slots = training_slots()
+    return max(1.0, slots.trainings / (2 * slots.slots))
+
+
+def sharing_note() -> str:
+    """A note for the progress label while more trainings than slots share the server, else ""."""
+    slots = training_slots()
+    n = slots.trainings
+    if n <= slots.slots:
+        return ""
+    return f", {n} trainings taking turns on {slots.slots} core{'s' if slots.slots > 1 else ''}"
+
+
+def cached(name: str, key, build):
+    """The value `name` (a table, a figure) built by `build()`, rebuilt only when `key` changes: a live
+    chart whose data has not moved costs nothing to redraw. Kept per session, dropped on Reset."""
+    cache = st.session_state.setdefault("figure_cache", {})
+    hit = cache.get(name)
+    if hit is None or hit[0] != key:
+        hit = cache[name] = (key, build())
+    return hit[1]
+
+
+def records_version(tr: Trainer) -> tuple:
+    """Changes whenever a run records a point (or the trainer is replaced)."""
+    return (id(tr), sum(len(r.records["samples"]) for r in tr.runs))
 
 
 def _session_alive():
@@ -208,6 +254,7 @@ def reset() -> None:
     st.session_state["trainer"] = None
     st.session_state.pop("worker_error", None)
     st.session_state.pop("fresh_run_notice", None)
+    st.session_state.pop("figure_cache", None)
 
 
 LABELS = {

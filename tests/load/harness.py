@@ -1,0 +1,315 @@
+"""K browser sessions training at once against one app server on loopback, measured from the pages.
+
+    python tests/load/harness.py --sessions 10 [--seconds 20]      # prints the figures (a benchmark)
+
+`tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
+
+Each session is its own browser context (its own Streamlit session) in one headless Chromium. Every
+session opens the Train page on paper-10x10 with both methods (5 seeds, a budget that outlasts the test),
+presses Train, is watched, presses Pause, then Reset, then closes. Measured with the page's own clock:
+- Train click-to-effect: click -> the progress number first shows samples processed (> 0);
+- Pause click-to-effect: click -> "paused" shown and the number's last change, whichever is later;
+- the longest freeze: the longest time the progress number stayed unchanged while training;
+- websocket (re)connections per page, exception boxes and frontend errors ("Bad delta path index");
+- samples/s in total (sum over sessions of the number's growth), the server's RSS and thread count,
+  and the CPU time of the server against Chromium's processes during the watch.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pathlib
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+QUERY = "map=paper-10x10&method=both&budget=1000000000"
+"""The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
+TICK = os.sysconf("SC_CLK_TCK")
+
+# In every page: each change of the progress number and of the progress label, with performance.now().
+# A MutationObserver sees every DOM update; a 50 ms timer backs it up.
+RECORDER = """() => {
+    const rec = {num: [], label: [], lastN: null, lastL: null, errors: []};
+    const check = () => {
+        const t = performance.now();
+        const el = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+        const n = el ? el.textContent.trim() : null;
+        if (n !== rec.lastN) { rec.num.push([t, n]); rec.lastN = n; }
+        const lb = document.querySelector('.st-key-progress [data-testid="stProgress"]');
+        const l = lb ? lb.textContent.trim() : null;
+        if (l !== rec.lastL) { rec.label.push([t, l]); rec.lastL = l; }
+    };
+    rec.obs = new MutationObserver(check);
+    rec.obs.observe(document.body, {subtree: true, childList: true, characterData: true});
+    rec.timer = setInterval(check, 50);
+    window.__rec = rec;
+}"""
+READ = "() => ({now: performance.now(), num: window.__rec.num, label: window.__rec.label})"
+CLICK = "(sel) => { const t = performance.now(); document.querySelector(sel).click(); return t; }"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def proc_status(pid: int) -> dict[str, int]:
+    """Threads and VmRSS (kB) of a process."""
+    out = {}
+    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+        key, _, value = line.partition(":")
+        if key in ("Threads", "VmRSS"):
+            out[key] = int(value.split()[0])
+    return out
+
+
+def cpu_seconds(pids) -> float:
+    """utime + stime of these processes, in seconds (a process that has gone counts 0)."""
+    total = 0
+    for pid in pids:
+        try:
+            fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += int(fields[11]) + int(fields[12])
+    return total / TICK
+
+
+def descendants(root: int) -> list[int]:
+    """Every process below `root` (by parent pid)."""
+    parent = {}
+    for d in pathlib.Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                parent[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    out, frontier = [], [root]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        frontier += kids
+    return out
+
+
+@contextlib.contextmanager
+def serve(env: dict | None = None):
+    """`streamlit run app.py` on a free loopback port; yields (url, process)."""
+    subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
+    port = free_port()
+    (ROOT / "artifacts").mkdir(exist_ok=True)
+    log = open(ROOT / "artifacts" / "load-streamlit.log", "w")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "streamlit", "run", "app.py", "--server.address", "127.0.0.1",
+         "--server.port", str(port), "--server.headless", "true", "--browser.gatherUsageStats", "false",
+         "--server.fileWatcherType", "none"],
+        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
+    )  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"streamlit exited with code {proc.returncode}; see artifacts/load-streamlit.log")
+            try:
+                with urllib.request.urlopen(url + "/_stcore/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError("streamlit did not become healthy within 60 s")
+            time.sleep(0.2)
+        yield url, proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def _number(text) -> int | None:
+    text = (text or "").replace(",", "").strip()
+    return int(text) if text.isdigit() else None
+
+
+def _wait(predicate, timeout: float, what: str, interval: float = 0.2):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def percentile(values, q: float) -> float:
+    """The q-quantile (0..1) by the nearest-rank rule (p95 of 3 values is the largest)."""
+    v = sorted(values)
+    return v[min(len(v) - 1, max(0, int(-(-q * len(v) // 1)) - 1))]
+
+
+def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
+    """Drive `sessions` sessions through Train, a watch of `seconds`, Pause, Reset and close; the figures."""
+    out: dict = {"sessions": sessions}
+
+    def new_page(ctx):
+        pg = ctx.new_page()
+        pg.set_default_timeout(120_000)
+        pg.__dict__["_ws"] = 0
+
+        def on_ws(_ws, pg=pg):
+            pg.__dict__["_ws"] += 1
+
+        pg.on("websocket", on_ws)
+        return pg
+
+    # the idle reference: one session opens the page, steps once (BLAS and numba threads now exist), leaves
+    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+    pg = new_page(ctx)
+    pg.goto(f"{url}/train?{QUERY}")
+    pg.locator(".st-key-train_step button").first.click()
+    pg.locator('.st-key-progress [data-testid="stMetricValue"]').first.wait_for()
+    pg.locator(".st-key-train_reset button").first.click()
+    pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
+    ctx.close()
+    time.sleep(2)
+    out["threads_idle"] = proc_status(proc.pid)["Threads"]
+    out["rss_idle_mb"] = proc_status(proc.pid)["VmRSS"] / 1024
+
+    contexts = [browser.new_context(viewport={"width": 1400, "height": 1000}) for _ in range(sessions)]
+    pages = [new_page(c) for c in contexts]
+    for pg in pages:
+        pg.goto(f"{url}/train?{QUERY}")
+    for pg in pages:
+        pg.locator(".st-key-train_start button").first.wait_for()
+        pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
+        pg.evaluate(RECORDER)
+    out["rss_open_mb"] = proc_status(proc.pid)["VmRSS"] / 1024
+
+    chromium = [p for p in descendants(os.getpid()) if p != proc.pid and p not in descendants(proc.pid)]
+    cpu0 = (cpu_seconds([proc.pid]), cpu_seconds(chromium), time.monotonic())
+    t_train = [pg.evaluate(CLICK, ".st-key-train_start button") for pg in pages]
+
+    def first_samples(i):
+        rec = pages[i].evaluate(READ)
+        return next((t for t, n in rec["num"] if (_number(n) or 0) > 0 and t >= t_train[i]), None)
+
+    train_seen = [_wait(lambda i=i: first_samples(i), 120, f"session {i} to train") for i in range(sessions)]
+    out["train_effect"] = [(seen - t) / 1000 for seen, t in zip(train_seen, t_train, strict=True)]
+
+    rss, threads = [], []
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        time.sleep(0.5)
+        st = proc_status(proc.pid)
+        rss.append(st["VmRSS"] / 1024)
+        threads.append(st["Threads"])
+    cpu1 = (cpu_seconds([proc.pid]), cpu_seconds(chromium), time.monotonic())
+    recs = [pg.evaluate(READ) for pg in pages]
+    freezes, rates = [], []
+    for rec, seen in zip(recs, train_seen, strict=True):
+        nums = [(t, _number(n)) for t, n in rec["num"] if t >= seen and _number(n) is not None]
+        times = [t for t, _ in nums] + [rec["now"]]
+        freezes.append(max(b - a for a, b in zip(times, times[1:], strict=False)) / 1000)
+        if len(nums) >= 2:
+            rates.append((nums[-1][1] - nums[0][1]) / ((nums[-1][0] - nums[0][0]) / 1000))
+    out["freeze"] = freezes
+    out["samples_per_s"] = sum(rates)
+    out["rss_train_mb"] = max(rss)
+    out["threads_train"] = max(threads)
+    wall = cpu1[2] - cpu0[2]
+    out["cpu_server"] = (cpu1[0] - cpu0[0]) / wall
+    out["cpu_browser"] = (cpu1[1] - cpu0[1]) / wall
+
+    t_pause = [pg.evaluate(CLICK, ".st-key-train_pause button") for pg in pages]
+
+    def paused_at(i):
+        rec = pages[i].evaluate(READ)
+        return next((t for t, lb in rec["label"] if t >= t_pause[i] and lb and "paused" in lb), None)
+
+    label_seen = [_wait(lambda i=i: paused_at(i), 120, f"session {i} to pause") for i in range(sessions)]
+    time.sleep(2.0)  # the number must then stay put
+    pause_effect = []
+    for i, pg in enumerate(pages):
+        rec = pg.evaluate(READ)
+        last_change = max([t for t, _ in rec["num"] if t >= t_pause[i]], default=t_pause[i])
+        assert rec["now"] - last_change > 1500, f"session {i}: the number still changed after Pause"
+        pause_effect.append((max(label_seen[i], last_change) - t_pause[i]) / 1000)
+    out["pause_effect"] = pause_effect
+
+    out["exceptions"] = sum(pg.locator('[data-testid="stException"]').count() for pg in pages)
+    out["frontend_errors"] = sum(pg.get_by_text("Bad delta path index").count() for pg in pages)
+    out["reconnects"] = sum(pg.__dict__["_ws"] - 1 for pg in pages)
+    for pg in pages:
+        pg.evaluate(CLICK, ".st-key-train_reset button")
+    for pg in pages:
+        pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
+    for c in contexts:
+        c.close()
+    t_close = time.monotonic()
+    with contextlib.suppress(AssertionError):
+        _wait(lambda: proc_status(proc.pid)["Threads"] <= out["threads_idle"], 40, "threads back to idle")
+    out["threads_back_s"] = time.monotonic() - t_close
+    out["threads_after"] = proc_status(proc.pid)["Threads"]
+    return out
+
+
+def summary(r: dict) -> str:
+    def stats(name, v):
+        return f"{name:<28} p50 {percentile(v, 0.5):6.2f} s  p95 {percentile(v, 0.95):6.2f} s  max {max(v):6.2f} s"
+
+    return "\n".join(
+        [
+            f"K = {r['sessions']} sessions (paper-10x10, both methods x 5 seeds each)",
+            stats("Train click-to-effect", r["train_effect"]),
+            stats("Pause click-to-effect", r["pause_effect"]),
+            stats("readout freeze (per session)", r["freeze"]),
+            f"{'samples/s in total':<28} {r['samples_per_s']:,.0f}",
+            f"{'server RSS':<28} idle {r['rss_idle_mb']:.0f} MB, {r['sessions']} open {r['rss_open_mb']:.0f} MB, "
+            f"training max {r['rss_train_mb']:.0f} MB",
+            f"{'server threads':<28} idle {r['threads_idle']}, training max {r['threads_train']}, after close "
+            f"{r['threads_after']} ({r['threads_back_s']:.1f} s)",
+            f"{'CPU (cores) while training':<28} server {r['cpu_server']:.2f}, Chromium {r['cpu_browser']:.2f}",
+            f"{'errors':<28} exceptions {r['exceptions']}, 'Bad delta path index' {r['frontend_errors']}, "
+            f"websocket reconnects {r['reconnects']}",
+        ]
+    )
+
+
+if __name__ == "__main__":
+    import argparse
+
+    from playwright.sync_api import sync_playwright
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=10)
+    ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
+    args = ap.parse_args()
+    with sync_playwright() as pw, serve() as (url, proc):
+        browser = pw.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS, headless=True)
+        try:
+            print(summary(run_load(browser, url, proc, args.sessions, args.seconds)), flush=True)
+        finally:
+            browser.close()
