@@ -2,6 +2,7 @@
 
 import streamlit as st
 
+from ui import projector
 from ui.lessons import sidebar as lesson_sidebar
 
 st.set_page_config(page_title="MAC Lab", page_icon=":material/explore:", layout="wide")
@@ -16,5 +17,7 @@ pages = [
     st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
 ]
 page = st.navigation(pages)
+projector.sidebar()  # projector mode: a toggle on every page, kept in the URL
 lesson_sidebar(page.title)  # the step being followed, beside the page it is about
 page.run()
+projector.keep_in_url()  # after a page that rewrote the query parameters

@@ -10,6 +10,7 @@ from mac_core import PRESETS, GridError, GridSpec
 from mac_core import gridviz as gv
 from mac_core.docs import field_docs
 from mac_core.grid import CELL_KINDS, MAX_SIZE, empty_grid
+from ui import projector as P
 from ui import widgets as W
 from ui.state import current_grid, set_grid
 
@@ -195,7 +196,7 @@ with left:
         height=620,
     )
     st.plotly_chart(
-        fig,
+        P.styled(fig),
         key="grid_canvas",
         on_select=_on_canvas,
         selection_mode="points",
@@ -218,10 +219,12 @@ m[4].metric(
     + ("" if tau is not None else f" — not reached by t = {W.mx.TAU_CAP}"),
 )
 st.plotly_chart(
-    gv.tv_figure(
-        [("uniform policy", facts.tv_t, facts.tv)],
-        taus={"uniform policy": tau},
-        title="How fast the uniform policy's chain forgets where it started",
+    P.styled(
+        gv.tv_figure(
+            [("uniform policy", facts.tv_t, facts.tv)],
+            taus={"uniform policy": tau},
+            title="How fast the uniform policy's chain forgets where it started",
+        )
     ),
     key="builder_tv",
 )

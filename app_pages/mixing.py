@@ -8,6 +8,7 @@ import streamlit as st
 from mac_core import PRESETS, GridSpec
 from mac_core import gridviz as gv
 from mac_core import mixing as mx
+from ui import projector as P
 from ui import widgets as W
 from ui.state import current_grid
 
@@ -54,8 +55,10 @@ left, right = st.columns([1, 1], gap="large")
 with left:
     pi = mx.sharpened_policy(mdp, beta)
     st.plotly_chart(
-        gv.policy_figure(
-            mdp, pi, title=f"π_β with β = {beta:g} on {spec.name or 'custom'}", path=mx.shortest_path_cells(spec)
+        P.styled(
+            gv.policy_figure(
+                mdp, pi, title=f"π_β with β = {beta:g} on {spec.name or 'custom'}", path=mx.shortest_path_cells(spec)
+            )
         ),
         key="mix_policy",
     )
@@ -79,7 +82,7 @@ with right:
             height=330,
         )
         fig.add_vline(x=beta, line=dict(color="#888", dash="dot"))
-        st.plotly_chart(fig, key="mix_tau_beta")
+        st.plotly_chart(P.styled(fig), key="mix_tau_beta")
         figj = gv.line_figure(
             [("J(π_β)", betas, [f.J for f in sweep])],
             title="…while the average reward rises",
@@ -89,7 +92,7 @@ with right:
             height=300,
         )
         figj.add_vline(x=beta, line=dict(color="#888", dash="dot"))
-        st.plotly_chart(figj, key="mix_J_beta")
+        st.plotly_chart(P.styled(figj), key="mix_J_beta")
         if any(np.isnan(taus)):
             st.caption(f"Missing points: the chain had not mixed by t = {mx.TAU_CAP} (nearly periodic).")
     else:
@@ -110,7 +113,9 @@ with a:
             label = f"β = {bb:g}"
             curves.append((label, t, tv))
             taus[label] = fs[bb].tau
-        st.plotly_chart(gv.tv_figure(curves, taus=taus, title="max_s ‖Pᵗ(s,·) − d‖_TV (diamonds: τ_mix)"), key="mix_tv")
+        st.plotly_chart(
+            P.styled(gv.tv_figure(curves, taus=taus, title="max_s ‖Pᵗ(s,·) − d‖_TV (diamonds: τ_mix)")), key="mix_tv"
+        )
         st.caption(
             "A sharp policy's chain goes round the same loop S → … → G → S: the distance stays high for a long "
             "time (it is nearly periodic), so τ_mix explodes."
@@ -128,7 +133,7 @@ with b:
             log_y=True,
             markers=True,
         )
-        st.plotly_chart(fig, key="mix_slip")
+        st.plotly_chart(P.styled(fig), key="mix_slip")
         st.caption(
             "Slip replaces the action by a random one: it breaks the loop of a sharp policy and so *speeds up* "
             "mixing; for the uniform walk (β = 0) it changes nothing, since a random action replaced by a random "
@@ -177,7 +182,7 @@ if setups:
             markers=True,
         )
         fig.add_hline(y=tol, line=dict(color="#555", dash="dash"), annotation_text=f"tolerance {tol:g}")
-        st.plotly_chart(fig, key="bias_occ")
+        st.plotly_chart(P.styled(fig), key="bias_occ")
     with c2:
         fig = gv.line_figure(
             [(lab, rew[0][::7], np.maximum(rew[1][::7], 1e-12)) for _, lab, _, _, rew in setups],
@@ -187,7 +192,7 @@ if setups:
             log_x=True,
             log_y=True,
         )
-        st.plotly_chart(fig, key="bias_rew")
+        st.plotly_chart(P.styled(fig), key="bias_rew")
     needed = {name: mx.rollout_length_for(occ[0], occ[1], tol) for name, _lab, _f, occ, _ in setups}
     lines = []
     for name, _lab, f, _occ, _ in setups:

@@ -4,6 +4,7 @@ import numpy as np
 import streamlit as st
 
 from mac_core import estimators, figures, lab, mixing
+from ui import projector as P
 from ui import state
 from ui import training as tu
 from ui import widgets as W
@@ -94,12 +95,12 @@ if done_inputs[2] != "stationary" and far["level"] < 0.5 * far["J"]:
     )
 
 g1, g2 = st.columns(2)
-g1.plotly_chart(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True),
+g1.plotly_chart(P.styled(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True)),
                 width="stretch", key="lab_bias")  # fmt: skip
-g2.plotly_chart(figures.lab_figure(sweep, "grad_variance", "Variance E‖ĝ − E ĝ‖²", "variance"),
+g2.plotly_chart(P.styled(figures.lab_figure(sweep, "grad_variance", "Variance E‖ĝ − E ĝ‖²", "variance")),
                 width="stretch", key="lab_var")  # fmt: skip
 g3, g4 = st.columns(2)
-g3.plotly_chart(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", "mean rollout length", log_y=False),
+g3.plotly_chart(P.styled(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", "mean rollout length", log_y=False)),
                 width="stretch", key="lab_cost")  # fmt: skip
 with g4:
     t_show = st.select_slider("T_max for the level law", t_maxes, value=t_maxes[-1], key="lab_t_show",
@@ -107,7 +108,7 @@ with g4:
     variant = st.radio("Variant", ["paper", "reference-code"], horizontal=True, key="lab_variant",
                        help="Which MLMC level rule to draw.")  # fmt: skip
     levels = estimators.sample_levels(np.random.default_rng(seed).random(n), variant, t_show)
-    st.plotly_chart(figures.level_figure(t_show, estimators.level_probabilities(variant, t_show), levels, variant),
+    st.plotly_chart(P.styled(figures.level_figure(t_show, estimators.level_probabilities(variant, t_show), levels, variant)),
                     width="stretch", key="lab_levels")  # fmt: skip
 
 st.subheader("Proposition 3.1, seen exactly")

@@ -8,6 +8,7 @@ from mac_core import exact, figures, gridviz, report, verdict
 from mac_core.config import TrainConfig
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.trainer import record_schedule
+from ui import projector as P
 from ui import state
 from ui import training as tu
 from ui import widgets as W
@@ -160,8 +161,8 @@ with right:
                            help="Environment steps that every run has taken (the x axis of the charts); "
                            f"{len(tr.runs)} runs = {len(tr.config.methods)} method(s) × {len(tr.config.seeds)} seed(s).")  # fmt: skip
             for col, m in zip(cols[1:], tr.config.methods, strict=True):
-                col.metric(f"{figures.LABELS[m]} samples/s (one core)", f"{tr.samples_per_second(m):,.0f}",
-                           help="Environment steps per second of one core, over this method's runs.")  # fmt: skip
+                col.metric(f"{figures.LABELS[m]} samples/s", f"{tr.samples_per_second(m):,.0f}",
+                           help="Environment steps per second of one core (the worker trains on one), over this method's runs.")  # fmt: skip
             frac = per_run / tr.budget
             st.progress(min(1.0, frac), text=f"{per_run:,} of {tr.budget:,} samples per run"
                         + (f" — running{tu.sharing_note()}" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
@@ -177,7 +178,7 @@ with right:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: J/J* = {e.text()}" for m, e in v.estimates.items()))
         fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star))
-        st.plotly_chart(fig, width="stretch", key="chart_J", config=live)
+        st.plotly_chart(P.styled(fig), width="stretch", key="chart_J", config=live)
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
         if running and abs(math.log(tu.redraw_factor() / slow)) > math.log(2):
@@ -190,10 +191,13 @@ with right:
         if tr is None:
             return
         version = tu.records_version(tr)
-        fig = tu.cached("metrics", version, lambda: figures.metrics_panel(tu.cached("table", version, tr.table)))
-        st.plotly_chart(fig, width="stretch", key="chart_metrics", config=live)
+        columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
+        panel = lambda: figures.metrics_panel(tu.cached("table", version, tr.table), columns=columns)  # noqa: E731
+        fig = tu.cached(f"metrics{columns}", version, panel)
+        st.plotly_chart(P.styled(fig), width="stretch", key="chart_metrics", config=live)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
-        st.plotly_chart(tu.cached("rollouts", version, counts), width="stretch", key="chart_rollouts", config=live)
+        fig = tu.cached("rollouts", version, counts)
+        st.plotly_chart(P.styled(fig), width="stretch", key="chart_rollouts", config=live)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
     @st.fragment(run_every=(0.5 if throttled else min(10.0, 3.0 * slow)) if running else None)
@@ -206,7 +210,8 @@ with right:
         view = g1.segmented_control("Show", ["policy", "critic value", "visits"], default="policy", key="grid_view",
                                     help="Policy arrows sized by π(a|s); the critic's differential value φ(s)ᵀω; how often each state was visited.")  # fmt: skip
         seed = g2.selectbox("Seed shown", tr.config.seeds, key="view_seed", help="Which seed's learner to draw.")
-        cols = st.columns(len(tr.config.methods))
+        # side by side; one under the other in projector mode (its larger type needs the width)
+        cols = [st.container() for _ in tr.config.methods] if P.on() else st.columns(len(tr.config.methods))
         for col, m in zip(cols, tr.config.methods, strict=True):
             run = next(r for r in tr.runs if r.method == m and r.seed == seed)
 
@@ -221,7 +226,8 @@ with right:
                 )
 
             key = (id(tr), view, seed, throttled, run.state.t)
-            col.plotly_chart(tu.cached(f"grid_{m}", key, build), width="stretch", key=f"grid_{m}", config=live)
+            fig = tu.cached(f"grid_{m}", key, build)
+            col.plotly_chart(P.styled(fig), width="stretch", key=f"grid_{m}", config=live)
 
     live_progress()
     live_details()

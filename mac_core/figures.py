@@ -7,6 +7,8 @@ samples per run, with MAC and vanilla AC in fixed colours.
 from __future__ import annotations
 
 import math
+import re
+import textwrap
 
 import numpy as np
 import plotly.graph_objects as go
@@ -167,11 +169,15 @@ PANEL = (
 """The four panels of `metrics_panel`: (metric, title, y-axis title, log scale)."""
 
 
-def metrics_panel(table: dict) -> go.Figure:
+def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
     """‖∇J(θ_t)‖, critic error, τ_mix(θ_t) and η_t against J(θ_t), as one 2×2 figure (one chart for the
-    browser to redraw instead of four), mean and 95% band over seeds."""
+    browser to redraw instead of four; `columns=1`: the four stacked, for projector mode), mean and 95%
+    band over seeds."""
     fig = new_figure()
-    domains = (((0, 0.44), (0.6, 1)), ((0.56, 1), (0.6, 1)), ((0, 0.44), (0, 0.4)), ((0.56, 1), (0, 0.4)))
+    if columns == 1:
+        domains = tuple(((0, 1), (1 - (i + 1) / 4 + 0.075, 1 - i / 4 - 0.045)) for i in range(4))
+    else:
+        domains = (((0, 0.44), (0.6, 1)), ((0.56, 1), (0.6, 1)), ((0, 0.44), (0, 0.4)), ((0.56, 1), (0, 0.4)))
     layout = {}
     annotations = []
     for i, (metric, title, ytitle, log) in enumerate(PANEL):
@@ -196,9 +202,9 @@ def metrics_panel(table: dict) -> go.Figure:
     fig.update_layout(
         **layout,
         annotations=annotations,
-        height=720,
+        height=720 if columns == 2 else 1200,
         margin={"l": 70, "r": 20, "t": 40, "b": 40},
-        legend={"orientation": "h", "yanchor": "top", "y": -0.09, "xanchor": "left", "x": 0.0},
+        legend={"orientation": "h", "yanchor": "top", "y": -0.09 / (3 - columns), "xanchor": "left", "x": 0.0},
         font={"size": 14},
     )
     return fig
@@ -324,3 +330,118 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
     fig = _layout(fig, f"Level j ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
     fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"}, type="category")
     return fig
+
+
+# -- projector mode ------------------------------------------------------------------------------------
+OKABE_ITO = ("#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#000000")
+"""The Okabe–Ito palette (colour-blind safe): every chromatic colour in projector mode is one of these."""
+PROJECTOR_COLORS = {
+    "#3A7BD5": "#0072B2",  # start cell
+    "#2E9E4F": "#009E73",  # goal
+    "#D1495B": "#D55E00",  # trap
+    "#E0A526": "#E69F00",  # sticky
+    "#7B2CBF": "#CC79A7",  # a path on the grid
+    "#1D3557": "#000000",  # policy arrows
+    "#E63946": "#D55E00",  # the shortest path's marks
+}
+"""Colours of the app's figures with a chosen Okabe–Ito counterpart (others go to the nearest)."""
+PROJECTOR_SCALE = 1.6
+TITLE_CHARS = 32
+"""Projector mode wraps chart titles longer than this (a half-width chart holds about that many)."""
+"""Projector mode: type this much larger (at least 1.5×); lines twice as thick."""
+_COLOR_RE = re.compile(r"^(?:#([0-9a-fA-F]{6})|rgba?\(\s*(\d+)\s*,\s*(\d+)\s*,\s*(\d+)\s*(?:,\s*([\d.]+)\s*)?\))$")
+
+
+def _rgb(hex_color: str) -> tuple[int, int, int]:
+    h = hex_color.lstrip("#")
+    return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)
+
+
+def projector_color(color):
+    """`color` in the Okabe–Ito palette: a known app colour by its counterpart, any other chromatic colour by
+    the nearest; greys, white and black (achromatic: channels within 24) stay; an rgba keeps its alpha."""
+    if not isinstance(color, str):
+        return color
+    m = _COLOR_RE.match(color.strip())
+    if not m:
+        return color  # a named colour or scale: left alone
+    if m.group(1):
+        rgb, alpha = _rgb("#" + m.group(1)), None
+    else:
+        rgb, alpha = (int(m.group(2)), int(m.group(3)), int(m.group(4))), m.group(5)
+    hexa = "#{:02X}{:02X}{:02X}".format(*rgb)
+    if max(rgb) - min(rgb) < 24:
+        out = hexa
+    elif hexa in PROJECTOR_COLORS:
+        out = PROJECTOR_COLORS[hexa]
+    else:
+        out = min(OKABE_ITO, key=lambda c: sum((a - b) ** 2 for a, b in zip(_rgb(c), rgb, strict=True)))
+    if alpha is None:
+        return out
+    r, g, b = _rgb(out)
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def _restyle(node, parent: str = ""):
+    """Walk a figure's dict: colours to the palette, font sizes × PROJECTOR_SCALE, line widths × 2."""
+    if isinstance(node, list):
+        return [_restyle(v, parent) for v in node]
+    if not isinstance(node, dict):
+        return node
+    out = {}
+    for k, v in node.items():
+        if k == "colorscale" and isinstance(v, list):
+            out[k] = [[pos, projector_color(c)] for pos, c in v]
+        elif "color" in k.lower() and isinstance(v, str):
+            out[k] = projector_color(v)
+        elif "color" in k.lower() and isinstance(v, list):
+            out[k] = [projector_color(c) for c in v]
+        elif k == "size" and parent.endswith("font") and isinstance(v, (int, float)):
+            out[k] = round(v * PROJECTOR_SCALE, 1)
+        elif k == "width" and parent == "line" and isinstance(v, (int, float)) and v > 0:
+            out[k] = max(2 * v, 3)
+        else:
+            out[k] = _restyle(v, k)
+    return out
+
+
+def projector_figure(fig: go.Figure) -> go.Figure:
+    """The same figure for a projector: type ≥ 1.5× larger, lines twice as thick, black on white with dark
+    axes and grid, and every colour from the Okabe–Ito palette."""
+    d = _restyle(fig.to_dict())
+    layout = d.setdefault("layout", {})
+    font = layout.setdefault("font", {})
+    font["size"] = max(font.get("size", 12 * PROJECTOR_SCALE), round(12 * PROJECTOR_SCALE, 1))
+    font["color"] = "#000000"
+    layout.update(paper_bgcolor="#FFFFFF", plot_bgcolor="#FFFFFF")
+    margin = layout.setdefault("margin", {})
+    for side, default in (("l", 80), ("b", 80), ("t", 100), ("r", 20)):
+        margin[side] = round(margin.get(side, default) * 1.3)
+    if "height" in layout:
+        layout["height"] = round(layout["height"] * 1.25)
+    axes = [k for k in layout if re.fullmatch(r"[xy]axis\d*", k)] or ["xaxis", "yaxis"]
+    for k in axes:
+        ax = layout.setdefault(k, {})
+        ax.update(linecolor="#000000", gridcolor="#A0A0A0", zerolinecolor="#606060", showline=True,
+                  linewidth=2, tickcolor="#000000", automargin=True)  # fmt: skip
+        ax.setdefault("tickfont", {})["color"] = "#000000"  # the app's theme would grey these
+        title = ax.setdefault("title", {})
+        if isinstance(title, dict):
+            title.setdefault("font", {})["color"] = "#000000"
+    if isinstance(layout.get("title"), dict):
+        layout["title"].setdefault("font", {})["color"] = "#000000"
+        text = layout["title"].get("text") or ""
+        if len(text) > TITLE_CHARS and "<br>" not in text:  # larger type: a long title wraps, not clips
+            lines = textwrap.wrap(text, TITLE_CHARS)
+            layout["title"]["text"] = "<br>".join(lines)
+            margin["t"] += 30 * (len(lines) - 1)
+    legend_font = layout.setdefault("legend", {}).setdefault("font", {})
+    legend_font["color"] = "#000000"
+    legend = layout.get("legend", {})
+    if legend.get("y", 1) < 0:  # a legend below the plot: clear the larger x-axis title
+        legend["y"] = legend["y"] * 1.8
+    for trace in d.get("data", []):
+        if trace.get("type") in ("scatter", None) and "lines" in str(trace.get("mode", "lines")):
+            line = trace.setdefault("line", {})
+            line.setdefault("width", 4)
+    return go.Figure(d, skip_invalid=False, _validate=False)
