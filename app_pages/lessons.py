@@ -2,7 +2,7 @@
 
 import streamlit as st
 
-from mac_core.lessons import LESSONS, PAGES
+from mac_core.lessons import LESSONS
 from ui import lessons as ul
 
 ss = st.session_state
@@ -33,7 +33,7 @@ st.markdown("\n".join(f"{n + 1}. " + (f"**{s.title}** ← you are here" if n == 
 with st.container(border=True, key="lesson_step"):
     st.subheader(f"Step {k + 1} of {len(lesson.steps)}: {step.title}")
     st.markdown(step.setup)
-    if st.button(f"Set it up: open the {PAGES[step.page]}", key="lesson_run", type="primary",
+    if st.button(f"Set it up: open {ul.PAGE_NAMES[step.page]}", key="lesson_run", type="primary",
                  icon=":material/play_arrow:", on_click=ul.prepare, args=(step,),
                  help="Sets the grid and the page's controls for this step, then opens the page."):  # fmt: skip
         ul.open_page(step)

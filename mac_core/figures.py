@@ -305,6 +305,7 @@ def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = 
         values = [getattr(st, m) for stats in sweep.values() for st in stats for m in {metric, "grad_noise"}]
         fig.update_yaxes(**log_ticks(values))
     fig.update_xaxes(title={"text": "T_max (maximum rollout length)"}, type="log", dtick=math.log10(2), tickformat="d")
+    fig.update_layout(legend={"y": -0.3})  # below the x axis's title, which a narrow chart's legend overlapped
     return fig
 
 

@@ -444,6 +444,16 @@ def _vanilla_flat_at_uniform(step: Step) -> Finding:
     )
 
 
+def _verdict_reads(step: Step, outcome: str) -> Finding:
+    """The Train page's verdict at the end of the run (the same function on the same table)."""
+    from .verdict import SENTENCES, verdict
+
+    r = train_run(step)
+    stopped = {(k.split("/")[0], int(k.split("/")[1])) for k, why in r.stops.items() if why}
+    v = verdict(r.table(), r.j_star, stopped)
+    return _f(f"the verdict at the end reads '{SENTENCES[outcome]}'", v.outcome == outcome, v.sentence)
+
+
 def _vanilla_n(step: Step) -> int:
     from .trainer import learner_config
 
@@ -456,6 +466,7 @@ def _check_continue_6(step: Step) -> list[Finding]:
         _f("both methods ≥ 0.97 J* on every seed", min(mac.min(), van.min()) >= 0.97, (mac, van)),
         _f("means within 0.02 J* of each other", abs(mac.mean() - van.mean()) < 0.02, (mac.mean(), van.mean())),
         _f("vanilla's N = 4", _vanilla_n(step) == 4, _vanilla_n(step)),
+        _verdict_reads(step, "none"),
     ]
 
 
@@ -468,6 +479,7 @@ def _check_restart_6(step: Step) -> list[Finding]:
         _f("MAC ≥ 0.98 J* on every seed", mac.min() >= 0.98, mac),
         _f("the goal is 10 steps from S, vanilla's rollouts 4", (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4), "path"),
         _f("one MAC rollout in 16 has 16 samples", p[-1] == 1 / 16 and estimators.max_rollout(16) == 16, p),
+        _verdict_reads(step, "mac"),
     ]  # fmt: skip
 
 
@@ -478,6 +490,7 @@ def _check_restart_10(step: Step) -> list[Finding]:
         _vanilla_flat_at_uniform(step),
         _f("0.024 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.024, _uniform_ratio(step)),
         _f("vanilla's N = 8 (auto), the goal 18 steps from S", (_vanilla_n(step), step.grid.shortest_path()) == (8, 18), "N"),
+        _verdict_reads(step, "mac"),
     ]  # fmt: skip
 
 
@@ -491,6 +504,7 @@ def _check_long_vanilla(step: Step) -> list[Finding]:
         _f("MAC between 0.75 and 0.9 J* on every seed", 0.75 <= mac.min() and mac.max() <= 0.9, mac),
         _f("2M samples are 31,250 updates of N = 64", step.train.budget // _vanilla_n(step) == 31_250, _vanilla_n(step)),
         _f("MAC's mean rollout ≈ 8 samples (250,000 updates)", round(mean_n) == 8 and round(step.train.budget / mean_n, -4) == 250_000, mean_n),
+        _verdict_reads(step, "mac"),
     ]  # fmt: skip
 
 
@@ -500,6 +514,7 @@ def _check_continue_10(step: Step) -> list[Finding]:
         _f("both ≥ 0.75 J* on every seed", min(mac.min(), van.min()) >= 0.75, (mac, van)),
         _f("vanilla's mean inside MAC's seed range", mac.min() <= van.mean() <= mac.max(), (mac, van.mean())),
         _f("vanilla's seeds within 0.02 J* of each other", np.ptp(van) < 0.02, van),
+        _verdict_reads(step, "none"),
     ]
 
 
@@ -521,8 +536,8 @@ CLAIM = Lesson(
                 "seconds)."
             ),
             watch=(
-                "Both methods end at 0.97 J* or more on every seed, their means within 0.02 J* of each other: "
-                "level. Each rollout starts where the last one ended, so vanilla's short rollouts still walk the "
+                "Both methods end at 0.97 J* or more on every seed, their means within 0.02 J* of each other, and the "
+                "verdict above the chart ends at *no clear difference yet*. Each rollout starts where the last one ended, so vanilla's short rollouts still walk the "
                 "whole grid over time and pass the goal."
             ),
             grid=PRESETS["paper-6x6"],
@@ -536,7 +551,8 @@ CLAIM = Lesson(
             watch=(
                 "Vanilla's J stays flat at the uniform policy's value, 0.047 J*, on every seed: the goal is 10 steps "
                 "from S and its rollouts are 4 samples long, so it never sees a reward and every estimate is 0. MAC "
-                "reaches 0.98 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal."
+                "reaches 0.98 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal. "
+                "The verdict: *MAC ahead*."
             ),
             grid=PRESETS["paper-6x6"],
             train=CONTINUE_6.replace(rollout_start="restart"),
@@ -551,7 +567,7 @@ CLAIM = Lesson(
             ),
             watch=(
                 "MAC reaches 0.75 to 0.9 J* on every seed by 2M samples; vanilla stays at the uniform policy's "
-                "0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there."
+                "0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there. The verdict: *MAC ahead*."
             ),
             grid=PAPER_10,
             train=RESTART_10,
@@ -565,7 +581,7 @@ CLAIM = Lesson(
                 "Now vanilla's rollouts can reach the goal and its J moves off the uniform policy's, barely: it ends "
                 "at 0.03 J* at most: each update costs 64 samples, so 2M samples are only 31,250 updates. MAC's "
                 "mean rollout is about 8 samples (about 250,000 updates), yet its rare long ones reach the goal; "
-                "it ends between 0.75 and 0.9 J* again."
+                "it ends between 0.75 and 0.9 J* again. The verdict: *MAC ahead*."
             ),
             grid=PAPER_10,
             train=RESTART_10.replace(vanilla_rollout=64),
@@ -576,8 +592,8 @@ CLAIM = Lesson(
             page="train",
             setup="The 10×10 experiment of step 3 with *Rollouts start: where the last ended*. Press **Train**.",
             watch=(
-                "Both end at 0.75 J* or more on every seed, and vanilla's mean lies inside MAC's seed-to-seed range: "
-                "no clear difference. In these runs MAC's advantage appears when every rollout has to start from "
+                "Both end at 0.75 J* or more on every seed, and vanilla's mean lies inside MAC's seed-to-seed range; "
+                "the verdict ends at *no clear difference yet*. In these runs MAC's advantage appears when every rollout has to start from "
                 "S (a simulator that can only be reset), and not in the paper's own continuing formulation."
             ),
             grid=PAPER_10,

@@ -5,7 +5,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from mac_core import lessons as L
-from ui.lessons import PAGE_FILES
+from ui.lessons import PAGE_FILES, PAGE_NAMES
 
 STEPS = L.all_steps()
 IDS = [f"lesson{i + 1}-step{k + 1}" for i, k, _ in STEPS]
@@ -24,7 +24,7 @@ def test_lessons_are_complete():
     for lesson in L.LESSONS:
         assert len(lesson.steps) >= 3 and lesson.title and lesson.goal
         for step in lesson.steps:
-            assert step.page in L.PAGES and step.page in PAGE_FILES
+            assert step.page in L.PAGES and step.page in PAGE_FILES and step.page in PAGE_NAMES
             assert step.setup and step.watch and step.check is not None
 
 

@@ -14,6 +14,13 @@ PAGE_FILES = {
     "mlmc": "app_pages/mlmc.py",
     "train": "app_pages/train.py",
 }
+PAGE_NAMES = {
+    "builder": "the Grid builder",
+    "mixing": "the Mixing explorer",
+    "mlmc": "the MLMC estimator lab",
+    "train": "Train & compare",
+}
+"""Each page as a sentence names it ("open the Grid builder", "open Train & compare")."""
 LESSONS_PAGE = "app_pages/lessons.py"
 BUILDER_KEYS = ("map_text", "preset", "n_rows", "n_cols", "slip", "goal_reward", "trap_reward", "stick")
 """The Grid builder's widgets that mirror the grid; dropped so the builder redraws them from the new grid."""
