@@ -91,7 +91,7 @@ try:
     )  # fmt: skip
     config_error = ""
 except ValueError as e:
-    wanted, config_error = None, str(e)
+    wanted, config_error = None, tu.labelled(str(e))
 
 if wanted is not None:
     st.query_params.from_dict(tu.config_to_query(wanted, spec))

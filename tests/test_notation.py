@@ -67,6 +67,15 @@ def test_pending_changes_use_the_controls_names():
     assert not [f for f in ("t_max", "lr_actor", "record_points", "mlmc_variant") if f in joined]
 
 
+def test_a_bad_link_names_the_setting_as_the_page_does(app_path):
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.query_params.update({"t_max": "12"})
+    at.run()
+    at.switch_page("app_pages/train.py").run()
+    notice = " ".join(w.value for w in at.warning)
+    assert "T_max: must be a power of two" in notice and "t_max" not in notice
+
+
 def test_the_labels_are_the_train_pages_own(app_path):
     at = _page(app_path, "app_pages/train.py")
     widgets = {w.key: w for w in [*at.select_slider, *at.number_input, *at.radio, *at.selectbox]}

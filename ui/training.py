@@ -71,7 +71,11 @@ def config_from_query(query: dict[str, str]) -> tuple[TrainConfig | None, GridSp
         cfg = DEFAULTS.replace(**changes, map=spec or DEFAULTS.map)
         return cfg, spec, ""
     except (ValueError, GridError, ConfigError) as e:
-        return None, None, f"The link's settings could not be used ({e}); the defaults are shown instead."
+        return (
+            None,
+            None,
+            f"The link's settings could not be used ({labelled(str(e))}); the defaults are shown instead.",
+        )
 
 
 # -- the controls ----------------------------------------------------------------------------------
@@ -276,6 +280,12 @@ LABELS = {
     "lr_vanilla": "Vanilla's step size",
 }
 """What the Train page calls each TrainConfig field (its widget's label), for messages about them."""
+
+
+def labelled(message: str) -> str:
+    """A ConfigError message ("t_max: must be ...") with its field named as the Train page names it."""
+    name, sep, rest = message.partition(": ")
+    return f"{LABELS[name]}: {rest}" if sep and name in LABELS else message
 
 
 def _shown(name: str, value) -> str:

@@ -79,3 +79,26 @@ def test_lesson_1_step_by_step(browser, app_url, artifacts):
         assert page.locator(".st-key-lesson_bar_next button").first.is_disabled()  # the last step
     finally:
         context.close()
+
+
+def test_lesson_3_step_2_in_the_live_app(page, app_url, artifacts):
+    """The restart step, trained in the browser: the page's own verdict and numbers are the step's claims."""
+    from mac_core.lessons import CLAIM
+
+    page.goto(app_url + "/lessons")
+    wait_idle(page)
+    page.locator('[data-testid="stSelectbox"]').first.click()
+    page.get_by_role("option", name=CLAIM.title).click()
+    wait_idle(page)
+    _click(page, "lesson_next")
+    assert CLAIM.steps[1].title in page.locator(".st-key-lesson_step h3").first.inner_text()
+    _click(page, "lesson_run")
+    assert page.locator("h1").first.inner_text().strip() == "Train & compare"
+    _click(page, "train_start")
+    page.wait_for_function("() => document.body.innerText.includes('samples per run — finished')", timeout=180_000)
+    wait_idle(page)
+    verdict = page.locator(".st-key-verdict").first.inner_text()
+    assert "Verdict at 1,000,000 samples per run: MAC ahead." in verdict
+    assert "Vanilla AC: J/J* = 0.047" in verdict
+    assert_no_exception(page)
+    page.screenshot(path=str(artifacts / "lesson3-step2-trained.png"))
