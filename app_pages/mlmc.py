@@ -38,7 +38,7 @@ with c1:
         help="Which fixed policy the estimators are tested on.",
     )
     beta = st.slider("β (sharpness)", 0.0, 8.0, 3.0, 0.5, key="lab_beta", disabled=kind != "sharpened",
-                     help="Logit β on the actions along a shortest path to the goal; larger β mixes more slowly.")  # fmt: skip
+                     help="Logit β on the actions along a shortest path to the goal (0: uniform). On an open grid τ_mix first falls, then climbs as β grows (see the Mixing explorer).")  # fmt: skip
 with c2:
     start_kind = st.radio(
         "Rollouts start from",

@@ -1,8 +1,9 @@
 """Mixing-time experiments on grid worlds: sharpened policies, τ_mix sweeps, the bias of fixed rollouts.
 
 Everything here is exact (powers of P_θ, linear solves), never sampled. The story it serves (DESIGN §2):
-as a softmax policy sharpens toward the shortest path, the chain it induces mixes more and more slowly,
-so a rollout length tuned for one policy is wrong for the next one; MLMC's random 2^J rollouts adapt.
+the mixing time depends on the policy: as a softmax policy sharpens toward the shortest path, on an open grid
+its chain first mixes faster, then (nearly deterministic, nearly periodic) more and more slowly; so a rollout
+length tuned for one policy is wrong for another, while MLMC's random 2^j rollouts adapt.
 """
 
 from __future__ import annotations

@@ -137,3 +137,25 @@ def test_mlmc_lab_says_when_rollouts_from_s_see_little_reward(app_path):
     at.select_slider(key="lab_tmax").set_value(256).run()
     at.button(key="lab_run_button").click().run()
     assert not any("never reach the goal" in i.value for i in at.info)
+
+
+def test_no_help_text_says_sharper_always_mixes_slower(app_path):
+    at = _page(app_path, "app_pages/mlmc.py")
+    helps = " ".join(w.help or "" for w in [*at.slider, *at.radio, *at.select_slider])
+    assert "mixes more slowly" not in helps and "first falls, then climbs" in helps
+
+
+def test_mixing_explorer_sharp_policy_needs_shorter_rollouts_as_its_caption_says(app_path):
+    """Caption: 'A = B = paper-10x10 with β = 0 and β = 6: τ_mix grows 13×, yet the sharp policy needs shorter'."""
+    at = _page(app_path, "app_pages/mixing.py")
+    assert any("τ_mix grows 13×" in c.value and "*shorter*" in c.value for c in at.caption)
+    at.selectbox(key="bias_grid_a").set_value("paper-10x10")
+    at.selectbox(key="bias_grid_b").set_value("paper-10x10")
+    at.number_input(key="bias_beta_b").set_value(6.0)
+    for tol in (0.01, 0.05, 0.2):
+        at.select_slider(key="bias_tol").set_value(tol).run()
+        text = "\n".join(m.value for m in at.markdown)
+        need = [int(x) for x in re.findall(r"needs N ≈ (\d+)", text)]
+        taus = [int(x) for x in re.findall(r"\(τ_mix (\d+)\) needs", text)]
+        assert taus == [64, 846] and round(846 / 64) == 13
+        assert len(need) == 2 and need[1] < need[0], (tol, need)
