@@ -518,13 +518,27 @@ def _check_continue_10(step: Step) -> list[Finding]:
     ]
 
 
+def _check_episodes_6(step: Step) -> list[Finding]:
+    mac, van, _ = _ratios(step)
+    return [
+        _f("vanilla ≥ 0.95 J* on every seed", van.min() >= 0.95, van),
+        _f("MAC between 0.78 and 0.86 J* on every seed", 0.78 <= mac.min() and mac.max() <= 0.86, mac),
+        _f(
+            "episodes of 200 samples",
+            step.train.episode_length == 200 and step.train.rollout_start == "continue",
+            "cfg",
+        ),
+        _verdict_reads(step, "vanilla"),
+    ]
+
+
 CONTINUE_6 = _train_config("paper-6x6", 16, 0.05, 1_000_000, "continue")
 RESTART_10 = _train_config("paper-10x10", 256, 0.05, 2_000_000, "restart")
 CLAIM = Lesson(
     title="3. The paper's claim: when MAC beats vanilla actor-critic, and when it does not",
     goal=(
         "The same learners, step sizes and budgets, with one setting changed: whether a rollout continues "
-        "the chain where the last one ended (the paper's formulation) or restarts at S."
+        "the chain where the last one ended (the paper's formulation), restarts at S, or runs in episodes."
     ),
     steps=(
         Step(
@@ -599,6 +613,23 @@ CLAIM = Lesson(
             grid=PAPER_10,
             train=RESTART_10.replace(rollout_start="continue"),
             check=_check_continue_10,
+        ),
+        Step(
+            title="Episodes, as the authors' code ran them",
+            page="train",
+            setup=(
+                "The 6×6 experiment of step 1 (rollouts continue) with *Episode length* 200: an episode ends at the "
+                "goal or after 200 samples, a rollout is cut where its episode ends, and a timed-out episode "
+                "restarts at S. Press **Train**."
+            ),
+            watch=(
+                "This third formulation does not give MAC the advantage either: at these settings vanilla ends at "
+                "0.95 J* or more on every seed and MAC between 0.78 and 0.86; the verdict reads *vanilla ahead*. "
+                "Which method wins depends on how the samples are gathered, not only on the estimator."
+            ),
+            grid=PRESETS["paper-6x6"],
+            train=CONTINUE_6.replace(episode_length=200),
+            check=_check_episodes_6,
         ),
     ),
 )
