@@ -110,11 +110,13 @@ with st.expander(
 st.subheader("Proposition 3.1 in words")
 st.markdown(
     r"Fix the policy and a T_max at least as large as its mixing time, and let $j_{\max} = \lfloor\log_2 T_{\max}\rfloor$; "
-    r"write $l^j$ for the average of the first $2^j$ terms of a rollout. Then:\n"
+    r"write $l^j$ for the average of the first $2^j$ terms of a rollout. Then:"
+    "\n"
     r"- **Mean.** On average, the MLMC estimate equals the plain average over $2^{j_{\max}}$ consecutive samples, "
     "although the average rollout is only about log₂ T_max samples long. The geometric level probabilities "
     r"$2^{-j}$ cancel the weights $2^j$, so the corrections telescope: "
-    r"$E[l^0] + \sum_j (E[l^j] - E[l^{j-1}]) = E[l^{j_{\max}}]$.\n"
+    r"$E[l^0] + \sum_j (E[l^j] - E[l^{j-1}]) = E[l^{j_{\max}}]$."
+    "\n"
     "- **Second moment.** E‖l^MLMC‖² = Õ(G_L² · τ_mix · log T_max): the price of the rare long rollouts is "
     "a variance that grows with the mixing time only linearly and with T_max only logarithmically.\n\n"
     "So MAC gets the low bias of a long rollout at the cost of a short one, *without knowing τ_mix* — provided "

@@ -94,3 +94,14 @@ def test_next_in_the_sidebar_moves_on(app_path):
     at.button(key="lesson_prev").click().run()
     assert at.subheader[0].value.startswith("Step 1 of 5")
     assert at.button(key="lesson_prev").disabled
+
+
+def test_projector_mode_survives_the_one_click(app_path):
+    """st.switch_page starts the next page without widget states: the projector toggle must not switch off."""
+    at = AppTest.from_file(app_path, default_timeout=120)
+    at.query_params["projector"] = "1"
+    at.run()
+    at.switch_page("app_pages/lessons.py").run()
+    at.button(key="lesson_run").click().run()
+    assert at.title[0].value == "Grid builder"
+    assert at.toggle(key="projector").value is True

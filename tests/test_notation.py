@@ -36,6 +36,7 @@ def _outside_math(text: str) -> str:
 def test_no_raw_tex_and_the_level_is_j(app_path, page):
     text = _text(_page(app_path, page))
     plain = _outside_math(text)
+    assert "\\n" not in plain, f"a literal backslash-n on {page}"
     for raw in ("l^{", "2^{", "^{j", "j_{", "ᴶ", "l⁰"):
         assert raw not in plain, f"raw notation {raw!r} on {page}"
     for level_as_J in ("J ~ Geom", "2^J", "level J ", "J_t ~"):

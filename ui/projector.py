@@ -13,6 +13,8 @@ from mac_core.figures import projector_figure
 
 KEY = "projector"
 PARAM = "projector"
+_KEPT = "projector_kept"
+"""The mode also kept outside the widget: a page switched to with st.switch_page starts without widget states."""
 
 CSS_SCALE = 1.5
 """The page's type, widgets and gaps: 1.5× (the charts' type: mac_core.figures.PROJECTOR_SCALE)."""
@@ -48,14 +50,16 @@ def _keep_in_url() -> None:
 
 def sidebar() -> None:
     """The toggle (its first value from the URL), the page style when on, and the URL kept in step."""
-    if KEY not in st.session_state:
-        st.session_state[KEY] = st.query_params.get(PARAM, "") in ("1", "true", "on")
+    ss = st.session_state
+    if KEY not in ss:  # first run, or st.switch_page dropped the widget's state: the kept value, else the URL
+        ss[KEY] = ss.get(_KEPT, st.query_params.get(PARAM, "") in ("1", "true", "on"))
     st.sidebar.toggle(
         "Projector mode",
         key=KEY,
         help="For a lecture hall: type 1.5× larger (charts' 1.6×), thicker lines, black on white, and every chart in the "
         "colour-blind-safe Okabe–Ito palette. Kept in the link (?projector=1).",
     )
+    ss[_KEPT] = on()
     if on():
         st.html(_CSS)
     _keep_in_url()
