@@ -5,7 +5,7 @@ import streamlit as st
 from ui import projector
 from ui.lessons import sidebar as lesson_sidebar
 
-st.set_page_config(page_title="MAC Lab", page_icon=":material/explore:", layout="wide")
+st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
 
 pages = [
     st.Page("app_pages/home.py", title="Home", icon=":material/home:", default=True),

@@ -9,15 +9,22 @@ import streamlit as st
 from mac_core import PRESETS, GridError, GridSpec
 from mac_core import gridviz as gv
 from mac_core.docs import field_docs
-from mac_core.grid import CELL_KINDS, MAX_SIZE, empty_grid
+from mac_core.grid import CELL_KINDS, empty_grid
 from ui import projector as P
 from ui import widgets as W
-from ui.state import current_grid, set_grid
+from ui.state import current_grid, limits, set_grid
 
 CUSTOM = "(custom)"
 PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
 DOCS = field_docs(GridSpec)
 ss = st.session_state
+LABELS = {  # the setting each error message starts with (a bare string here would be drawn: Streamlit magic)
+    "size": "Rows and columns",
+    "params": "Dynamics and rewards",
+    "text": "Map as text",
+    "canvas": "Brush",
+    "upload": "Upload",
+}
 
 
 # -- keeping the widgets and the grid in sync (callbacks run before the page draws) ---------------------
@@ -36,19 +43,22 @@ def _use(spec: GridSpec) -> None:
 
 
 def _fail(where: str, err: Exception) -> None:
-    ss["builder_error"] = (where, str(err))
+    ss["builder_error"] = (where, f"{LABELS[where]}: {err}")
 
 
 def _on_preset() -> None:
     name = ss["preset"]
     if name in PRESETS:
-        _use(PRESETS[name])
+        try:
+            _use(limits().check_grid(PRESETS[name]))
+        except GridError as e:
+            _fail("size", e)
 
 
 def _on_new_empty() -> None:
     spec = current_grid()
     try:
-        base = empty_grid(int(ss["n_rows"]), int(ss["n_cols"]))
+        base = limits().check_grid(empty_grid(int(ss["n_rows"]), int(ss["n_cols"])))
         _use(replace(base, **{k: getattr(spec, k) for k in PARAMS}))
     except GridError as e:
         _fail("size", e)
@@ -58,6 +68,7 @@ def _on_text() -> None:
     spec = current_grid()
     try:
         new = GridSpec.from_text(ss["map_text"], **{k: getattr(spec, k) for k in PARAMS}, name="custom")
+        limits().check_grid(new)
     except GridError as e:
         _fail("text", e)  # the text area keeps what was typed; the last valid grid stays in use
         return
@@ -96,7 +107,9 @@ def _on_upload() -> None:
         return
     spec = current_grid()
     try:
-        new = GridSpec.from_upload(f.name, f.getvalue(), **{k: getattr(spec, k) for k in PARAMS})
+        lim = limits()
+        new = GridSpec.from_upload(f.name, f.getvalue(), lim.upload_bytes, **{k: getattr(spec, k) for k in PARAMS})
+        lim.check_grid(new)
     except GridError as e:
         _fail("upload", GridError(f"could not use {f.name!r}: {e}"))
         return
@@ -131,8 +144,9 @@ with right:
         help="The paper's experiments are paper-6x6 and paper-10x10. '(custom)' is whatever you have built.",
     )
     c1, c2, c3 = st.columns([1, 1, 1.3], vertical_alignment="bottom")
-    c1.number_input("Rows", 2, MAX_SIZE, step=1, key="n_rows")
-    c2.number_input("Columns", 2, MAX_SIZE, step=1, key="n_cols")
+    side = limits().grid_side
+    c1.number_input("Rows", 2, side, step=1, key="n_rows", help=f"2 to {side} rows.")
+    c2.number_input("Columns", 2, side, step=1, key="n_cols", help=f"2 to {side} columns.")
     c3.button("New empty grid", on_click=_on_new_empty, help="An open grid of this size, S top-left, G bottom-right.")
     _error("size")
 
@@ -157,10 +171,18 @@ with right:
         key="map_text",
         height=min(60 + 22 * spec.shape[0], 420),
         on_change=_on_text,
-        help=f"Characters: {legend} (FrozenLake's `F` reads as free). Rows and columns count from 0, as on the grid's "
-        "axes. Press Ctrl+Enter or click outside to apply.",
+        help=f"Characters: {legend} (FrozenLake's `F` reads as free). Exactly one start; one goal or several "
+        f"(each one pays the goal reward and sends the agent back to S); at most {side}×{side}. Rows and columns "
+        "count from 0, as on the grid's axes. Press Ctrl+Enter or click outside to apply.",
     )
     _error("text")
+    n_goals = len(spec.find("G"))
+    if n_goals > 1:
+        st.info(
+            f"This map has {n_goals} goals: several are allowed. Landing on any of them earns the goal reward "
+            "and sends the agent back to S; J* is the best over all of them, the shortest path goes to the nearest.",
+            icon="ℹ️",
+        )
 
     d1, d2 = st.columns(2)
     fname = (spec.name or "grid").replace(" ", "_")
@@ -171,7 +193,8 @@ with right:
         type=["txt", "json"],
         key="upload",
         on_change=_on_upload,
-        help="A .txt map keeps the current slip and rewards; a .json grid (as downloaded here) carries its own.",
+        help="A .txt map keeps the current slip and rewards; a .json grid (as downloaded here) carries its own. "
+        f"At most {limits().upload_kb} kB; read as text, never run.",
     )
     _error("upload")
 

@@ -24,7 +24,8 @@ st.title("Train & compare")
 # settings: from a shared link (first visit), a paper preset (theory page), or what this session set last
 notice = tu.restore_controls()
 if notice:
-    st.warning(notice)
+    st.warning(notice, icon=":material/link:")
+limits = state.limits()
 
 spec = state.current_grid()
 for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
@@ -63,9 +64,9 @@ with left:
     st.radio("Rollouts start", ["continue", "restart"], key="rollout_start", horizontal=True, help=H("rollout_start"),
              format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
     st.number_input("Episode length (0 = none)", 0, 1_000_000, step=50, key="episode_length", help=H("episode_length"))
-    st.number_input("Seeds", 1, 10, key="seeds", help=H("seeds"))
-    st.number_input("Sample budget per run", 1_000, 1_000_000_000, step=100_000, key="budget", help=H("budget"))
-    st.number_input("Record points", 20, 5_000, step=50, key="record_points", help=H("record_points"))
+    st.number_input("Seeds", 1, limits.seeds, key="seeds", help=H("seeds"))
+    st.number_input("Sample budget per run", 1_000, limits.budget, step=100_000, key="budget", help=H("budget"))
+    st.number_input("Record points", 20, limits.record_points, step=50, key="record_points", help=H("record_points"))
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, _ = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
@@ -89,6 +90,7 @@ try:
         rollout_start=ss["rollout_start"], episode_length=int(ss["episode_length"]), lr_vanilla=float(ss["lr_vanilla"]),
         seeds=tuple(range(int(ss["seeds"]))), budget=int(ss["budget"]), record_points=int(ss["record_points"]),
     )  # fmt: skip
+    limits.check_config(wanted)
     config_error = ""
 except ValueError as e:
     wanted, config_error = None, tu.labelled(str(e))
@@ -131,6 +133,8 @@ with right:
             st.info("Changes that apply on **Reset**: " + "; ".join(changes))
     if tu.is_running() and tu.worker().iterations_per_second != tu.iterations_per_second(ss["speed"]):
         tu.start(tr.config, ss["speed"])  # the speed applies at once
+    if ss.get("wait_notice"):
+        st.warning(ss.pop("wait_notice"), icon=":material/hourglass_empty:")
     if ss.get("worker_error"):
         st.error(f"Training stopped with an error: {ss['worker_error']}")
 

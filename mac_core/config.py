@@ -19,6 +19,7 @@ MAX_EPISODE = 1_000_000
 FEATURES = ("tabular", "coords")
 MAX_SEEDS = 10
 MAX_BUDGET = 1_000_000_000
+MAX_RECORD_POINTS = 5_000
 
 
 class ConfigError(ValueError):
@@ -99,7 +100,7 @@ class TrainConfig:
         if len(set(self.seeds)) != len(self.seeds):
             raise ConfigError("seeds: must be distinct")
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
-        _integer("record_points", self.record_points, 20, 5_000)
+        _integer("record_points", self.record_points, 20, MAX_RECORD_POINTS)
         _integer("tau_points", self.tau_points, 0, 5_000)
         if self.optimizer != "sgd" and self.schedule == "theory":
             raise ConfigError(

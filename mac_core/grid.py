@@ -24,6 +24,10 @@ from dataclasses import asdict, dataclass, field, replace
 
 MAX_SIZE = 30
 """Largest number of rows or columns a grid may have."""
+MAX_UPLOAD_BYTES = 200_000
+"""Largest uploaded map or grid file (a host may lower it: `limits.Limits.upload_kb`)."""
+MAX_JSON_DEPTH = 8
+"""Deepest nesting of brackets a grid JSON may have (a grid needs 2: {"rows": [...]})."""
 
 CELL_KINDS = {
     "S": "start",
@@ -105,8 +109,13 @@ class GridSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> GridSpec:
+        if isinstance(d, dict) and "rows" not in d and isinstance(d.get("map"), (str, dict)):
+            raise GridError(
+                "this is a training config (as the Train page downloads it), not a grid; "
+                "a grid JSON has a 'rows' list (download one here with ⬇ Grid (.json))"
+            )
         if not isinstance(d, dict) or "rows" not in d:
-            raise GridError("a grid JSON object needs a 'rows' list")
+            raise GridError('a grid JSON object needs a \'rows\' list, e.g. {"rows": ["S..", "..G"]}')
         known = {"rows", "slip", "goal_reward", "trap_reward", "stick", "name"}
         unknown = sorted(set(d) - known)
         if unknown:
@@ -123,17 +132,25 @@ class GridSpec:
         return cls.from_text("\n".join(rows), **params)
 
     @classmethod
-    def from_upload(cls, filename: str, data: bytes, **params) -> GridSpec:
+    def from_upload(cls, filename: str, data: bytes, max_bytes: int = MAX_UPLOAD_BYTES, **params) -> GridSpec:
         """A grid from an uploaded file: JSON (by extension or a leading "{") or a text map; `params`
-        (slip, rewards, ...) apply to a text map. Too big, not UTF-8, or invalid: a clear GridError."""
-        if len(data) > 200_000:
-            raise GridError(f"the file is {len(data) // 1000} kB; a {MAX_SIZE}×{MAX_SIZE} map is under 2 kB")
+        (slip, rewards, ...) apply to a text map. Parsed as text only (never evaluated or unpickled), at
+        most `max_bytes` long; too big, not UTF-8, nested too deep or invalid: a clear GridError."""
+        if not isinstance(data, bytes):
+            raise GridError("the upload must be a file of bytes")
+        if len(data) > max_bytes:
+            raise GridError(
+                f"the file is {len(data) / 1000:,.1f} kB; uploads are limited to {max_bytes / 1000:,.0f} kB "
+                f"(a {MAX_SIZE}×{MAX_SIZE} map is {(MAX_SIZE + 1) * MAX_SIZE / 1000:.1f} kB)"
+            )
+        if not data.strip():
+            raise GridError("the file is empty: upload a .txt map (one row of cells per line) or a .json grid")
         try:
             text = data.decode("utf-8-sig")
         except UnicodeDecodeError:
             raise GridError("the file is not UTF-8 text; upload a .txt map or a .json grid") from None
-        stem = filename.rsplit(".", 1)[0] or "uploaded"
-        if filename.lower().endswith(".json") or text.lstrip().startswith("{"):
+        stem = str(filename).replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0] or "uploaded"
+        if str(filename).lower().endswith(".json") or text.lstrip()[:1] in ("{", "["):
             spec = cls.from_json(text)
             return spec if spec.name else replace(spec, name=stem)
         return cls.from_text(text, **{**params, "name": stem})
@@ -143,9 +160,19 @@ class GridSpec:
 
     @classmethod
     def from_json(cls, text: str) -> GridSpec:
+        """A grid from JSON text (as `to_json` writes it); nesting deeper than MAX_JSON_DEPTH is refused
+        before parsing, so a hostile text cannot exhaust the parser."""
+        if not isinstance(text, str):
+            raise GridError("a grid JSON must be text")
+        depth = json_depth(text)
+        if depth > MAX_JSON_DEPTH:
+            raise GridError(
+                f"the JSON is nested {depth} levels deep; a grid is at most {MAX_JSON_DEPTH} "
+                '(it looks like {"rows": ["S..", "..G"], "slip": 0.1})'
+            )
         try:
             d = json.loads(text)
-        except (json.JSONDecodeError, TypeError) as e:
+        except (json.JSONDecodeError, RecursionError) as e:
             raise GridError(f"not valid JSON: {e}") from None
         return cls.from_dict(d)
 
@@ -179,6 +206,28 @@ class GridSpec:
     def shortest_path(self) -> int | None:
         """Fewest steps from S to the goal avoiding walls and traps (None if there is no path)."""
         return _bfs(self.rows)
+
+
+def json_depth(text: str) -> int:
+    """Deepest nesting of [ and { in a JSON text, outside strings, found without parsing it."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
 
 
 def _bfs(rows) -> int | None:

@@ -152,6 +152,7 @@ def _kernel(
     done = 0
     while samples < max_samples and done < max_iters and n_u - pos >= need:
         done += 1
+        pos0 = pos
         # line 4: the first state (a draw from the initial law on "restart" or after an episode's time-out)
         s = cur
         ep_new = ep
@@ -373,7 +374,8 @@ def _kernel(
                 status = 2
 
         if status != 0:
-            break  # the rejected iteration leaves the state as it was (scratch arrays die with this call)
+            pos = pos0  # the rejected iteration leaves the state and the position as they were
+            break
 
         # commit
         eta = eta_new

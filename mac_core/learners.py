@@ -370,6 +370,7 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     `tables` is `(outcome_tables(mdp), initial_tables(mdp))`."""
     theta, omega, eta, t = state.theta, state.omega, state.eta, state.t
     out_tables, init = tables
+    pos0 = pos
     L = cfg.episode_length
     episode_samples = state.episode_samples
 
@@ -446,13 +447,15 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     if norm > cfg.critic_radius:  # ... then Π onto the ball ‖ω‖ <= R_ω
         omega_new = omega_new * (cfg.critic_radius / norm)
 
-    # a diverged step is not taken: the state keeps the last good parameters and says why it stopped
+    # a diverged step is not taken: the state and the position stay as they were, and say what broke
     if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
         state.status = STATUS_NONFINITE
-        return pos
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
+        return pos0
     if max(abs(eta_new), np.abs(omega_new).max(), np.abs(theta_new).max()) > EXPLODE:
         state.status = STATUS_EXPLODED
-        return pos
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
+        return pos0
 
     state.eta = float(eta_new)
     state.omega[:] = omega_new
@@ -473,6 +476,15 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     state.last_path[: N + 1] = s[: N + 1]
     state.last_path_len = N + 1
     return pos
+
+
+def diverged_parts(eta, omega, theta) -> list[str]:
+    """Which of "eta", "omega", "theta" is non-finite or above EXPLODE (the names a rejected step records)."""
+    return [
+        name
+        for name, x in (("eta", np.asarray(eta)), ("omega", omega), ("theta", theta))
+        if not (np.isfinite(x).all() and np.abs(x).max() <= EXPLODE)
+    ]
 
 
 def run(

@@ -114,7 +114,7 @@ def test_the_url_the_page_writes_opens_the_same_experiment():
     spec = GridSpec.from_text("S..\n.#.\n..G", slip=0.1)
     cfg = TrainConfig(map=spec, t_max=32, lr_actor=0.02, seeds=(0, 1, 2), record_points=20, budget=12_345)
     back, back_spec, notice = config_from_query(config_to_query(cfg, spec))
-    assert notice == "" and back_spec == spec
+    assert notice == [] and back_spec == spec
     assert back.replace(map=spec) == cfg
 
 

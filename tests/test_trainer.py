@@ -88,7 +88,7 @@ def test_divergence_stops_runs_without_nan():
     tr = Trainer(cfg)
     tr.advance(cfg.budget)
     assert tr.done
-    assert all(r.stop_reason.startswith("diverged") for r in tr.runs)
+    assert all(" diverged at sample " in r.stop_reason for r in tr.runs)
     t = tr.table()
     assert all(np.all(np.isfinite(t[c])) for c in COLUMNS if c != "tau_mix")
     assert not np.any(np.isnan(t["tau_mix"]))

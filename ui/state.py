@@ -10,6 +10,7 @@ from dataclasses import replace
 import streamlit as st
 
 from mac_core import PRESETS, GridSpec
+from mac_core.limits import Limits
 
 DEFAULT_PRESET = "paper-10x10"
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -40,3 +41,10 @@ def warm_up_kernels() -> subprocess.Popen:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+
+
+def limits() -> Limits:
+    """This server's caps (`mac_core.limits`), read from the environment once per browser session."""
+    if "limits" not in st.session_state:
+        st.session_state["limits"] = Limits.from_env()
+    return st.session_state["limits"]

@@ -6,22 +6,45 @@ resets, and by itself when the session has been disconnected for a few seconds (
 
 from __future__ import annotations
 
-import os
-from dataclasses import fields
+import math
+from dataclasses import fields, replace
 
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
 from mac_core.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from mac_core.limits import ENV, Limits
 from mac_core.trainer import Trainer, TrainingSlots, Worker
 
-from .state import set_grid
+from .state import current_grid, limits, set_grid
 
 DEFAULTS = TrainConfig()
-URL_FIELDS = tuple(f.name for f in fields(TrainConfig) if f.name not in ("map", "seeds", "tau_points"))
 GRID_PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
 SPEEDS = ("full speed", "50 it/s", "20 it/s", "10 it/s", "5 it/s", "2 it/s", "1 it/s")
 """Speed control: full speed, or a human pace (iterations per second, every one recorded and drawn)."""
+
+CONTROL_FIELDS = (
+    "method",
+    "t_max",
+    "mlmc_variant",
+    "vanilla_rollout",
+    "lr_actor",
+    "lr_critic",
+    "lr_reward",
+    "schedule",
+    "optimizer",
+    "features",
+    "rollout_start",
+    "episode_length",
+    "lr_vanilla",
+    "budget",
+    "record_points",
+)
+"""TrainConfig fields with a widget of the same key on the Train page (plus `seeds`, a count, and `speed`)."""
+URL_FIELDS = CONTROL_FIELDS
+"""What a link carries besides `map`, the grid parameters and `seeds`: exactly the Train page's controls."""
+NOT_IN_LINK = {"tau_points": "the page records τ_mix at a fixed number of points"}
+"""TrainConfig fields a link does not carry, and why (a link naming one is told so)."""
 
 
 def iterations_per_second(speed: str) -> float | None:
@@ -48,57 +71,135 @@ def config_to_query(cfg: TrainConfig, spec: GridSpec) -> dict[str, str]:
     return q
 
 
-def config_from_query(query: dict[str, str]) -> tuple[TrainConfig | None, GridSpec | None, str]:
-    """(config, grid, notice) read from query parameters; on a bad URL: (None, None, what was wrong)."""
-    if not query:
-        return None, None, ""
+def _whole(text: str) -> int:
+    """'16', '1_000_000', '1e6' -> int; anything else: ValueError saying what a whole number is."""
+    t = text.strip().replace("_", "")
     try:
-        changes = {}
-        spec = None
-        if "map" in query:
-            m = query["map"]
-            if m in PRESETS:
-                spec = PRESETS[m]
-            else:
-                params = {k: float(query[k]) for k in GRID_PARAMS if k in query}
-                spec = GridSpec.from_text(m.replace("/", "\n"), **params)
-        for name in URL_FIELDS:
-            if name in query:
-                kind = type(getattr(DEFAULTS, name))
-                changes[name] = kind(query[name])
-        if "seeds" in query:
-            changes["seeds"] = tuple(range(int(query["seeds"])))
-        cfg = DEFAULTS.replace(**changes, map=spec or DEFAULTS.map)
-        return cfg, spec, ""
-    except (ValueError, GridError, ConfigError) as e:
-        return (
-            None,
-            None,
-            f"The link's settings could not be used ({labelled(str(e))}); the defaults are shown instead.",
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        x = float(t)
+    except ValueError:
+        raise ValueError(f"{text!r} is not a whole number") from None
+    if not math.isfinite(x) or x != int(x):
+        raise ValueError(f"{text!r} is not a whole number")
+    return int(x)
+
+
+def _number(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not a number") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{text!r} is not a finite number")
+    return x
+
+
+def _parse(name: str, text: str):
+    kind = type(getattr(DEFAULTS, name))
+    if kind is int:
+        return _whole(text)
+    if kind is float:
+        return _number(text)
+    return text
+
+
+def config_from_query(
+    query: dict[str, str], grid: GridSpec | None = None, limits: Limits | None = None
+) -> tuple[TrainConfig, GridSpec | None, list[str]]:
+    """(config, grid, problems) read from a link's query parameters.
+
+    Every key is read or reported: a value that does not parse or breaks a rule is named with the rule
+    and its default is used; keys this version does not know are listed as ignored. `grid` is the grid
+    the grid parameters (slip, ...) apply to when the link names no map (default: the default map);
+    `limits` are the server's caps. The grid returned is None when the link changes no grid setting."""
+    limits = limits or Limits()
+    base = limits.clamp(DEFAULTS)
+    problems: list[str] = []
+    query = {str(k): str(v) for k, v in query.items()}
+
+    # the grid: a preset or a map (rows separated by '/'), then the grid parameters
+    spec = None
+    if "map" in query:
+        m = query["map"]
+        try:
+            if m not in PRESETS and "/" not in m and "S" not in m and all(c.isalnum() or c in "-_" for c in m):
+                raise GridError(f"unknown preset {m!r}; the presets are {', '.join(PRESETS)}")
+            spec = PRESETS[m] if m in PRESETS else GridSpec.from_text(m.replace("/", "\n"), name="custom")
+            limits.check_grid(spec)
+        except GridError as e:
+            problems.append(f"map: {e}; the grid in use is kept")
+            spec = None
+    params = {}
+    for k in GRID_PARAMS:
+        if k in query:
+            try:
+                value = _number(query[k])
+                target = spec or grid or DEFAULTS.grid_spec()
+                replace(target, **{k: value})  # validates the rule of this parameter
+                params[k] = value
+            except (ValueError, GridError) as e:
+                problems.append(f"{_named(k, e)}; it is left as it was")
+    if params:
+        spec = replace(spec or grid or DEFAULTS.grid_spec(), **params)
+        spec = replace(spec, name=spec.name if spec.name in PRESETS and PRESETS[spec.name] == spec else "custom")
+
+    # the training settings, each checked alone against the config's rules and the server's caps
+    changes = {}
+    for name in URL_FIELDS + ("seeds",):
+        if name not in query:
+            continue
+        try:
+            value = _whole(query[name]) if name == "seeds" else _parse(name, query[name])
+            change = {name: tuple(range(max(value, 0))) if name == "seeds" else value}
+            limits.check_config(base.replace(**change))
+            changes.update(change)
+        except (ValueError, ConfigError) as e:
+            default = len(base.seeds) if name == "seeds" else getattr(base, name)
+            problems.append(f"{_named(name, e)}; the default {_fmt(default)} is used")
+    try:
+        cfg = base.replace(**changes, map=spec or grid or DEFAULTS.map)
+    except ConfigError as e:
+        name = str(e).partition(":")[0]
+        problems.append(f"{_named(name, e)}; these settings together cannot run, so the defaults are used")
+        cfg = base.replace(map=spec or grid or DEFAULTS.map)
+
+    known = {"map", "seeds", *GRID_PARAMS, *URL_FIELDS}
+    for name in sorted(set(query) - known):
+        if name in NOT_IN_LINK:
+            problems.append(f"{name}: not set by a link ({NOT_IN_LINK[name]}); ignored")
+    unknown = sorted(set(query) - known - set(NOT_IN_LINK))
+    if unknown:
+        problems.append(
+            f"ignored {', '.join(map(repr, unknown))}: not a setting of this version of MAC Lab "
+            f"(a link from an older version, or mistyped); a link carries {', '.join(sorted(known))}"
         )
+    return cfg, spec, problems
+
+
+def _named(name: str, err: Exception) -> str:
+    """The error's message, starting with the link's key and the control's label ("t_max (T_max): ...")."""
+    msg = str(err)
+    if name not in LABELS:
+        return msg if msg.startswith(name) else f"{name}: {msg}"
+    rule = msg.removeprefix(f"{name}:").strip()
+    return f"{name} ({LABELS[name]}): {rule}"
+
+
+def _fmt(value) -> str:
+    return f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else str(value)
+
+
+def link_notice(problems: list[str]) -> str:
+    """The warning shown for a link's problems (markdown), or ""."""
+    if not problems:
+        return ""
+    return "Some of this link's settings could not be used:\n" + "\n".join(f"- {p}" for p in problems)
 
 
 # -- the controls ----------------------------------------------------------------------------------
-CONTROL_FIELDS = (
-    "method",
-    "t_max",
-    "mlmc_variant",
-    "vanilla_rollout",
-    "lr_actor",
-    "lr_critic",
-    "lr_reward",
-    "schedule",
-    "optimizer",
-    "features",
-    "rollout_start",
-    "episode_length",
-    "lr_vanilla",
-    "budget",
-    "record_points",
-)
-"""TrainConfig fields with a widget of the same key on the Train page (plus `seeds`, a count, and `speed`)."""
-
-
 def _control_values(cfg: TrainConfig) -> dict:
     values = {name: getattr(cfg, name) for name in CONTROL_FIELDS}
     values["seeds"] = len(cfg.seeds)
@@ -111,28 +212,33 @@ def restore_controls() -> str:
 
     Streamlit forgets the state of widgets that a run does not draw, so leaving the page would lose
     them: the values are also kept under "train_saved" (see `save_controls`) and put back when missing.
-    The first visit reads the link's query parameters; a paper preset from the theory page overrides all.
+    The first visit reads the link's query parameters (its notice stays until a button is pressed); a
+    paper preset from the theory page overrides all.
     """
     ss = st.session_state
-    notice = ""
+    lim = limits()
     if "train_saved" not in ss:
-        cfg, spec, notice = config_from_query(dict(st.query_params))
+        query = dict(st.query_params)
+        cfg, spec, problems = (
+            config_from_query(query, current_grid(), lim) if query else (lim.clamp(DEFAULTS), None, [])
+        )
         if spec is not None:
             set_grid(spec)
-        ss["train_saved"] = _control_values(cfg or DEFAULTS)
+        ss["train_saved"] = _control_values(cfg)
+        ss["link_notice"] = link_notice(problems)
     preset = ss.pop("train_preset", None)
     if isinstance(preset, str) and preset in PAPER_EXPERIMENTS:
         preset = paper_config(preset)
     if isinstance(preset, TrainConfig):
         reset()
         set_grid(preset.grid_spec())
-        ss["train_saved"] = _control_values(preset)
+        ss["train_saved"] = _control_values(lim.clamp(preset))
         for key, value in ss["train_saved"].items():
             ss[key] = value
     for key, value in ss["train_saved"].items():
         if key not in ss:
             ss[key] = value
-    return notice
+    return ss.get("link_notice", "")
 
 
 def open_in_train(cfg: TrainConfig) -> None:
@@ -163,16 +269,26 @@ def is_running() -> bool:
 
 
 def start(cfg: TrainConfig, speed: str) -> None:
-    """Train: create the trainer if there is none, then (re)start its worker at `speed`."""
+    """Train: create the trainer if there is none, then (re)start its worker at `speed` — unless the server
+    already trains as many experiments as its host allows; then the session is told to wait (`wait_notice`)."""
+    st.session_state.pop("link_notice", None)
     pause()
+    slots, cap = training_slots(), limits().trainings
+    if slots.trainings >= cap:
+        st.session_state["wait_notice"] = (
+            f"The server is training {slots.trainings} experiments, as many as it runs at once (its host sets "
+            f"MACLAB_MAX_TRAININGS = {cap}). Press **Train** again in a moment: a place frees as soon as another "
+            "training finishes or is paused."
+        )
+        return
     tr = _trainer_for(cfg)
     if not tr.done:
         st.session_state["worker"] = Worker(
-            tr, iterations_per_second(speed), alive=_session_alive(), slots=training_slots()
+            tr, iterations_per_second(speed), alive=_session_alive(), slots=slots
         ).start()
 
 
-SLOTS_ENV = "MAC_LAB_TRAINING_SLOTS"
+SLOTS_ENV = ENV["slots"]
 
 
 @st.cache_resource(show_spinner=False)
@@ -180,8 +296,7 @@ def training_slots() -> TrainingSlots:
     """The server's turns on the cores, one object per server process shared by every session: at most
     $MAC_LAB_TRAINING_SLOTS trainings advance at any moment (default: the cores less one, at least 1);
     the others wait their turn, a fraction of a second, so every session's run still moves."""
-    n = os.environ.get(SLOTS_ENV, "").strip()
-    return TrainingSlots(int(n) if n else max(1, (os.cpu_count() or 2) - 1))
+    return TrainingSlots(Limits.from_env().slots)
 
 
 def redraw_factor() -> float:
@@ -238,6 +353,7 @@ def pause() -> None:
 
 def step(cfg: TrainConfig) -> None:
     """One iteration of every run (creating the trainer if needed); pauses a running training first."""
+    st.session_state.pop("link_notice", None)
     pause()
     _trainer_for(cfg).step()
 
@@ -254,6 +370,7 @@ def _trainer_for(cfg: TrainConfig) -> Trainer:
 
 def reset() -> None:
     """Stop the worker and drop the trainer; the next Train uses the current settings."""
+    st.session_state.pop("link_notice", None)
     pause()
     st.session_state["trainer"] = None
     st.session_state.pop("worker_error", None)

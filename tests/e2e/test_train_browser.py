@@ -136,12 +136,14 @@ def test_painted_grid_reaches_the_train_page(page, app_url, artifacts):
 
 
 def test_bad_link_warns_and_falls_back_to_defaults(page, app_url, artifacts):
-    page.goto(f"{app_url}/train?t_max=7")
+    page.goto(f"{app_url}/train?t_max=7&colour=red")
     wait_idle(page, timeout=60)
     page.locator("h1", has_text="Train & compare").wait_for()
     warning = page.locator('[data-testid="stAlertContentWarning"]', has_text="could not be used").first
     warning.wait_for(timeout=30_000)
-    assert "defaults" in warning.inner_text()
+    text = warning.inner_text()
+    assert "t_max (T_max): must be a power of two" in text and "the default 16 is used" in text, text
+    assert "ignored 'colour'" in text, text
     assert page.locator('[data-testid="stException"]').count() == 0
     assert_no_exception(page)
     caption = page.locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()

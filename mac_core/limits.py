@@ -1,0 +1,158 @@
+"""Caps that protect a shared host: one frozen `Limits`, read from environment variables.
+
+A host lowers a cap by setting its variable before `streamlit run app.py`, e.g.
+`MACLAB_MAX_BUDGET=50000000 MACLAB_MAX_TRAININGS=4 streamlit run app.py`. Each cap has a built-in
+ceiling (what the code and the memory of one session allow); a value above it is lowered to it, a value
+that does not parse is ignored, and both are logged. The app reads the caps once per browser session
+(`ui.state.limits`); nothing here is mutable. (Streamlit's own `.streamlit/config.toml` cannot carry
+them: Streamlit warns about every option it does not know.)
+
+| variable | cap | default = ceiling |
+|---|---|---|
+| `MACLAB_MAX_GRID_SIDE` | rows or columns of a grid (at least 10: the default grid) | `grid.MAX_SIZE` |
+| `MACLAB_MAX_BUDGET` | samples per run | `config.MAX_BUDGET` |
+| `MACLAB_MAX_SEEDS` | seeds per training | `config.MAX_SEEDS` |
+| `MACLAB_MAX_RECORD_POINTS` | record points per run | `config.MAX_RECORD_POINTS` |
+| `MACLAB_MAX_UPLOAD_KB` | size of an uploaded map or grid, kB | 200 (ceiling 1000: Streamlit's own `server.maxUploadSize` is 1 MB) |
+| `MACLAB_MAX_TRAININGS` | trainings at once on this server (a session over it is told to wait) | 32 (ceiling 1000) |
+| `MAC_LAB_TRAINING_SLOTS` | of those, how many advance at any moment (the others take turns) | the cores less one, at least 1 |
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+from .config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
+from .grid import MAX_SIZE, MAX_UPLOAD_BYTES, GridError, GridSpec
+
+log = logging.getLogger(__name__)
+
+TRAININGS_PER_SESSION = 1
+"""A browser session owns one training at a time (a new one needs Reset); by design, not a setting."""
+
+
+def _default_slots() -> int:
+    return max(1, min(64, (os.cpu_count() or 2) - 1))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The caps of this server (defaults: the built-in ceilings)."""
+
+    grid_side: int = MAX_SIZE
+    """Largest number of rows or columns of a grid (MACLAB_MAX_GRID_SIDE)."""
+    budget: int = MAX_BUDGET
+    """Largest sample budget per run (MACLAB_MAX_BUDGET)."""
+    seeds: int = MAX_SEEDS
+    """Most seeds per training (MACLAB_MAX_SEEDS)."""
+    record_points: int = MAX_RECORD_POINTS
+    """Most record points per run (MACLAB_MAX_RECORD_POINTS)."""
+    upload_kb: int = MAX_UPLOAD_BYTES // 1000
+    """Largest uploaded map or grid file, in kB (MACLAB_MAX_UPLOAD_KB)."""
+    trainings: int = 32
+    """Most trainings at once on this server; a session over it is told to wait (MACLAB_MAX_TRAININGS)."""
+    slots: int = 0
+    """How many of them advance at any moment, the others taking turns (MAC_LAB_TRAINING_SLOTS; 0 = the cores less one)."""
+
+    def __post_init__(self):
+        if self.slots == 0:
+            object.__setattr__(self, "slots", _default_slots())
+        for f in fields(self):
+            lo, hi = BOUNDS[f.name]
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+                raise ValueError(f"{f.name}: must be a whole number from {lo:,} to {hi:,}, got {value!r}")
+
+    @classmethod
+    def from_env(cls, environ: Mapping[str, str] | None = None) -> Limits:
+        """The caps set by MACLAB_* variables of `environ` (default os.environ); bad values are logged and skipped."""
+        environ = os.environ if environ is None else environ
+        values = {}
+        for f in fields(cls):
+            var = ENV[f.name]
+            text = environ.get(var)
+            if text is None or not text.strip():
+                continue
+            lo, hi = BOUNDS[f.name]
+            value = _whole_number(text)
+            if value is None or value < lo:
+                log.warning("%s=%r is not a whole number >= %s; using the default", var, text, lo)
+                continue
+            if value > hi:
+                log.warning("%s=%r is above the built-in ceiling %s; using %s", var, text, hi, hi)
+                value = hi
+            values[f.name] = value
+        return cls(**values)
+
+    # -- checks, each naming the setting and the variable that sets the cap --------------------------
+    @property
+    def upload_bytes(self) -> int:
+        return self.upload_kb * 1000
+
+    def check_grid(self, spec: GridSpec) -> GridSpec:
+        """`spec` if it fits this server's grid-size cap, else GridError."""
+        n_r, n_c = spec.shape
+        if max(n_r, n_c) > self.grid_side:
+            raise GridError(
+                f"the grid is {n_r}×{n_c}; this server allows at most {self.grid_side}×{self.grid_side} "
+                f"(its host sets MACLAB_MAX_GRID_SIDE)"
+            )
+        return spec
+
+    def check_config(self, cfg: TrainConfig) -> TrainConfig:
+        """`cfg` if it fits this server's caps, else ConfigError naming the first field over its cap."""
+        try:
+            self.check_grid(cfg.grid_spec())
+        except GridError as e:
+            raise ConfigError(f"map: {e}") from None
+        for name, value, cap, unit in (
+            ("budget", cfg.budget, self.budget, "samples per run"),
+            ("seeds", len(cfg.seeds), self.seeds, "seeds"),
+            ("record_points", cfg.record_points, self.record_points, "record points per run"),
+        ):
+            if value > cap:
+                raise ConfigError(
+                    f"{name}: this server allows at most {cap:,} {unit} (its host sets {ENV[name]}), got {value:,}"
+                )
+        return cfg
+
+    def clamp(self, cfg: TrainConfig) -> TrainConfig:
+        """`cfg` with its budget, seeds and record points lowered to this server's caps (for defaults)."""
+        return cfg.replace(
+            budget=min(cfg.budget, self.budget),
+            seeds=cfg.seeds[: self.seeds],
+            record_points=min(cfg.record_points, self.record_points),
+        )
+
+
+ENV = {f.name: "MACLAB_MAX_" + f.name.upper() for f in fields(Limits)}
+ENV["slots"] = "MAC_LAB_TRAINING_SLOTS"
+"""The environment variable of each cap."""
+BOUNDS = {
+    "grid_side": (10, MAX_SIZE),
+    "budget": (1_000, MAX_BUDGET),
+    "seeds": (1, MAX_SEEDS),
+    "record_points": (20, MAX_RECORD_POINTS),
+    "upload_kb": (1, 1_000),
+    "trainings": (1, 1000),
+    "slots": (1, 64),
+}
+"""(smallest, largest) value of each cap."""
+
+
+def _whole_number(text: str) -> int | None:
+    """'50000000', '50_000_000', '50,000,000' or '5e7' -> 50000000; None if not a whole number."""
+    t = text.strip().replace("_", "").replace(",", "")
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        x = float(t)
+    except ValueError:
+        return None
+    return int(x) if math.isfinite(x) and x == int(x) else None
