@@ -87,13 +87,13 @@ BAD_INPUTS = [
         BUILDER,
         ("Upload", "nested 100000 levels deep", f"at most {MAX_JSON_DEPTH}"),
         upload("deep.json", b"[" * 100_000),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-deep-valid-json",
         BUILDER,
         ("Upload", "nested 30 levels"),
         upload("d.json", ('{"rows":' * 30 + "1" + "}" * 30).encode()),
-    ),  # fmt: skip
+    ),
     Bad("upload-not-json", BUILDER, ("Upload", "not valid JSON"), upload("bad.json", b"{not json")),
     Bad("upload-binary", BUILDER, ("Upload", "not UTF-8"), upload("bin.txt", b"\xff\xfe\x00\x01")),
     Bad("upload-pickle", BUILDER, ("Upload", "not UTF-8"), upload("grid.txt", b"\x80\x04\x95\x15\x00\x00\x00")),
@@ -105,37 +105,37 @@ BAD_INPUTS = [
         BUILDER,
         ("Upload", "unknown grid field(s): evil"),
         upload("g.json", json.dumps({**GRID_JSON, "evil": "__import__('os')"}).encode()),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-slip-text",
         BUILDER,
         ("Upload", "slip must be a number"),
         upload("g.json", json.dumps({**GRID_JSON, "slip": "abc"}).encode()),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-slip-nan",
         BUILDER,
         ("Upload", "slip must be in [0.0, 1.0]", "nan"),
         upload("g.json", b'{"rows": ["S..", "..G"], "slip": NaN}'),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-reward-huge",
         BUILDER,
         ("Upload", "goal_reward must be in [-100.0, 100.0]"),
         upload("g.json", b'{"rows": ["S..", "..G"], "goal_reward": 1e400}'),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-rows-numbers",
         BUILDER,
         ("Upload", "'rows' must be a list of strings"),
         upload("g.json", b'{"rows": [1, 2]}'),
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-train-config",
         BUILDER,
         ("Upload", "training config", "not a grid"),
         upload("mac_lab_config.json", b'{"map": "paper-6x6", "t_max": 8}'),
-    ),  # fmt: skip
+    ),
     Bad("upload-bad-map-text", BUILDER, ("Upload", "no goal"), upload("m.txt", b"S..\n...\n")),
     # -- numbers and sequences of clicks (builder; the sizes a browser cannot type are in the e2e test) -------
     Bad(
@@ -148,9 +148,9 @@ BAD_INPUTS = [
     Bad(
         "adagrad-with-theory",
         TRAIN,
-        ("optimizer", "'adagrad' with the 'theory' schedule"),
+        ("Optimiser", "'adagrad' with the 'theory' schedule"),
         clicks(widget("optimizer", "adagrad"), widget("schedule", "theory")),
-    ),  # fmt: skip
+    ),
     Bad("t_max-mid-run", TRAIN, ("apply on **Reset**", "T_max 8 → 32"), widget("t_max", 32)),
     # -- links: every key read or reported -------------------------------------------------------------
     Bad("link-t_max-text", "link", ("t_max", "'abc' is not a whole number", "default 16"), query={"t_max": "abc"}),
@@ -160,7 +160,7 @@ BAD_INPUTS = [
         "link",
         ("budget", "between 1,000 and 1,000,000,000", "1,000,000,000,000"),
         query={"budget": "1e12"},
-    ),  # fmt: skip
+    ),
     Bad("link-budget-text", "link", ("budget", "'lots' is not a whole number"), query={"budget": "lots"}),
     Bad("link-budget-fraction", "link", ("budget", "'1500.5' is not a whole number"), query={"budget": "1500.5"}),
     Bad("link-lr-negative", "link", ("lr_actor", "(0, 1000]"), query={"lr_actor": "-1"}),
@@ -178,20 +178,20 @@ BAD_INPUTS = [
         "link",
         ("map", f"largest allowed is {MAX_SIZE}×{MAX_SIZE}"),
         query={"map": WIDE.replace("\n", "/")},
-    ),  # fmt: skip
+    ),
     Bad("link-unknown-key", "link", ("ignored 'colour'", "not a setting of this version"), query={"colour": "red"}),
     Bad(
         "link-stale",
         "link",
         ("tau_points", "not set by a link", "ignored 'lr'", "older version"),
         query={"tau_points": "3", "lr": "0.1", "t_max": "8"},
-    ),  # fmt: skip
+    ),
     Bad(
         "link-together-invalid",
         "link",
-        ("optimizer", "'theory' schedule", "defaults are used"),
+        ("optimizer (Optimiser)", "'theory' schedule", "defaults are used"),
         query={"optimizer": "adagrad", "schedule": "theory"},
-    ),  # fmt: skip
+    ),
     # -- the host's caps -----------------------------------------------------------------------------------
     Bad(
         "link-over-host-budget",
@@ -199,35 +199,35 @@ BAD_INPUTS = [
         ("budget", "at most 1,000,000 samples per run", "MACLAB_MAX_BUDGET"),
         query={"budget": "5000000"},
         env={"MACLAB_MAX_BUDGET": "1e6"},
-    ),  # fmt: skip
+    ),
     Bad(
         "link-over-host-seeds",
         "link",
         ("seeds", "at most 2 seeds", "MACLAB_MAX_SEEDS"),
         query={"seeds": "3"},
         env={"MACLAB_MAX_SEEDS": "2"},
-    ),  # fmt: skip
+    ),
     Bad(
         "preset-over-host-grid-side",
         BUILDER,
         ("Rows and columns", "7×17", "at most 10×10", "MACLAB_MAX_GRID_SIDE"),
         preset("bottleneck"),
         env={"MACLAB_MAX_GRID_SIDE": "10"},
-    ),  # fmt: skip
+    ),
     Bad(
         "text-over-host-grid-side",
         BUILDER,
         ("Map as text", "12×12", "at most 10×10"),
         text(TWELVE),
         env={"MACLAB_MAX_GRID_SIDE": "10"},
-    ),  # fmt: skip
+    ),
     Bad(
         "upload-over-host-size",
         BUILDER,
         ("Upload", "limited to 1 kB"),
         upload("m.txt", b"S" + b"." * 1500 + b"G"),
         env={"MACLAB_MAX_UPLOAD_KB": "1"},
-    ),  # fmt: skip
+    ),
 ]
 """The bad inputs (issue 10 asks for at least 30)."""
 
@@ -313,16 +313,19 @@ def test_bad_input_is_explained_and_changes_nothing(bad, classroom, app_path, mo
     before, saved = _good_state(at), dict(at.session_state["train_saved"])
     samples, t0 = tr.samples(), time.monotonic()
     bad.act(at)
-    assert not at.exception, at.exception
-    assert _says(at, bad.says), _messages(at)
-    # the last good state: the grid in use, and the URL (written only for settings that can run)
-    assert at.session_state["grid_spec"] == before["grid"]
-    if bad.page == TRAIN:  # the URL still describes the last settings that can run
-        from ui.training import config_from_query
+    try:
+        assert not at.exception, at.exception
+        assert _says(at, bad.says), _messages(at)
+        # the last good state: the grid in use, and the URL (written only for settings that can run)
+        assert at.session_state["grid_spec"] == before["grid"]
+        if bad.page == TRAIN:  # the URL still describes the last settings that can run
+            from ui.training import config_from_query
 
-        assert config_from_query(dict(at.query_params))[2] == []
-        assert at.query_params["map"] == before["query"]["map"]
-        _restore_train_controls(at, saved)
+            assert config_from_query(dict(at.query_params))[2] == []
+            assert at.query_params["map"] == before["query"]["map"]
+    finally:  # the next entry starts from good settings even if this one failed
+        if bad.page == TRAIN:
+            _restore_train_controls(at, saved)
     # the training: the same trainer and config, its worker still running and advancing
     assert at.session_state["trainer"] is tr and tr.config == classroom.config
     assert classroom.worker.running and at.session_state["worker"] is classroom.worker
