@@ -13,17 +13,15 @@ st.caption(
 )
 
 i, k = ul.position()
-choice = st.selectbox(
+ss["lesson_select"] = i  # the selector shows where this session is (Next lesson and Home move it too)
+st.selectbox(
     "Lesson",
     range(len(LESSONS)),
-    index=i,
     format_func=lambda j: LESSONS[j].title,
     key="lesson_select",
+    on_change=lambda: ul.go_to(ss["lesson_select"], 0),
     help="Pick a lesson; it starts at step 1.",
 )
-if choice != i:
-    i, k = choice, 0
-    ul.go_to(i, k)
 lesson = LESSONS[i]
 step = lesson.steps[k]
 st.markdown(lesson.goal)
@@ -47,3 +45,8 @@ if c2.button("Next", key="lesson_next", disabled=k + 1 == len(lesson.steps), ico
              width="stretch", help="The next step (its setup is one click away)."):  # fmt: skip
     ul.go_to(i, k + 1)
     st.rerun()
+if k + 1 == len(lesson.steps) and i + 1 < len(LESSONS):
+    if st.button(f"Next lesson: {LESSONS[i + 1].title}", key="lesson_next_lesson", icon=":material/school:",
+                 help="The next lesson, from its first step."):  # fmt: skip
+        ul.go_to(i + 1, 0)
+        st.rerun()

@@ -105,3 +105,12 @@ def test_projector_mode_survives_the_one_click(app_path):
     at.button(key="lesson_run").click().run()
     assert at.title[0].value == "Grid builder"
     assert at.toggle(key="projector").value is True
+
+
+def test_the_last_step_offers_the_next_lesson(app_path):
+    at = _open_step(app_path, 0, 4)
+    at.switch_page("app_pages/lessons.py").run()
+    assert at.button(key="lesson_next").disabled
+    at.button(key="lesson_next_lesson").click().run()
+    assert at.selectbox(key="lesson_select").value == 1
+    assert at.subheader[0].value.startswith("Step 1 of 5: " + L.MLMC.steps[0].title)
