@@ -14,6 +14,7 @@ pages = [
     st.Page("app_pages/train.py", title="Train & compare", icon=":material/monitoring:"),
     st.Page("app_pages/mlmc.py", title="MLMC estimator lab", icon=":material/casino:"),
     st.Page("app_pages/mixing.py", title="Mixing explorer", icon=":material/cyclone:"),
+    st.Page("app_pages/findings.py", title="Findings", icon=":material/fact_check:"),
     st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
 ]
 page = st.navigation(pages)

@@ -173,6 +173,9 @@ with right:
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
+            if r.collapsed_at:
+                st.warning(f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.collapsed_at:,} samples: its "
+                           "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it.")  # fmt: skip
         version = tu.records_version(tr)
         table = tu.cached("table", version, tr.table)
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----

@@ -177,9 +177,31 @@ def main(argv=None) -> int:
     )
     _add_sweep_options(p_sweep)
 
+    p_study = sub.add_parser(
+        "study",
+        help="the reproduction study (paper grids × protocols × formulations; the regime map): sweep.csv, "
+        "the findings table and PNG figures",
+    )
+    p_study.add_argument("--out", default="study", help="folder of the sweep rows (default: study)")
+    p_study.add_argument("--png", default=None, help="folder for the PNG figures (default: none)")
+    p_study.add_argument("--findings", default=None, help="where to write the findings CSV (default: the app's copy)")
+    p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
+    p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
+    p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
+
     args = parser.parse_args(argv)
     if args.command == "sweep":
         return _sweep(args, p_sweep)
+    if args.command == "study":
+        from .study import FINDINGS_CSV
+        from .study import main as study_main
+
+        info = study_main(
+            args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
+            workers=args.workers, scheduler=args.scheduler,
+        )  # fmt: skip
+        print(f"study: {info['findings']} findings; sweeps took {info['wall_time']:.0f} s")
+        return 0
 
     from .trainer import train
 

@@ -224,9 +224,45 @@ def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool 
             _add_band(
                 fig, table, method, "mean_reward", name=f"{LABELS[method]}: running mean reward", dash="dot", band=False
             )
+    _add_collapses(fig, table)
     if j_star is not None and math.isfinite(j_star):
         fig.add_hline(y=j_star, line={"color": "#333", "dash": "dash"}, annotation_text=f"J* = {j_star:.4g}")
     return _layout(fig, title or "Average reward J(θ_t) — exact, and what the learner saw", "average reward")
+
+
+def collapse_points(table: dict) -> list[tuple[str, int, int, float]]:
+    """(method, seed, samples, J) where each run was flagged collapsed (the first record with `collapsed` = 1)."""
+    if "collapsed" not in table or len(table["collapsed"]) == 0:
+        return []
+    out = []
+    flagged = np.asarray(table["collapsed"]) > 0
+    for method, seed in sorted(
+        {(m, int(s)) for m, s, f in zip(table["method"], table["seed"], flagged, strict=True) if f}
+    ):
+        m = (table["method"] == method) & (table["seed"] == seed) & flagged
+        i = np.flatnonzero(m)[0]
+        out.append((method, seed, int(table["samples"][i]), float(table["J"][i])))
+    return out
+
+
+def _add_collapses(fig: go.Figure, table: dict) -> None:
+    """An × where a run collapsed (J fell below 1% of J*), one legend entry per method."""
+    points = collapse_points(table)
+    for method in methods_in(table):
+        pts = [p for p in points if p[0] == method]
+        if not pts:
+            continue
+        fig.add_trace(
+            go.Scatter(
+                x=[p[2] for p in pts],
+                y=[p[3] for p in pts],
+                mode="markers",
+                marker={"symbol": "x", "size": 11, "color": COLORS.get(method), "line": {"width": 2}},
+                name=f"{LABELS[method]}: collapsed",
+                text=[f"seed {p[1]} collapsed at {p[2]:,} samples" for p in pts],
+                hoverinfo="text",
+            )
+        )
 
 
 def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:

@@ -233,10 +233,12 @@ def run_sweep(
     scheduler: str | None = None,
     progress: bool = True,
     desc: str = "sweep",
+    pool=None,
 ) -> list[dict]:
     """Train the runs whose row is not yet in `out/sweep.csv`, appending each row as it finishes; returns
     every row of this sweep (finished before or now). `workers` processes (default: every local core), or
-    the Dask distributed cluster at `scheduler` (e.g. "tcp://10.0.0.5:8786")."""
+    the Dask distributed cluster at `scheduler` (e.g. "tcp://10.0.0.5:8786"), or an executor `pool` that the
+    caller keeps open across several sweeps (`local_pool`)."""
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "sweep.csv")
     done = {r["run_id"]: r for r in read_rows(path)}
@@ -247,7 +249,7 @@ def run_sweep(
         if new_file:
             writer.writeheader()
         bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
-        for row in _execute(todo, workers, scheduler):
+        for row in _execute(todo, workers, scheduler, pool):
             writer.writerow(row)
             fh.flush()
             done[row["run_id"]] = {k: str(v) for k, v in row.items()}
@@ -256,11 +258,20 @@ def run_sweep(
     return [done[r["run_id"]] for r in runs]
 
 
-def _execute(todo: list[dict], workers: int | None, scheduler: str | None):
+def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """Processes for several sweeps in a row (each loads the compiled kernel once): `with local_pool() as p:`."""
+    return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_init_worker)
+
+
+def _execute(todo: list[dict], workers: int | None, scheduler: str | None, pool=None):
     """Yield the rows of `todo` as they finish (longest runs first, so the cores stay busy to the end)."""
     if not todo:
         return
     todo = sorted(todo, key=lambda r: -r["config"]["budget"])
+    if pool is not None:
+        for fut in as_completed([pool.submit(run_one, run) for run in todo]):
+            yield fut.result()
+        return
     if scheduler:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -275,26 +286,28 @@ def _execute(todo: list[dict], workers: int | None, scheduler: str | None):
         for run in todo:
             yield run_one(run)
         return
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+    with local_pool(workers) as pool:
         futures = [pool.submit(run_one, run) for run in todo]
         for fut in as_completed(futures):
             yield fut.result()
 
 
-def _group_key(row: dict) -> tuple:
+def _group_key(row: dict, with_budget: bool = True) -> tuple:
     """What a tuned step size is chosen for: every setting but the step sizes and the seed."""
     skip = {"lr_actor", "lr_critic", "lr_reward", "seed", "final_j_ratio", "auc_j_ratio", "samples_to_50"}
     skip |= {"samples_to_90", "collapsed_at", "stop_reason", "wall_time", "run_id", "phase"}
+    if not with_budget:
+        skip.add("budget")
     return tuple((k, str(row[k])) for k in COLUMNS if k not in skip)
 
 
-def best_step_sizes(rows: list[dict]) -> dict[tuple, float]:
+def best_step_sizes(rows: list[dict], with_budget: bool = True) -> dict[tuple, float]:
     """{group: the lr_actor whose tuning runs have the highest mean area under J/J*} (a diverged or collapsed
     run counts with its area so far)."""
     by: dict[tuple, dict[float, list[float]]] = {}
     for row in rows:
         auc = float(row["auc_j_ratio"]) if row["auc_j_ratio"] not in ("", "nan") else 0.0
-        by.setdefault(_group_key(row), {}).setdefault(float(row["lr_actor"]), []).append(auc)
+        by.setdefault(_group_key(row, with_budget), {}).setdefault(float(row["lr_actor"]), []).append(auc)
     return {g: max(lrs, key=lambda lr: (sum(lrs[lr]) / len(lrs[lr]), -lr)) for g, lrs in by.items()}
 
 
@@ -304,19 +317,24 @@ def run_fair(
     tune_seeds: Iterable[int],
     seeds: Iterable[int],
     out: str,
+    report_budgets: Iterable[int] | None = None,
     **kw,
 ) -> list[dict]:
     """The `fair` protocol: tune (every lr in `lrs` × `tune_seeds`), pick each group's best lr by mean area
-    under J/J*, then report that lr on the fresh `seeds`. Returns the report rows."""
+    under J/J*, then report that lr on the fresh `seeds`. Returns the report rows. With `report_budgets`,
+    the step sizes tuned at `options["budget"]` are reported at those budgets instead."""
     options = {k: v for k, v in options.items() if k not in ("lr", "lr_actor", "lr_critic", "lr_reward")}
     tune = expand({**options, "lr": list(lrs)}, tune_seeds, protocol="fair", phase="tune")
     tuned = run_sweep(tune, out, desc="fair: tuning", **kw)
-    best = best_step_sizes(tuned)
+    with_budget = report_budgets is None
+    best = best_step_sizes(tuned, with_budget)
+    if report_budgets is not None:
+        options = {**options, "budget": list(report_budgets)}
     report = []
     for run in expand({**options, "lr": list(lrs)}, [next(iter(seeds))], protocol="fair", phase="report"):
         probe = {k: "" for k in COLUMNS}
         probe.update(_describe(run))
-        lr = best.get(_group_key(probe))
+        lr = best.get(_group_key(probe, with_budget))
         if lr is None or float(run["config"]["lr_actor"]) != lr:
             continue
         for seed in seeds:

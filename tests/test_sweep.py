@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from mac_core import sweep
+from mac_core import figures, sweep
 from mac_core.config import TrainConfig
 from mac_core.trainer import Results, collapse_rule, train
 
@@ -145,3 +145,7 @@ def test_a_too_large_step_size_is_flagged_collapsed():
         assert flag[first:].all() and not flag[:first].any()
         assert x[first] == res.collapsed[f"mac/{seed}"] <= 50_000
         assert t["J"][m][first] < 0.01 * res.j_star
+    # on the chart: one × per collapsed run, where it collapsed; and in the CSV
+    (marks,) = [tr for tr in figures.learning_figure(t, res.j_star).data if tr.name == "MAC: collapsed"]
+    assert sorted(marks.x) == sorted(res.collapsed.values())
+    assert res.csv_text().splitlines()[0].endswith(",collapsed")

@@ -1,0 +1,74 @@
+"""Findings: the reproduction study's verdicts, figures and table, each headline one click from Train & compare."""
+
+import streamlit as st
+
+from mac_core import study
+from ui import training as tu
+
+st.title("Findings: when does MAC beat vanilla actor-critic?")
+findings = study.read_findings()
+if not findings:
+    st.info("No study table yet: run `python -m mac_core study` to make it.")
+    st.stop()
+
+st.markdown(
+    """
+The study trains MAC and vanilla AC (tabular, exact J) on the paper's grids under three **protocols** — `paper`
+(Algorithm 1 as written), `authors-code` (their levels, optimisers and episodes), `fair` (one optimiser, each
+method at its own best step size, tuned on other seeds) — and three **formulations**, which differ only in
+where a rollout starts: *continue* (where the last one ended: the paper), *episodes* of 200 samples (the
+authors' code), *restart* (every rollout from the start cell S, as a simulator that can only be reset). The
+regime map then asks the same question on grids that mix ever more slowly. Every number below comes from
+the study's table (`mac_core/data/findings.csv`, made by `python -m mac_core study`; see REPRODUCTION.md).
+"""
+)
+
+st.subheader("Headlines")
+st.caption(
+    "Verdict rule: 'MAC ahead' or 'vanilla ahead' when the 95% intervals of final J/J* over seeds do not "
+    "overlap, else 'level'. *Open* loads the experiment (grid, both methods at their settings) into Train & compare."
+)
+for i, row in enumerate(study.headlines(findings)):
+    text, button = st.columns([5, 1], vertical_alignment="center")
+    text.markdown(f"**{row['verdict']}** — {study.sentence(row)}")
+    if button.button("Open", key=f"findings_open_{i}", help="Open this experiment in Train & compare"):
+        tu.open_in_train(study.finding_config(row))
+
+st.subheader("Where MLMC pays: the regime map")
+st.plotly_chart(study.regime_figure(findings), width="stretch", key="findings_regime")
+st.caption(
+    "One marker per grid and formulation: the best vanilla setting's median samples to 0.9 J* divided by the "
+    "best MAC setting's (to 0.5 J* where neither reached 0.9). Triangles are bounds: ▲ vanilla never got there "
+    "within the budget, ▼ MAC never did. Hover for the settings."
+)
+
+st.subheader("The paper's grids: protocols × formulations")
+grid = st.radio("Grid", list(study.PAPER_GRIDS), horizontal=True, key="findings_grid", help="The paper's two grids.")
+factor = st.radio(
+    "Budget",
+    [1, 5],
+    format_func={1: "the paper's", 5: "5× the paper's"}.get,
+    horizontal=True,
+    key="findings_budget",
+    help="Samples per run: the paper's (3M on 6×6, 4M on 10×10) or five times that.",
+)
+st.plotly_chart(study.protocols_figure(findings, grid, factor), width="stretch", key="findings_protocols")
+
+st.subheader("Every finding")
+rows = [
+    {k: f[k] for k in ("part", "map", "protocol", "formulation", "budget", "verdict")}
+    | {
+        "MAC": f"{f['mac_setting']} @ {float(f['mac_lr']):g}: {float(f['mac_final']):.3f} ± {float(f['mac_final_ci']):.3f}",
+        "vanilla": f"{f['vanilla_setting']} @ {float(f['vanilla_lr']):g}: {float(f['vanilla_final']):.3f} ± "
+        f"{float(f['vanilla_final_ci']):.3f}",
+    }
+    for f in findings
+]
+st.dataframe(rows, width="stretch", hide_index=True, key="findings_table")
+labels = [f"{f['part']} · {f['map']} · {f['protocol']} · {f['formulation']} · {int(f['budget']):,}" for f in findings]
+pick = st.selectbox(
+    "Open a finding", range(len(findings)), format_func=labels.__getitem__, key="findings_pick",
+    help="Any row of the table, side by side in Train & compare.",
+)  # fmt: skip
+if st.button("Open in Train & compare", key="findings_open_pick", type="primary"):
+    tu.open_in_train(study.finding_config(findings[pick]))
