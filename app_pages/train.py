@@ -5,7 +5,7 @@ import math
 import streamlit as st
 
 from mac_core import exact, figures, gridviz, report, verdict
-from mac_core.config import TrainConfig
+from mac_core.config import PROTOCOLS, TrainConfig, protocol_of
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.trainer import record_schedule
 from ui import projector as P
@@ -45,6 +45,15 @@ with left:
         horizontal=True,
         help=H("method"),
         format_func={"both": "both", "mac": "MAC", "vanilla": "vanilla"}.get,
+    )
+    st.selectbox(
+        "Protocol",
+        ["custom", *PROTOCOLS],
+        key="protocol",
+        on_change=tu.apply_protocol,
+        help="Apply a named protocol's settings (they stay editable): paper = Algorithm 1 as written; authors-code "
+        "= their levels, AdaGrad for MAC / SGD for vanilla, episodes of 200; fair = one optimiser for both (set "
+        "each method's step size yourself, e.g. from the Findings page).",
     )
     st.select_slider("T_max", T_MAX_GRID, key="t_max", help=H("t_max"))
     st.selectbox("MLMC variant", ["paper", "reference-code"], key="mlmc_variant", help=H("mlmc_variant"))
@@ -97,6 +106,8 @@ except ValueError as e:
 
 if wanted is not None:
     st.query_params.from_dict(tu.config_to_query(wanted, spec))
+    with left:
+        st.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 
 with right:
     tr = tu.trainer()

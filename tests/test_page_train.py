@@ -180,3 +180,33 @@ def test_train_after_a_finished_run_starts_a_fresh_one(app_path):
     assert fresh is not tr
     assert any("this is a fresh run" in i.value for i in at.info)
     _stop(at)
+
+
+def test_protocol_box_sets_the_protocols_fields(app_path):
+    at = _open(app_path)
+    at.selectbox(key="protocol").set_value("authors-code").run()
+    assert not at.exception, at.exception
+    ss = at.session_state
+    assert (ss["optimizer"], ss["mlmc_variant"], ss["episode_length"]) == ("adagrad-mac", "reference-code", 200)
+    assert ss["lr_actor"] == 0.005  # the paper's step size on its 10×10 grid (the default grid)
+    assert any("protocol: **authors-code**" in c.value for c in at.caption)
+    at.selectbox(key="optimizer").set_value("sgd").run()
+    assert any("protocol: **custom**" in c.value for c in at.caption)
+
+
+def test_formulation_controls_reach_the_trainer_and_the_url(app_path):
+    at = _open(app_path)
+    at.radio(key="rollout_start").set_value("restart").run()
+    at.number_input(key="episode_length").set_value(200).run()
+    at.select_slider(key="lr_vanilla").set_value(0.05).run()
+    assert not at.exception, at.exception
+    q = {k: (v[0] if isinstance(v, list) else v) for k, v in at.query_params.items()}
+    assert (q["rollout_start"], q["episode_length"], q["lr_vanilla"]) == ("restart", "200", "0.05")
+    _button(at, "train_step").click().run()
+    tr = at.session_state["trainer"]
+    cfgs = {r.method: r.cfg for r in tr.runs}
+    assert cfgs["mac"].rollout_start == "restart" and cfgs["vanilla"].episode_length == 200
+    assert cfgs["vanilla"].lr_actor == 0.05 and cfgs["mac"].lr_actor == at.session_state["lr_actor"]
+    # a link with those settings opens them
+    at2 = _open(app_path, {"rollout_start": "restart", "episode_length": "200", "lr_vanilla": "0.05"})
+    assert (at2.session_state["rollout_start"], at2.session_state["episode_length"]) == ("restart", 200)

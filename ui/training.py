@@ -12,7 +12,7 @@ from dataclasses import fields, replace
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
-from mac_core.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from mac_core.config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
 from mac_core.limits import ENV, Limits
 from mac_core.trainer import Trainer, TrainingSlots, Worker
 
@@ -239,6 +239,20 @@ def restore_controls() -> str:
         if key not in ss:
             ss[key] = value
     return ss.get("link_notice", "")
+
+
+def apply_protocol() -> None:
+    """on_change of the Train page's protocol box: set the controls a protocol fixes (the paper's step size
+    on the paper's grids for `paper` and `authors-code`)."""
+    ss = st.session_state
+    name = ss.get("protocol", "custom")
+    if name not in PROTOCOLS:
+        return
+    spec = ss.get("grid_spec")
+    base = DEFAULTS.replace(map=spec.name if spec is not None and PRESETS.get(spec.name) == spec else DEFAULTS.map)
+    cfg = protocol_config(base, name)
+    for key in set(PROTOCOLS[name]) | ({"lr_actor", "lr_critic", "lr_reward"} if name != "fair" else set()):
+        ss[key] = getattr(cfg, key)
 
 
 def open_in_train(cfg: TrainConfig) -> None:
