@@ -8,7 +8,7 @@ Two parts, both run with the sweep engine into one `sweep.csv`:
 - **B. The regime map.** 8 grids whose uniform-policy mixing time spans 23 to 3,265; MAC with
   T_max ∈ {16, 64, 256, 1024} against vanilla with N ∈ {1, 4, 16, 64, 256}, each setting at its own best
   step size (the `fair` protocol: tuned on 1 seed over 3 step sizes, reported on 3 fresh seeds), in each
-  formulation, 2M samples per run.
+  formulation, 1M samples per run.
 
 `summarise(rows)` turns the rows into the findings table (`FINDINGS_CSV`, kept in the repository and read by
 the app's Findings page); `figures(findings)` draws it.
@@ -54,7 +54,7 @@ LRS_B = (0.02, 0.1, 0.5)
 TUNE_SEEDS = (1000, 1001)
 TUNE_SEEDS_B = (1000,)
 SEEDS_B = (0, 1, 2)
-BUDGET_B = 2_000_000
+BUDGET_B = 1_000_000
 FORMULATION_COLORS = {"continue": "#0072B2", "episodes": "#009E73", "restart": "#D55E00"}
 
 
