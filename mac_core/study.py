@@ -276,9 +276,9 @@ def write_findings(findings: list[dict], path: str = FINDINGS_CSV) -> None:
             w.writerow({k: f.get(k, "") for k in FINDING_COLUMNS})
 
 
-def read_findings(path: str = FINDINGS_CSV) -> list[dict]:
+def read_findings(path: str | None = None) -> list[dict]:
     """The findings table as dicts of strings ([] if it has not been made)."""
-    return read_rows(path)
+    return read_rows(path or FINDINGS_CSV)
 
 
 def finding_config(row: dict) -> TrainConfig:
