@@ -186,6 +186,10 @@ def main(argv=None) -> int:
     p_study.add_argument("--png", default=None, help="folder for the PNG figures (default: none)")
     p_study.add_argument("--findings", default=None, help="where to write the findings CSV (default: the app's copy)")
     p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
+    p_study.add_argument(
+        "--parts", default="AB", help="A (the paper's grids), B (the regime map) or AB (default); "
+        "two processes may run A and B at once, then one more `study` run only summarises"
+    )  # fmt: skip
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
 
@@ -198,7 +202,7 @@ def main(argv=None) -> int:
 
         info = study_main(
             args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
-            workers=args.workers, scheduler=args.scheduler,
+            workers=args.workers, scheduler=args.scheduler, parts=args.parts,
         )  # fmt: skip
         print(f"study: {info['findings']} findings; sweeps took {info['wall_time']:.0f} s")
         return 0

@@ -58,21 +58,23 @@ BUDGET_B = 1_000_000
 FORMULATION_COLORS = {"continue": "#0072B2", "episodes": "#009E73", "restart": "#D55E00"}
 
 
-def run_study(out: str, quick: bool = False, workers: int | None = None, scheduler: str | None = None, **kw):
+def run_study(
+    out: str, quick: bool = False, workers: int | None = None, scheduler: str | None = None, parts="AB", **kw
+):
     """Run both parts into `out/sweep.csv` and `out/regime/sweep.csv` (resumable); `quick` is a seconds-long
     version for tests. One set of worker processes serves every sweep (unless `scheduler` names a cluster)."""
     if scheduler:
-        return _run_study(out, quick, scheduler=scheduler, **kw)
+        return _run_study(out, quick, parts, scheduler=scheduler, **kw)
     with local_pool(workers) as pool:
-        return _run_study(out, quick, pool=pool, **kw)
+        return _run_study(out, quick, parts, pool=pool, **kw)
 
 
-def _run_study(out: str, quick: bool, **kw) -> list[dict]:
+def _run_study(out: str, quick: bool, parts: str, **kw) -> list[dict]:
     div = 200 if quick else 1
     seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
     rows = []
-    for grid, (t_max, n, budget) in PAPER_GRIDS.items():
+    for grid, (t_max, n, budget) in PAPER_GRIDS.items() if "A" in parts else ():
         options = {
             "map": [grid],
             "method": ["mac", "vanilla"],
@@ -88,7 +90,11 @@ def _run_study(out: str, quick: bool, **kw) -> list[dict]:
             else:
                 rows += run_sweep(expand(options, seeds_a, protocol=protocol), out, desc=f"{grid} {protocol}", **kw)
     grids = REGIME_GRIDS[:3] if quick else REGIME_GRIDS
-    for method, settings in (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)})):
+    for method, settings in (
+        ()
+        if "B" not in parts
+        else (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)}))
+    ):
         options = {
             "map": list(grids),
             "method": [method],
@@ -376,6 +382,8 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     wall = time.perf_counter() - t0
     findings = summarise(read_rows(os.path.join(out, "sweep.csv")), read_rows(os.path.join(out, "regime", "sweep.csv")))
     write_findings(findings, findings_path)
+    with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
+        fh.write(markdown_tables(read_findings(findings_path)))
     if png_dir:
         os.makedirs(png_dir, exist_ok=True)
         for name, fig in figures(read_findings(findings_path)).items():
@@ -435,3 +443,60 @@ def headlines(findings: list[dict]) -> list[dict]:
             if rows[0] is not rows[-1]:
                 out.append(rows[0])
     return out
+
+
+# -- tables for REPRODUCTION.md ---------------------------------------------------------------------------
+def _pm(row: dict, m: str) -> str:
+    return f"{float(row[f'{m}_final']):.3f} ± {float(row[f'{m}_final_ci']):.3f}"
+
+
+def markdown_tables(findings: list[dict]) -> str:
+    """The findings as Markdown tables (part A per paper grid, part B the regime map)."""
+    out = []
+    for grid in PAPER_GRIDS:
+        rows = [f for f in findings if f["part"] == "A" and f["map"] == grid]
+        if not rows:
+            continue
+        budgets = sorted({int(f["budget"]) for f in rows})
+        out.append(f"**{grid}** (final J/J*, mean ± 95% interval over {rows[0]['seeds']} seeds; MAC "
+                   f"{rows[0]['mac_setting']}, vanilla {rows[0]['vanilla_setting']})\n")  # fmt: skip
+        head = "| protocol | formulation | " + " | ".join(
+            f"MAC @ {b:,} | vanilla @ {b:,} | verdict @ {b:,}" for b in budgets
+        )
+        out += [head + " |", "|" + "---|" * (2 + 3 * len(budgets))]
+        for protocol in PROTOCOL_NAMES:
+            for form in FORMULATION_NAMES:
+                cells = []
+                for b in budgets:
+                    f = next(
+                        (f for f in rows if (f["protocol"], f["formulation"], int(f["budget"])) == (protocol, form, b)),
+                        None,
+                    )
+                    if f is None:
+                        cells += ["", "", ""]
+                        continue
+                    lr = "" if protocol != "fair" else f" (step {float(f['mac_lr']):g})"
+                    lrv = "" if protocol != "fair" else f" (step {float(f['vanilla_lr']):g})"
+                    cells += [_pm(f, "mac") + lr, _pm(f, "vanilla") + lrv, f["verdict"]]
+                out.append(f"| {protocol} | {form} | " + " | ".join(cells) + " |")
+        out.append("")
+    rows = [f for f in findings if f["part"] == "B"]
+    if rows:
+        out.append(f"**Regime map** ({int(rows[0]['budget']):,} samples per run; best setting and step size per method "
+                   f"by the tuning run's area under J/J*; medians over {rows[0]['seeds']} fresh seeds)\n")  # fmt: skip
+        out.append("| grid | τ_mix(uniform) | formulation | best MAC | best vanilla | MAC final | vanilla final | "
+                   "MAC to 0.9 / 0.5 J* | vanilla to 0.9 / 0.5 J* | vanilla/MAC | verdict |")  # fmt: skip
+        out.append("|" + "---|" * 11)
+        for f in rows:
+            ratio = (
+                ""
+                if f["ratio"] in ("", "nan")
+                else f"{f['ratio_bound'].replace('=', '')}{float(f['ratio']):.3g} (to {f['ratio_level']}%)"
+            )
+            out.append(
+                f"| {f['map']} | {float(f['tau_mix_uniform']):.0f} | {f['formulation']} | {f['mac_setting']} @ "
+                f"{float(f['mac_lr']):g} | {f['vanilla_setting']} @ {float(f['vanilla_lr']):g} | {_pm(f, 'mac')} | "
+                f"{_pm(f, 'vanilla')} | {_samples(f['mac_to_90'])} / {_samples(f['mac_to_50'])} | "
+                f"{_samples(f['vanilla_to_90'])} / {_samples(f['vanilla_to_50'])} | {ratio} | {f['verdict']} |"
+            )
+    return "\n".join(out) + "\n"

@@ -31,7 +31,9 @@ def test_part_a_verdicts_follow_the_intervals():
     rows += [_row(method="vanilla", seed=s, final_j_ratio=0.5 + 0.01 * s) for s in range(3)]
     rows += [_row(method="mac", seed=s, final_j_ratio=0.5 + 0.1 * s, rollout_start="restart") for s in range(3)]
     rows += [_row(method="vanilla", seed=s, final_j_ratio=0.6, rollout_start="restart") for s in range(3)]
-    (cont, rest) = sorted(study.summarise(rows, []), key=lambda f: f["formulation"])
+    findings = study.summarise(rows, [])
+    assert "| paper | continue | 0.910 ± 0.025 | 0.510 ± 0.025 | MAC ahead |" in study.markdown_tables(findings)
+    (cont, rest) = sorted(findings, key=lambda f: f["formulation"])
     assert (cont["formulation"], cont["verdict"]) == ("continue", "MAC ahead")
     assert cont["mac_final"] == pytest.approx(0.91)
     # 95% t-interval of (0.5, 0.6, 0.7): 4.303 × 0.1 / √3
