@@ -73,9 +73,23 @@ with left:
     st.radio("Rollouts start", ["continue", "restart"], key="rollout_start", horizontal=True, help=H("rollout_start"),
              format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
     st.number_input("Episode length (0 = none)", 0, 1_000_000, step=50, key="episode_length", help=H("episode_length"))
-    st.number_input("Seeds", 1, limits.seeds, key="seeds", help=H("seeds"))
-    st.number_input("Sample budget per run", 1_000, limits.budget, step=100_000, key="budget", help=H("budget"))
-    st.number_input("Record points", 20, limits.record_points, step=50, key="record_points", help=H("record_points"))
+    st.number_input("Seeds", 1, limits.seeds, key="seeds", help=H("seeds") + limits.note("seeds"))
+    st.number_input(
+        "Sample budget per run",
+        1_000,
+        limits.budget,
+        step=100_000,
+        key="budget",
+        help=H("budget") + limits.note("budget"),
+    )
+    st.number_input(
+        "Record points",
+        20,
+        limits.record_points,
+        step=50,
+        key="record_points",
+        help=H("record_points") + limits.note("record_points"),
+    )
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, _ = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)

@@ -182,10 +182,11 @@ def _choice(name, value, allowed):
 
 
 def _step(name, value):
+    rule = "0 (MAC's step sizes) or in (0, 1000]" if name == "lr_vanilla" else "in (0, 1000]"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{name}: must be a number, got {value!r}")
+        raise ConfigError(f"{name}: must be a number {rule}, got {value!r}")
     if not (0 < value <= 1000):
-        raise ConfigError(f"{name}: must be in (0, 1000], got {value!r}")
+        raise ConfigError(f"{name}: must be {rule}, got {value!r}")
 
 
 def _integer(name, value, lo, hi):

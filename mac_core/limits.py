@@ -93,6 +93,11 @@ class Limits:
     def upload_bytes(self) -> int:
         return self.upload_kb * 1000
 
+    def note(self, name: str) -> str:
+        """ " On this server: at most N (set by MACLAB_...)." when the host lowered cap `name`, else "" (for help texts)."""
+        value, ceiling = getattr(self, name), BOUNDS[name][1]
+        return f" On this server: at most {value:,} (its host sets {ENV[name]})." if value < ceiling else ""
+
     def check_grid(self, spec: GridSpec) -> GridSpec:
         """`spec` if it fits this server's grid-size cap, else GridError."""
         n_r, n_c = spec.shape

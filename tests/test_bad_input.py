@@ -166,6 +166,22 @@ BAD_INPUTS = [
     Bad("link-lr-negative", "link", ("lr_actor", "(0, 1000]"), query={"lr_actor": "-1"}),
     Bad("link-lr-nan", "link", ("lr_critic", "not a finite number"), query={"lr_critic": "nan"}),
     Bad("link-method", "link", ("method", "must be one of"), query={"method": "both2"}),
+    Bad(
+        "link-rollout-start",
+        "link",
+        ("rollout_start (Rollouts start)", "'continue', 'restart'"),
+        query={"rollout_start": "sometimes"},
+    ),
+    Bad(
+        "link-episode-negative",
+        "link",
+        ("episode_length (Episode length)", "between 0 and 1,000,000"),
+        query={"episode_length": "-5"},
+    ),
+    Bad(
+        "link-episode-text", "link", ("episode_length", "'abc' is not a whole number"), query={"episode_length": "abc"}
+    ),
+    Bad("link-lr-vanilla", "link", ("lr_vanilla", "0 (MAC's step sizes) or in (0, 1000]"), query={"lr_vanilla": "-1"}),
     Bad("link-seeds-zero", "link", ("seeds", "give 1 to 10 seeds"), query={"seeds": "0"}),
     Bad("link-seeds-fraction", "link", ("seeds", "not a whole number"), query={"seeds": "2.5"}),
     Bad("link-record-points", "link", ("record_points", "between 20 and 5,000"), query={"record_points": "5"}),
@@ -350,6 +366,12 @@ def test_a_link_keeps_its_good_settings_and_names_only_the_bad_ones(app_path):
     next(b for b in at.button if b.key == "train_step").click().run()
     at.run()
     assert not any("could not be used" in w.value for w in at.warning)
+
+
+def test_keys_other_pages_read_are_not_reported():
+    from ui.training import config_from_query
+
+    assert config_from_query({"projector": "1", "t_max": "8"})[2] == []
 
 
 def test_grid_parameters_in_a_link_without_a_map_apply_to_the_grid_in_use(app_path):

@@ -69,6 +69,8 @@ def test_the_train_page_reads_the_caps_once_per_session(app_path, monkeypatch):
     # defaults lowered to the caps; the widgets stop there
     assert at.session_state["budget"] == 2_000_000 and at.session_state["seeds"] == 3
     assert at.number_input(key="budget").max == 2_000_000 and at.number_input(key="seeds").max == 3
+    assert "On this server: at most 2,000,000 (its host sets MACLAB_MAX_BUDGET)" in at.number_input(key="budget").help
+    assert "On this server" not in at.number_input(key="record_points").help
     # read once: a change of the environment does not reach a running session
     monkeypatch.setenv("MACLAB_MAX_BUDGET", "1000000000")
     at.run()

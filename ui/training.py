@@ -16,6 +16,7 @@ from mac_core.config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConf
 from mac_core.limits import ENV, Limits
 from mac_core.trainer import Trainer, TrainingSlots, Worker
 
+from .projector import PARAM as PROJECTOR_PARAM
 from .state import current_grid, limits, set_grid
 
 DEFAULTS = TrainConfig()
@@ -43,6 +44,8 @@ CONTROL_FIELDS = (
 """TrainConfig fields with a widget of the same key on the Train page (plus `seeds`, a count, and `speed`)."""
 URL_FIELDS = CONTROL_FIELDS
 """What a link carries besides `map`, the grid parameters and `seeds`: exactly the Train page's controls."""
+APP_KEYS = (PROJECTOR_PARAM,)
+"""Link keys other parts of the app read (projector mode): known, not the Train page's to report."""
 NOT_IN_LINK = {"tau_points": "the page records τ_mix at a fixed number of points"}
 """TrainConfig fields a link does not carry, and why (a link naming one is told so)."""
 
@@ -166,7 +169,7 @@ def config_from_query(
         problems.append(f"{_named(name, e)}; these settings together cannot run, so the defaults are used")
         cfg = base.replace(map=spec or grid or DEFAULTS.map)
 
-    known = {"map", "seeds", *GRID_PARAMS, *URL_FIELDS}
+    known = {"map", "seeds", *GRID_PARAMS, *URL_FIELDS, *APP_KEYS}
     for name in sorted(set(query) - known):
         if name in NOT_IN_LINK:
             problems.append(f"{name}: not set by a link ({NOT_IN_LINK[name]}); ignored")
