@@ -288,7 +288,13 @@ class Trainer:
             row["collapsed"] = float(bool(run.collapsed_at))
         if not all(math.isfinite(v) or (k == "tau_mix" and v == math.inf) for k, v in row.items()):
             with self.lock:
-                run.stop_reason = f"diverged after {st.samples:,} samples: non-finite metrics"
+                bad = ", ".join(
+                    k for k, v in row.items() if not (math.isfinite(v) or (k == "tau_mix" and v == math.inf))
+                )
+                run.stop_reason = (
+                    f"the exact metrics diverged at sample {st.samples:,}: {bad} of the policy reached there is not "
+                    "finite. The run stopped there with its last good records; smaller step sizes keep it bounded"
+                )
             return
         with self.lock:
             for k, v in row.items():
