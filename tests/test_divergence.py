@@ -121,5 +121,7 @@ def test_non_finite_exact_metrics_stop_the_run_naming_them(monkeypatch):
     monkeypatch.setattr(trainer_module, "record_metrics", lambda *a: (math.nan, *real(*a)[1:]))
     tr.advance(10_000)
     (run,) = tr.runs
-    assert run.stop_reason.startswith("the exact metrics diverged at sample ") and ": J of the policy" in run.stop_reason
+    assert (
+        run.stop_reason.startswith("the exact metrics diverged at sample ") and ": J of the policy" in run.stop_reason
+    )
     assert len(run.records["J"]) == 1 and _finite_table(tr)  # only the first, good record

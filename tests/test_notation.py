@@ -74,7 +74,9 @@ def test_a_bad_link_names_the_setting_as_the_page_does(app_path):
     at.run()
     at.switch_page("app_pages/train.py").run()
     notice = " ".join(w.value for w in at.warning)
-    assert "(T_max): must be a power of two" in notice  # the field as the page names it (its code name may stand beside)
+    assert (
+        "(T_max): must be a power of two" in notice
+    )  # the field as the page names it (its code name may stand beside)
 
 
 def test_the_labels_are_the_train_pages_own(app_path):
