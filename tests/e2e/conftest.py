@@ -83,6 +83,8 @@ def app_url():
             "none",
         ],
         cwd=ROOT,
+        # one training at a time, whatever the machine's cores: tests see trainings take turns (the label says so)
+        env={**os.environ, "MAC_LAB_TRAINING_SLOTS": "1"},
         stdout=log,
         stderr=subprocess.STDOUT,
     )

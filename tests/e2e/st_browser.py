@@ -75,3 +75,70 @@ def paint_cell(page, row: int, col: int, char: str = "#") -> None:
         timeout=30_000,
     )
     wait_idle(page)
+
+
+# -- the Train page ----------------------------------------------------------------------------------
+PROGRESS_NUMBER = '.st-key-progress [data-testid="stMetricValue"]'
+PROGRESS_LABEL = '.st-key-progress [data-testid="stProgress"]'
+
+
+def button(page, key: str):
+    """The button with widget key `key` (with a tooltip Streamlit renders it twice: the first)."""
+    return page.locator(f".st-key-{key} button").first
+
+
+def click(page, key: str) -> None:
+    """Click the button with widget key `key` (in the page, at once: Playwright's own click also waits for
+    navigations to settle, which on a loaded machine can outlast the click's effect by far)."""
+    button(page, key).evaluate("b => b.click()")
+
+
+def samples(page) -> int:
+    """The Train page's progress number (samples), or -1 while it is not on the page."""
+    loc = page.locator(PROGRESS_NUMBER).first
+    if loc.count() == 0:
+        return -1
+    text = loc.inner_text().strip().replace(",", "")
+    return int(text) if text.isdigit() else -1
+
+
+def progress_label(page) -> str:
+    loc = page.locator(PROGRESS_LABEL)
+    return loc.first.inner_text() if loc.count() else ""
+
+
+def poll(predicate, timeout: float, what: str, interval: float = 0.25):
+    """`predicate()`'s first truthy value within `timeout` seconds, else AssertionError naming `what`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def steady(page, quiet: float = 2.0, timeout: float = 60.0) -> int:
+    """Wait until the progress number has not changed for `quiet` seconds; return it."""
+    deadline = time.monotonic() + timeout
+    last, since = samples(page), time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.25)
+        now = samples(page)
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return now
+    raise AssertionError(f"the progress number kept changing for {timeout:.0f} s (last {last})")
+
+
+def training(page, timeout: float = 60.0) -> int:
+    """Wait until the page shows a running training that has processed samples; return the number."""
+    poll(lambda: "running" in progress_label(page), timeout, "the label to say running")
+    return poll(lambda: samples(page) if samples(page) > 0 else None, timeout, "samples to be processed")
+
+
+def grows(page, timeout: float = 60.0) -> int:
+    """Wait until the progress number grows past its current value; return the new value."""
+    start = samples(page)
+    return poll(lambda: (s := samples(page)) > start and s, timeout, f"the progress number to grow past {start}")

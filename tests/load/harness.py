@@ -149,6 +149,11 @@ def serve(env: dict | None = None):
         log.close()
 
 
+def fetch_static(url: str) -> None:
+    with urllib.request.urlopen(url + "/", timeout=10) as r:
+        r.read()
+
+
 def _number(text) -> int | None:
     text = (text or "").replace(",", "").strip()
     return int(text) if text.isdigit() else None
@@ -185,7 +190,8 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
         pg.on("websocket", on_ws)
         return pg
 
-    # the idle reference: one session opens the page, steps once (BLAS and numba threads now exist), leaves
+    # the idle reference: one session opens the page, steps once (the compiled kernels are now loaded, the
+    # page's watchers started) and leaves; then the server's threads are counted
     ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
     pg = new_page(ctx)
     pg.goto(f"{url}/train?{QUERY}")
@@ -194,7 +200,8 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
     pg.locator(".st-key-train_reset button").first.click()
     pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
     ctx.close()
-    time.sleep(2)
+    time.sleep(1.0)
+    fetch_static(url)
     out["threads_idle"] = proc_status(proc.pid)["Threads"]
     out["rss_idle_mb"] = proc_status(proc.pid)["VmRSS"] / 1024
 
@@ -269,8 +276,14 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
     for c in contexts:
         c.close()
     t_close = time.monotonic()
+
+    def back_to_idle():
+        # the web server keeps idle worker threads for 10 s and retires them when it next serves a file
+        fetch_static(url)
+        return proc_status(proc.pid)["Threads"] <= out["threads_idle"]
+
     with contextlib.suppress(AssertionError):
-        _wait(lambda: proc_status(proc.pid)["Threads"] <= out["threads_idle"], 40, "threads back to idle")
+        _wait(back_to_idle, 45, "threads back to idle", interval=1.0)
     out["threads_back_s"] = time.monotonic() - t_close
     out["threads_after"] = proc_status(proc.pid)["Threads"]
     return out
