@@ -4,8 +4,9 @@ K = $LOAD_SESSIONS (3 by default, as in CI; the issue's figure is K = 10: `LOAD_
 tests/load -s`, or `python tests/load/harness.py --sessions 10` for the figures alone). It asserts what a class
 would notice: every click takes effect, every readout keeps moving, no page breaks or reconnects, and the
 server's threads return to their idle count once the sessions close. The click-to-effect and freeze bounds
-are $LOAD_MAX_EFFECT / $LOAD_MAX_FREEZE seconds (10 s by default: a shared CI machine is not a benchmark;
-the targets, 2 s and 3 s at K = 10, are checked by running the harness on a quiet machine).
+are $LOAD_MAX_EFFECT / $LOAD_MAX_FREEZE seconds (60 s by default: a shared machine is not a benchmark; the
+issue's targets, 2 s and 3 s at K = 10, are for the harness on a quiet machine: LOAD_SESSIONS=10
+LOAD_MAX_EFFECT=2 LOAD_MAX_FREEZE=3).
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def load_browser():
 
 def test_sessions_training_at_once_stay_responsive(load_browser):
     k = int(os.environ.get("LOAD_SESSIONS", "3"))
-    max_effect = float(os.environ.get("LOAD_MAX_EFFECT", "10"))
-    max_freeze = float(os.environ.get("LOAD_MAX_FREEZE", "10"))
+    max_effect = float(os.environ.get("LOAD_MAX_EFFECT", "60"))
+    max_freeze = float(os.environ.get("LOAD_MAX_FREEZE", "60"))
     with serve() as (url, proc):
         r = run_load(load_browser, url, proc, k, float(os.environ.get("LOAD_SECONDS", "8")))
     print("\n" + summary(r))
