@@ -18,6 +18,11 @@ import time
 
 import numpy as np
 
+LEGACY_COMMIT = "6fc1f70a44fa7f2245d07ecb684979bd9982a2ff"
+"""The code before the kernel rewrite (issue 9): `train()` of this commit is the baseline of the comparison."""
+PROTOTYPE = (17.8, 26.9)
+"""M samples/s of the prototype kernel (issue 9; loaded and quiet machine), for reference."""
+
 _WARMUP = (
     "import time; t0 = time.perf_counter(); import mac_core.kernels as k; t1 = time.perf_counter(); "
     "k.warmup(); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
@@ -54,6 +59,81 @@ def _time_fast(mdp, cfg, phi, samples, block=1 << 22):
             u, pos = np.concatenate([u[pos:], rng.random(block)]), 0
     total = time.perf_counter() - t0
     return st.samples / kernel, st.samples / total
+
+
+def load_legacy(commit: str = LEGACY_COMMIT):
+    """`mac_core` as it was at `commit`, importable as the package `mac_core_legacy` (extracted with
+    `git archive` into the temp directory once; numba caches its compiled code there). None, with the
+    reason printed, if this is not a git checkout."""
+    import importlib
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    base = os.path.join(tempfile.gettempdir(), f"mac-lab-legacy-{commit[:12]}")
+    pkg = os.path.join(base, "mac_core_legacy")
+    if not os.path.isdir(pkg):
+        try:
+            tar = subprocess.run(
+                ["git", "-C", root, "archive", commit, "mac_core"], capture_output=True, check=True
+            ).stdout
+        except (OSError, subprocess.CalledProcessError) as e:
+            print(f"  (no legacy comparison: cannot read commit {commit[:12]} with git: {e})")
+            return None
+        tmp = tempfile.mkdtemp(dir=tempfile.gettempdir())
+        subprocess.run(["tar", "-x", "-C", tmp], input=tar, check=True)
+        os.makedirs(base, exist_ok=True)
+        os.replace(os.path.join(tmp, "mac_core"), pkg)
+    if base not in sys.path:
+        sys.path.insert(0, base)
+    return importlib.import_module("mac_core_legacy.trainer")
+
+
+def _time_train(module, config_cls, fields: dict) -> tuple[float, float]:
+    """(samples per wall second, samples per CPU second) of `train(config)` of one code version."""
+    cfg = config_cls(**fields)
+    w0, c0 = time.perf_counter(), time.thread_time()
+    res = module.train(cfg)
+    wall, cpu = time.perf_counter() - w0, time.thread_time() - c0
+    n = int(res.table()["samples"].max())
+    return n / wall, n / cpu
+
+
+def train_comparison(budget: int = 2_000_000, rounds: int = 3, out=print) -> dict:
+    """`train()` today against `train()` of `LEGACY_COMMIT`, alternately in this process, best of `rounds`:
+    paper-10x10, T_max 16, constant-step SGD, one seed, exact metrics recorded 500 times (τ_mix 40)."""
+    from . import trainer as new
+    from .config import TrainConfig
+
+    legacy = load_legacy()
+    res = {}
+    if legacy is None:
+        return res
+    from mac_core_legacy.config import TrainConfig as LegacyConfig
+
+    out(
+        f"  train(): paper-10x10, T_max 16, constant SGD, 1 seed × {budget / 1e6:g}M samples, 500 records "
+        f"(40 with τ_mix); best of {rounds}, old and new alternately (old = {LEGACY_COMMIT[:7]})"
+    )
+    for method in ("mac", "vanilla"):
+        fields = dict(map="paper-10x10", method=method, t_max=16, seeds=(0,), budget=budget)
+        for mod, cls in ((legacy, LegacyConfig), (new, TrainConfig)):  # compile / load outside the timing
+            mod.train(cls(**{**fields, "budget": 1_000}))
+        best = {"old": (0.0, 0.0), "new": (0.0, 0.0)}
+        for _ in range(rounds):
+            for name, mod, cls in (("old", legacy, LegacyConfig), ("new", new, TrainConfig)):
+                wall, cpu = _time_train(mod, cls, fields)
+                best[name] = (max(best[name][0], wall), max(best[name][1], cpu))
+        (ow, oc), (nw, nc) = best["old"], best["new"]
+        res[method] = dict(old_wall=ow, old_cpu=oc, new_wall=nw, new_cpu=nc)
+        out(
+            f"    {method:8s} old {oc / 1e6:5.2f} M/s CPU ({ow / 1e6:5.2f} wall) | new {nc / 1e6:5.2f} M/s CPU "
+            f"({nw / 1e6:5.2f} wall) | ×{nc / oc:.2f} CPU, ×{nw / ow:.2f} wall"
+        )
+    lo, hi = PROTOTYPE
+    out(
+        f"    prototype kernel (issue 9, other runs): {lo}-{hi} M samples/s; new MAC train() "
+        f"= {res['mac']['new_cpu'] / 1e6 / hi:.2f}-{res['mac']['new_cpu'] / 1e6 / lo:.2f}× of it (CPU time)"
+    )
+    return res
 
 
 def _compile_times():

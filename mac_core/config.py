@@ -1,4 +1,4 @@
-"""`TrainConfig`: one documented, validated description of an experiment (UI help and CLI --help come from here)."""
+"""`LearnerConfig` and `TrainConfig`: one documented, validated description of an experiment (UI help and CLI --help come from here)."""
 
 from __future__ import annotations
 
@@ -6,34 +6,39 @@ import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
 from functools import cache
+from typing import ClassVar
 
 from .docs import field_docs
+from .estimators import default_vanilla_rollout
 from .grid import PRESETS, GridError, GridSpec
 
-METHODS = ("mac", "vanilla", "both")
+METHODS = ("mac", "vanilla")
+"""The learners: MAC (MLMC rollouts of random length) and vanilla actor-critic (fixed-length rollouts)."""
+TRAIN_METHODS = (*METHODS, "both")
+"""What an experiment runs: one learner, or both side by side."""
 VARIANTS = ("paper", "reference-code")
 SCHEDULES = ("constant", "theory")
 OPTIMIZERS = ("sgd", "adagrad", "adagrad-mac")
 ROLLOUT_STARTS = ("continue", "restart")
-MAX_EPISODE = 1_000_000
 FEATURES = ("tabular", "coords")
+MAX_EPISODE = 1_000_000
+MAX_STEP = 1000.0
 MAX_SEEDS = 10
 MAX_BUDGET = 1_000_000_000
 MAX_RECORD_POINTS = 5_000
 
 
 class ConfigError(ValueError):
-    """A TrainConfig field has an invalid value; the message starts with the field's name."""
+    """A config field has an invalid value; the message starts with the field's name."""
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """An experiment: K seeds of MAC and/or vanilla actor-critic on one grid, compared on samples processed."""
+class LearnerConfig:
+    """Settings of one learner (Algorithm 1, DESIGN §4); `TrainConfig` adds the experiment around it.
+    Defaults: the paper's 10×10 experiment (T_max 16, step size 0.005)."""
 
-    map: str | GridSpec = "paper-10x10"
-    """The grid: a preset name (paper-6x6, paper-10x10, two-rooms, ...), a text map, or a GridSpec."""
-    method: str = "both"
-    """Which learners to run: 'mac', 'vanilla' or 'both' (side by side on the same sample budget)."""
+    method: str = "mac"
+    """Gradient estimator: 'mac' (MLMC rollouts of random length) or 'vanilla' (fixed-length rollouts, plain mean)."""
     t_max: int = 16
     """MAC's maximum rollout length T_max: a power of two from 2 to 1024 (the paper: 8 on 6×6, 16 on 10×10)."""
     mlmc_variant: str = "paper"
@@ -49,15 +54,104 @@ class TrainConfig:
     lr_vanilla: float = 0.0
     """Vanilla AC's own step size for all three (α, β, γ), so each method can run at its own best; 0 = the same three as MAC; else in (0, 1000]."""
     schedule: str = "constant"
-    """Step-size schedule: 'constant' (the paper's experiments) or 'theory' (polynomial decay, AdaGrad-normalised actor)."""
+    """Step-size schedule: 'constant' (the paper's experiments) or 'theory': γ_t = γ(1+t)^-ν, β_t = β(1+t)^-ν, α_t = α(1+t)^-σ / sqrt(Σ_k≤t ‖h_k‖²)."""
     optimizer: str = "sgd"
-    """'sgd' (the paper), 'adagrad' (per-coordinate AdaGrad on actor and critic, both methods) or 'adagrad-mac' (AdaGrad for MAC, SGD for vanilla: what the authors' code ran)."""
+    """'sgd' (the paper), 'adagrad' (per-coordinate AdaGrad on actor and critic, both methods; η stays plain) or 'adagrad-mac' (AdaGrad for MAC, SGD for vanilla: what the authors' code ran)."""
     rollout_start: str = "continue"
     """Where each rollout starts: 'continue' (where the last one ended: the paper's continuing chain) or 'restart' (every rollout from the start cell S, as a simulator that can only be reset). A fixed N never sees a reward more than N steps from S under 'restart'; MLMC's random length can."""
     episode_length: int = 0
     """Episodes: 0 = none (the paper); L > 0: an episode ends at the goal or after L samples, each rollout is cut where its episode ends, and a timed-out episode restarts at S (the authors' code: 200); 0 to 1,000,000."""
     features: str = "tabular"
     """Critic features φ(s): 'tabular' (one-hot, exact up to a constant) or 'coords' (normalised row, column and bias: approximation error shows)."""
+    critic_radius: float = 100.0
+    """Projection radius R_ω of the critic, ‖ω‖ ≤ R_ω, > 0. ‖ω*‖ is about 1.3 on paper-6x6 and 2.2 on paper-10x10, so 100 never binds there."""
+    nu: float = 0.5
+    """Exponent ν of the 'theory' schedule for γ_t and β_t, in (0, 1)."""
+    sigma: float = 0.75
+    """Exponent σ of the 'theory' schedule for α_t, in (0, 1) (σ > ν for two timescales)."""
+    adagrad_eps: float = 1e-10
+    """AdaGrad's ε in step/(sqrt(Σ grad²) + ε), > 0 (torch's default)."""
+
+    _METHODS: ClassVar[tuple[str, ...]] = METHODS
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first invalid field."""
+        _choice("method", self.method, self._METHODS)
+        _choice("mlmc_variant", self.mlmc_variant, VARIANTS)
+        _choice("schedule", self.schedule, SCHEDULES)
+        _choice("optimizer", self.optimizer, OPTIMIZERS)
+        _choice("features", self.features, FEATURES)
+        _choice("rollout_start", self.rollout_start, ROLLOUT_STARTS)
+        _integer("t_max", self.t_max, 2, 1024)
+        if self.t_max & (self.t_max - 1):
+            raise ConfigError(f"t_max: must be a power of two (2, 4, 8, ..., 1024), got {self.t_max}")
+        _integer("vanilla_rollout", self.vanilla_rollout, 0, 1024)
+        _integer("episode_length", self.episode_length, 0, MAX_EPISODE)
+        for name in ("lr_actor", "lr_critic", "lr_reward"):
+            _step(name, getattr(self, name))
+        if self.lr_vanilla is False or self.lr_vanilla != 0:  # 0: vanilla uses MAC's step sizes
+            _step("lr_vanilla", self.lr_vanilla)
+        _positive("critic_radius", self.critic_radius)
+        _positive("adagrad_eps", self.adagrad_eps)
+        for name in ("nu", "sigma"):
+            x = getattr(self, name)
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (0 < x < 1):
+                raise ConfigError(f"{name}: must be in (0, 1), got {x!r}")
+        if self.optimizer != "sgd" and self.schedule == "theory":
+            raise ConfigError(
+                f"optimizer: {self.optimizer!r} with the 'theory' schedule would normalise the actor step twice; use one"
+            )
+
+    # -- what the learner reads (the options that depend on the method, resolved) ------------------------
+    @property
+    def rollout(self) -> int:
+        """Vanilla AC's N: `vanilla_rollout`, or for 0 the largest integer below MAC's E[N]."""
+        return self.vanilla_rollout or default_vanilla_rollout(self.t_max, self.mlmc_variant)
+
+    @property
+    def adagrad(self) -> bool:
+        """Whether this learner steps with AdaGrad ('adagrad', or 'adagrad-mac' for MAC)."""
+        return self.optimizer == "adagrad" or (self.optimizer == "adagrad-mac" and self.method == "mac")
+
+    @property
+    def step_sizes(self) -> tuple[float, float, float]:
+        """This learner's base step sizes (α, β, γ) (`lr_vanilla` for vanilla AC when it is set)."""
+        if self.method == "vanilla" and self.lr_vanilla:
+            return (float(self.lr_vanilla),) * 3
+        return float(self.lr_actor), float(self.lr_critic), float(self.lr_reward)
+
+    @classmethod
+    def paper(cls, grid: str = "paper-6x6", **kw) -> LearnerConfig:
+        """The paper's settings for its two grids (T_max, learning rate)."""
+        t_max, lr = {"paper-6x6": (8, 0.01), "paper-10x10": (16, 0.005)}[grid]
+        return cls(**{**dict(t_max=t_max, lr_actor=lr, lr_critic=lr, lr_reward=lr), **kw})
+
+    def learner(self, method: str | None = None) -> LearnerConfig:
+        """The settings of one learner (this config's learner fields, with `method` if given)."""
+        names = [f.name for f in fields(LearnerConfig)]
+        kw = {name: getattr(self, name) for name in names}
+        if method is not None:
+            kw["method"] = method
+        return LearnerConfig(**kw)
+
+    @staticmethod
+    def help(name: str) -> str:
+        """The docstring line of a field (the UI's help text and the CLI's --help)."""
+        return _help().get(name, "")
+
+
+@dataclass(frozen=True)
+class TrainConfig(LearnerConfig):
+    """An experiment: K seeds of MAC and/or vanilla actor-critic on one grid, compared on samples processed.
+    The learner's settings are `LearnerConfig`'s fields (declared once, there)."""
+
+    method: str = "both"
+    """Which learners to run: 'mac', 'vanilla' or 'both' (side by side on the same sample budget)."""
+    map: str | GridSpec = "paper-10x10"
+    """The grid: a preset name (paper-6x6, paper-10x10, two-rooms, ...), a text map, or a GridSpec."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     """Random seeds, one run per seed and method (1 to 10 seeds); the charts show the mean and a 95% band."""
     budget: int = 10_000_000
@@ -66,6 +160,8 @@ class TrainConfig:
     """How many times per run the exact metrics are recorded (20 to 5,000; fewer on grids over 200 states, where each record costs more)."""
     tau_points: int = 40
     """How many of those record points also compute the mixing time τ_mix(θ_t) (the costly one; 0 to 5,000, at most every record)."""
+
+    _METHODS: ClassVar[tuple[str, ...]] = TRAIN_METHODS
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(self.seeds) if not isinstance(self.seeds, int) else (self.seeds,))
@@ -78,21 +174,7 @@ class TrainConfig:
             self.grid_spec()
         except GridError as e:
             raise ConfigError(f"map: {e}") from None
-        _choice("method", self.method, METHODS)
-        _choice("mlmc_variant", self.mlmc_variant, VARIANTS)
-        _choice("schedule", self.schedule, SCHEDULES)
-        _choice("optimizer", self.optimizer, OPTIMIZERS)
-        _choice("features", self.features, FEATURES)
-        _integer("t_max", self.t_max, 2, 1024)
-        if self.t_max & (self.t_max - 1):
-            raise ConfigError(f"t_max: must be a power of two (2, 4, 8, ..., 1024), got {self.t_max}")
-        _integer("vanilla_rollout", self.vanilla_rollout, 0, 1024)
-        _choice("rollout_start", self.rollout_start, ROLLOUT_STARTS)
-        _integer("episode_length", self.episode_length, 0, MAX_EPISODE)
-        if self.lr_vanilla is False or self.lr_vanilla != 0:  # 0: vanilla uses MAC's step sizes
-            _step("lr_vanilla", self.lr_vanilla)
-        for name in ("lr_actor", "lr_critic", "lr_reward"):
-            _step(name, getattr(self, name))
+        super().validate()
         if not (1 <= len(self.seeds) <= MAX_SEEDS):
             raise ConfigError(f"seeds: give 1 to {MAX_SEEDS} seeds, got {len(self.seeds)}")
         for s in self.seeds:
@@ -102,10 +184,6 @@ class TrainConfig:
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
         _integer("record_points", self.record_points, 20, MAX_RECORD_POINTS)
         _integer("tau_points", self.tau_points, 0, 5_000)
-        if self.optimizer != "sgd" and self.schedule == "theory":
-            raise ConfigError(
-                f"optimizer: {self.optimizer!r} with the 'theory' schedule would normalise the actor step twice; use one"
-            )
         if self.features == "coords" and self.grid_spec() is None:
             raise ConfigError("features: 'coords' needs a grid map")
 
@@ -165,20 +243,21 @@ class TrainConfig:
     def replace(self, **changes) -> TrainConfig:
         return replace(self, **changes)
 
-    @staticmethod
-    def help(name: str) -> str:
-        """The docstring line of a field (the UI's help text and the CLI's --help)."""
-        return _help().get(name, "")
-
 
 @cache
 def _help() -> dict[str, str]:
-    return {k: " ".join(v.split()) for k, v in field_docs(TrainConfig).items()}
+    docs = {**field_docs(LearnerConfig), **field_docs(TrainConfig)}  # TrainConfig's `method` reads 'both' too
+    return {k: " ".join(v.split()) for k, v in docs.items()}
 
 
 def _choice(name, value, allowed):
     if value not in allowed:
         raise ConfigError(f"{name}: must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
+        raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")
 
 
 def _step(name, value):

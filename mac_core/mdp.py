@@ -254,3 +254,21 @@ def _outcomes_from_P(P, R):
             out_next[s, a, : len(nz)] = nz
             out_next[s, a, len(nz) :] = nz[0]
     return out_prob, out_next, out_reward, out_done
+
+
+# -- what the learners' draws invert -------------------------------------------------------------------
+def outcome_tables(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray]:
+    """(cumulative out_prob (S, A, K), n_out (S, A)): what the outcome draw inverts.
+
+    n_out is 1 + the index of the last outcome with positive probability, so padding (probability 0) is
+    never drawn even when rounding leaves the cumulative sum a hair below 1."""
+    positive = mdp.out_prob > 0
+    k = mdp.out_prob.shape[2]
+    n_out = k - np.argmax(positive[:, :, ::-1], axis=2)
+    return np.cumsum(mdp.out_prob, axis=2), n_out.astype(np.int64)
+
+
+def initial_tables(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray]:
+    """(the states with positive initial probability, their cumulative probabilities): what a start draw inverts."""
+    support = np.flatnonzero(mdp.initial > 0).astype(np.int64)
+    return support, np.cumsum(mdp.initial[support])

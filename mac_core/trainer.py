@@ -2,9 +2,9 @@
 
 A `Trainer` holds one `Run` per (method, seed). `advance(n)` moves every run n samples further with the
 fast kernel, spreading runs over the cores (the kernel releases the GIL), and records the exact metrics
-at fixed sample thresholds. Randomness is pre-drawn in blocks of uniforms; a block is refilled only when
-fewer uniforms remain than one iteration may need, so how a run is chunked never changes what it does
-and a saved run resumes bit for bit. `Worker` advances a trainer in a background thread.
+at fixed sample thresholds. Each run draws its uniforms from its own stream (xoshiro256+, kept in the
+learner state), so how a run is chunked never changes what it does and a saved run resumes bit for bit.
+`Worker` advances a trainer in a background thread.
 """
 
 from __future__ import annotations
@@ -20,16 +20,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from . import exact, learners
-from .config import TrainConfig
-from .estimators import default_vanilla_rollout
-from .kernels import run_fast
-from .learners import LearnerConfig, LearnerState, features, init_state, outcome_tables, uniforms_needed
-from .mdp import TabularMDP
+from . import exact
+from .config import LearnerConfig, TrainConfig
+from .kernels import run_fast, workspace
+from .learners import draw_initial
+from .mdp import TabularMDP, initial_tables
 from .metrics import record_metrics
+from .state import LearnerState, features, init_state
+from .xoshiro import Xoshiro256Plus
 
-BLOCK = 1 << 18
-"""Uniforms drawn at a time per run (2 MiB)."""
+FORMAT = "mac-lab-trainer/2"
+"""Save-file format (2: the random stream is xoshiro256+ inside the learner state)."""
 TAU_CAP = 10_000
 """Mixing times beyond this are recorded as infinite ("not mixed by the cap")."""
 COLUMNS = (
@@ -55,14 +56,6 @@ def collapse_rule(ratio: float, peak: float, j: float, j0: float) -> bool:
     return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or j < j0 / 10)
 
 
-PARTS = {
-    "eta": ("reward tracker η", "η", "reward-tracker step size γ", "lr_reward"),
-    "omega": ("critic ω", "ω", "critic step size β", "lr_critic"),
-    "theta": ("actor θ", "θ", "actor step size α", "lr_actor"),
-}
-"""What `learners.diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
-
-
 @dataclass
 class Run:
     """One learner with its randomness and its recorded metrics."""
@@ -71,10 +64,7 @@ class Run:
     seed: int
     cfg: LearnerConfig
     state: LearnerState
-    rng: np.random.Generator
-    block_state: dict
-    u: np.ndarray
-    pos: int = 0
+    work: tuple
     next_record: int = 0
     stop_reason: str = ""
     collapsed_at: int = 0
@@ -97,28 +87,8 @@ def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple
 
 
 def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
-    """The per-method learner settings of an experiment."""
-    n_vanilla = config.vanilla_rollout or default_vanilla_rollout(config.t_max, config.mlmc_variant)
-    lrs = (config.lr_actor, config.lr_critic, config.lr_reward)
-    if method == "vanilla" and config.lr_vanilla:
-        lrs = (config.lr_vanilla,) * 3
-    optimizer = config.optimizer
-    if optimizer == "adagrad-mac":
-        optimizer = "adagrad" if method == "mac" else "sgd"
-    return LearnerConfig(
-        method=method,
-        t_max=config.t_max,
-        mlmc_variant=config.mlmc_variant,
-        vanilla_rollout=n_vanilla,
-        lr_actor=lrs[0],
-        lr_critic=lrs[1],
-        lr_reward=lrs[2],
-        schedule=config.schedule,
-        optimizer=optimizer,
-        features=config.features,
-        rollout_start=config.rollout_start,
-        episode_length=config.episode_length,
-    )
+    """The per-method learner settings of an experiment (its learner fields, with `method`)."""
+    return config.learner(method)
 
 
 class Trainer:
@@ -129,7 +99,6 @@ class Trainer:
         self.spec = config.grid_spec()
         self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
         self.phi = features(self.mdp, config.features)
-        self.tables = outcome_tables(self.mdp)
         self.j_star, _ = exact.optimal_average_reward(self.mdp)
         self.record_points, self.tau_points = record_schedule(
             config.record_points, config.tau_points, int(self.mdp.reachable.sum())
@@ -145,11 +114,12 @@ class Trainer:
     def _new_run(self, method: str, seed: int) -> Run:
         cfg = learner_config(self.config, method)
         # one independent stream per (seed, method): the same seed gives the same run on any page or CLI
-        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, self.config.methods.index(method)])))
-        start = int(rng.choice(self.mdp.n_states, p=self.mdp.initial))
-        state = init_state(self.mdp, cfg, self.phi, start)
-        block_state = rng.bit_generator.state
-        return Run(method, seed, cfg, state, rng, block_state, rng.random(BLOCK))
+        state = init_state(
+            self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, self.config.methods.index(method)])
+        )
+        # the first uniform of the stream draws the start state
+        state.state = draw_initial(initial_tables(self.mdp), Xoshiro256Plus(state.rng).random())
+        return Run(method, seed, cfg, state, workspace(self.mdp, cfg, self.phi))
 
     # -- progress ------------------------------------------------------------------------------
     @property
@@ -217,48 +187,18 @@ class Trainer:
 
     def _kernel(self, run: Run, max_samples: int, max_iters: int) -> None:
         t0 = time.perf_counter()
-        need = uniforms_needed(run.cfg)
-        done_iters = 0
-        while run.state.samples < max_samples and done_iters < max_iters and run.state.status == 0:
-            if len(run.u) - run.pos < need:
-                run.block_state = run.rng.bit_generator.state
-                run.u = run.rng.random(BLOCK)
-                run.pos = 0
-            t_before = run.state.t
-            run.pos = run_fast(
-                self.mdp, run.cfg, self.phi, run.state, run.u, run.pos, max_samples, max_iters - done_iters
-            )
-            done_iters += run.state.t - t_before
+        run_fast(self.mdp, run.cfg, self.phi, run.state, max_samples, max_iters, run.work)
         run.wall += time.perf_counter() - t0
 
     def _check(self, run: Run) -> bool:
-        """Stop a diverged run with a reason naming what diverged and when (never raise, never record NaN)."""
-        if run.state.status == 0:
+        """Stop a diverged run with a reason (never raise, never record NaN)."""
+        status = run.state.status
+        if status == 0:
             return True
+        reason = "non-finite values" if status == 1 else "|θ|, |ω| or |η| exceeded 1e6"
         with self.lock:
-            run.stop_reason = self._divergence(run)
+            run.stop_reason = f"diverged after {run.state.samples:,} samples: {reason}"
         return False
-
-    def _divergence(self, run: Run) -> str:
-        """'the critic ω diverged at sample N: …', found by replaying the rejected iteration (the kernel keeps
-        the last good state and the position where that iteration began) with the readable learner, which
-        names the parts that broke."""
-        st = run.state
-        probe = st.copy()
-        probe.status = 0
-        tables = (self.tables, learners.initial_tables(self.mdp))
-        learners.iteration(self.mdp, run.cfg, self.phi, probe, run.u, run.pos, tables)
-        parts = probe.extra.get("diverged", []) if probe.status != 0 else []
-        what = "non-finite" if st.status == 1 else f"above {learners.EXPLODE:,.0f}"
-        if not parts:
-            return f"diverged at sample {st.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
-        names = " and the ".join(PARTS[p][0] for p in parts)
-        fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
-        symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
-        return (
-            f"the {names} diverged at sample {st.samples:,}: the next step would make {symbols} {what}. "
-            f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
-        )
 
     def _record(self, run: Run, force_tau: bool) -> None:
         st = run.state
@@ -340,9 +280,6 @@ class Trainer:
                     "method": r.method,
                     "seed": r.seed,
                     "state": r.state.to_dict(),
-                    "rng": r.rng.bit_generator.state,
-                    "block_state": r.block_state,
-                    "pos": r.pos,
                     "next_record": r.next_record,
                     "stop_reason": r.stop_reason,
                     "collapsed_at": r.collapsed_at,
@@ -352,25 +289,24 @@ class Trainer:
                 }
                 for r in self.runs
             ]
-        return json.dumps({"format": "mac-lab-trainer/1", "config": self.config.to_dict(), "runs": runs})
+        return json.dumps({"format": FORMAT, "config": self.config.to_dict(), "runs": runs})
 
     @classmethod
     def from_json(cls, text: str) -> Trainer:
         data = json.loads(text)
-        if data.get("format") != "mac-lab-trainer/1":
-            raise ValueError("not a saved MAC Lab training (missing format 'mac-lab-trainer/1')")
+        fmt = data.get("format") if isinstance(data, dict) else None
+        if fmt != FORMAT:
+            if isinstance(fmt, str) and fmt.startswith("mac-lab-trainer/"):
+                raise ValueError(
+                    f"this training was saved by an older MAC Lab ({fmt}; this one reads {FORMAT}): "
+                    "its random streams cannot be resumed; start it again from its config"
+                )
+            raise ValueError(f"not a saved MAC Lab training (missing format {FORMAT!r})")
         self = cls(TrainConfig.from_dict(data["config"]))
         for run, saved in zip(self.runs, data["runs"], strict=True):
             if (run.method, run.seed) != (saved["method"], saved["seed"]):
                 raise ValueError("saved runs do not match the saved config")
             run.state = LearnerState.from_dict(saved["state"])
-            # redraw the current block from the state saved before it was drawn, then carry on after it
-            run.rng.bit_generator.state = saved["block_state"]
-            run.block_state = run.rng.bit_generator.state
-            run.u = run.rng.random(BLOCK)
-            if run.rng.bit_generator.state != saved["rng"]:
-                raise ValueError("saved random state is inconsistent")
-            run.pos = saved["pos"]
             run.next_record = saved["next_record"]
             run.stop_reason = saved["stop_reason"]
             run.collapsed_at = int(saved.get("collapsed_at", 0))

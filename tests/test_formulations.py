@@ -8,10 +8,12 @@ import pytest
 from mac_core import exact
 from mac_core import kernels as K
 from mac_core import learners as L
+from mac_core import state as S
+from mac_core.config import LearnerConfig
 from mac_core.config import ConfigError, TrainConfig, protocol_config, protocol_of
 from mac_core.estimators import cut_mlmc_weights, mlmc_weights
 from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.mdp import TabularMDP, initial_tables, outcome_tables
 from mac_core.trainer import Trainer, train
 
 SIX = TabularMDP.from_grid(PRESETS["paper-6x6"])
@@ -22,10 +24,10 @@ SHORT = TabularMDP.from_grid(GridSpec.from_text("S..G\n....\n.H..", slip=0.1))
 
 def _iterate(mdp, cfg, iters, seed=0):
     """Run the readable learner one iteration at a time; yield (first state, N, state after)."""
-    phi = L.features(mdp, cfg.features)
-    st = L.init_state(mdp, cfg, phi)
+    phi = S.features(mdp, cfg.features)
+    st = S.init_state(mdp, cfg, phi)
     u = np.random.default_rng(seed).random(iters * L.uniforms_needed(cfg))
-    tables = (L.outcome_tables(mdp), L.initial_tables(mdp))
+    tables = (outcome_tables(mdp), initial_tables(mdp))
     pos = 0
     for _ in range(iters):
         before = st.copy()
@@ -45,13 +47,13 @@ def test_cut_weights(n):
 
 
 def test_restart_starts_every_rollout_at_s():
-    cfg = L.LearnerConfig(rollout_start="restart", t_max=16)
+    cfg = LearnerConfig(rollout_start="restart", t_max=16)
     for _, first, _, _ in _iterate(SIX, cfg, 300):
         assert first == SIX.start_state
 
 
 def test_continue_starts_where_the_last_rollout_ended():
-    cfg = L.LearnerConfig(t_max=16)
+    cfg = LearnerConfig(t_max=16)
     for before, first, _, _ in _iterate(SIX, cfg, 300):
         assert first == before.state
 
@@ -60,9 +62,9 @@ def test_restart_hides_a_far_goal_from_a_fixed_rollout():
     """On 6×6 the goal is 10 steps from S: vanilla with N = 4 restarting at S never sees a reward, so δ, g
     and h are exactly 0 forever and θ stays at the uniform policy; continuing, the same learner does move."""
     for start, moved in (("restart", False), ("continue", True)):
-        cfg = L.LearnerConfig(method="vanilla", vanilla_rollout=4, rollout_start=start, lr_actor=0.05)
-        phi = L.features(SIX, cfg.features)
-        st = L.init_state(SIX, cfg, phi)
+        cfg = LearnerConfig(method="vanilla", vanilla_rollout=4, rollout_start=start, lr_actor=0.05)
+        phi = S.features(SIX, cfg.features)
+        st = S.init_state(SIX, cfg, phi)
         u = np.random.default_rng(0).random(20_000 * L.uniforms_needed(cfg))
         K.run_fast(SIX, cfg, phi, st, u, 0, 10**12, 20_000)  # tested equal to the readable learner
         assert st.t == 20_000
@@ -73,8 +75,8 @@ def test_restart_hides_a_far_goal_from_a_fixed_rollout():
 @pytest.mark.parametrize("method", ["mac", "vanilla"])
 def test_episodes_cut_rollouts_where_they_end(method):
     L_ep = 5
-    cfg = L.LearnerConfig(method=method, t_max=16, vanilla_rollout=4, episode_length=L_ep)
-    tables = L.outcome_tables(SHORT)
+    cfg = LearnerConfig(method=method, t_max=16, vanilla_rollout=4, episode_length=L_ep)
+    tables = outcome_tables(SHORT)
     ends = {"goal or trap": 0, "time-out": 0}
     for before, first, n, st in _iterate(SHORT, cfg, 3_000):
         # a timed-out episode restarts at S; otherwise the rollout starts where the last ended

@@ -9,8 +9,10 @@ import pytest
 
 from mac_core import estimators as E
 from mac_core import learners as L
+from mac_core import state as S
+from mac_core.config import LearnerConfig
 from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.mdp import TabularMDP, initial_tables, outcome_tables
 
 
 def _mdp6():
@@ -39,38 +41,38 @@ def _mdp6():
 )
 def test_config_is_validated(kw, word):
     with pytest.raises(ValueError, match=word):
-        L.LearnerConfig(**kw)
+        LearnerConfig(**kw)
 
 
 def test_every_config_field_has_help():
     help_ = L.field_help()
-    assert set(help_) == {f.name for f in dataclasses.fields(L.LearnerConfig)}
+    assert set(help_) == {f.name for f in dataclasses.fields(LearnerConfig)}
     assert all(len(v) > 10 for v in help_.values())
 
 
 def test_paper_presets_and_uniform_counts():
-    c = L.LearnerConfig.paper("paper-10x10")
+    c = LearnerConfig.paper("paper-10x10")
     assert (c.t_max, c.vanilla_rollout, c.lr_actor, c.lr_critic, c.lr_reward) == (16, 4, 0.005, 0.005, 0.005)
     assert L.uniforms_needed(c) == 1 + 2 * 16
     assert L.uniforms_needed(dataclasses.replace(c, method="vanilla")) == 2 * 4
-    assert L.uniforms_needed(L.LearnerConfig(t_max=10)) == 1 + 2 * 8  # 2^j_max <= T_max
-    assert L.histogram_size(L.LearnerConfig(t_max=8, vanilla_rollout=20)) == 21
+    assert L.uniforms_needed(LearnerConfig(t_max=10)) == 1 + 2 * 8  # 2^j_max <= T_max
+    assert S.histogram_size(LearnerConfig(t_max=8, vanilla_rollout=20)) == 21
 
 
 # -- features ----------------------------------------------------------------------------------------------
 def test_features():
     mdp = _mdp6()
-    np.testing.assert_array_equal(L.features(mdp, "tabular"), np.eye(36))
-    phi = L.features(mdp, "coords")
+    np.testing.assert_array_equal(S.features(mdp, "tabular"), np.eye(36))
+    phi = S.features(mdp, "coords")
     assert phi.shape == (36, 3)
     assert np.linalg.norm(phi, axis=1).max() <= 1 + 1e-12
     np.testing.assert_allclose(phi[mdp.start_state], [0, 0, 1 / math.sqrt(3)])
     np.testing.assert_allclose(phi[-1], [1, 1, 1] / np.sqrt(3))
     line = TabularMDP.from_grid(GridSpec.from_text("S.G"))
-    assert np.isfinite(L.features(line, "coords")).all()
+    assert np.isfinite(S.features(line, "coords")).all()
     bare = TabularMDP(np.ones((2, 1, 2)) / 2, np.zeros((2, 1)), [1.0, 0.0])
     with pytest.raises(ValueError, match="coords"):
-        L.features(bare, "coords")
+        S.features(bare, "coords")
 
 
 # -- hand-worked iterations ----------------------------------------------------------------------------------
@@ -85,9 +87,9 @@ def _two_state():
 
 def test_one_vanilla_step_by_hand():
     mdp = _two_state()
-    cfg = L.LearnerConfig(method="vanilla", vanilla_rollout=1, lr_actor=0.1, lr_critic=0.2, lr_reward=0.3)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(method="vanilla", vanilla_rollout=1, lr_actor=0.1, lr_critic=0.2, lr_reward=0.3)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     # u = 0.7 >= π(0|s) = 0.5: action 1 (move), reward 1, next state 1; δ = 1 - 0 + ω(1) - ω(0) = 1
     pos = L.run(mdp, cfg, phi, st, np.array([0.7, 0.0]), 0, 10, 10)
     assert pos == 2 and st.t == 1 and st.samples == 1 and st.state == 1
@@ -111,9 +113,9 @@ def test_mlmc_reward_tracking_by_hand(u_level, J, f):
     # rewards 1,0,1,0,...; weights (0, 1), (0, -1, 1, 1), (0, -1, -1, -1, 1, 1, 1, 1): f = 0, 1, 1 (η_0 = 0),
     # as l^0 + 2^J (l^J - l^{J-1}) = 1 + 2 (1/2 - 1), 1 + 4 (1/2 - 1/2), 1 + 8 (1/2 - 1/2)
     mdp = _cycle()
-    cfg = L.LearnerConfig(t_max=8, mlmc_variant="reference-code", lr_reward=0.5)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(t_max=8, mlmc_variant="reference-code", lr_reward=0.5)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     assert E.sample_level(u_level, "reference-code", 8) == J
     u = np.concatenate([[u_level], np.full(16, 0.5)])
     pos = L.run(mdp, cfg, phi, st, u, 0, 100, 1)
@@ -124,9 +126,9 @@ def test_mlmc_reward_tracking_by_hand(u_level, J, f):
 
 def test_paper_variant_drops_levels_above_t_max():
     mdp = _cycle()
-    cfg = L.LearnerConfig(t_max=4, mlmc_variant="paper", lr_reward=0.5)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(t_max=4, mlmc_variant="paper", lr_reward=0.5)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     u = np.concatenate([[0.9], np.full(8, 0.5)])  # J = 4 > j_max = 2: N = 1, l = l^0 = r_1 = 1
     assert L.run(mdp, cfg, phi, st, u, 0, 100, 1) == 3
     assert st.samples == 1 and st.eta == pytest.approx(0.5)
@@ -134,9 +136,9 @@ def test_paper_variant_drops_levels_above_t_max():
 
 def test_projection_keeps_the_critic_in_the_ball():
     mdp = _mdp6()
-    cfg = L.LearnerConfig(critic_radius=0.01, lr_critic=1.0, lr_actor=0.1, lr_reward=0.1)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(critic_radius=0.01, lr_critic=1.0, lr_actor=0.1, lr_reward=0.1)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     L.run(mdp, cfg, phi, st, np.random.default_rng(0).random(40_000), 0, 10**9, 10**9)
     assert st.t > 1000 and np.linalg.norm(st.omega) <= 0.01 * (1 + 1e-12)
 
@@ -144,54 +146,54 @@ def test_projection_keeps_the_critic_in_the_ball():
 # -- randomness, budgets, save/resume -----------------------------------------------------------------------
 def test_budgets_and_consumption():
     mdp = _mdp6()
-    cfg = L.LearnerConfig()
-    phi = L.features(mdp, "tabular")
+    cfg = LearnerConfig()
+    phi = S.features(mdp, "tabular")
     u = np.random.default_rng(1).random(5000)
-    st = L.init_state(mdp, cfg, phi)
+    st = S.init_state(mdp, cfg, phi)
     pos = L.run(mdp, cfg, phi, st, u, 0, 100, 10**9)
     assert 100 <= st.samples < 100 + 8  # atomic iterations overshoot by < N
     assert pos == st.t + 2 * st.samples  # 1 uniform per level, 2 per step
-    st2 = L.init_state(mdp, cfg, phi)
+    st2 = S.init_state(mdp, cfg, phi)
     pos = L.run(mdp, cfg, phi, st2, u, 0, 10**9, 7)
     assert st2.t == 7
     pos = L.run(mdp, cfg, phi, st2, u[:50], 0, 10**9, 10**9)  # stops when fewer than 17 uniforms remain
     assert len(u[:50]) - pos < L.uniforms_needed(cfg) <= 50 - (pos - 2 * 8 - 1)
-    van = L.LearnerConfig(method="vanilla")
-    st3 = L.init_state(mdp, van, phi)
+    van = LearnerConfig(method="vanilla")
+    st3 = S.init_state(mdp, van, phi)
     assert L.run(mdp, van, phi, st3, u, 0, 10**9, 10) == 2 * 3 * 10
 
 
 def test_chunking_does_not_change_the_run_and_json_resume_is_exact():
     mdp = TabularMDP.from_grid(PRESETS["bottleneck"])
-    cfg = L.LearnerConfig(optimizer="adagrad", schedule="theory", t_max=16)
-    phi = L.features(mdp, "tabular")
+    cfg = LearnerConfig(optimizer="adagrad", t_max=16)
+    phi = S.features(mdp, "tabular")
     u = np.random.default_rng(2).random(60_000)
-    whole = L.init_state(mdp, cfg, phi)
+    whole = S.init_state(mdp, cfg, phi)
     L.run(mdp, cfg, phi, whole, u, 0, 10**9, 1500)
-    part = L.init_state(mdp, cfg, phi)
+    part = S.init_state(mdp, cfg, phi)
     pos = 0
     for n in (1, 10, 300, 689):
         pos = L.run(mdp, cfg, phi, part, u, pos, 10**9, n)
     saved = json.dumps(part.to_dict())
-    part = L.LearnerState.from_dict(json.loads(saved))
+    part = S.LearnerState.from_dict(json.loads(saved))
     L.run(mdp, cfg, phi, part, u, pos, 10**9, 500)
-    for f in dataclasses.fields(L.LearnerState):
+    for f in dataclasses.fields(S.LearnerState):
         a, b = getattr(whole, f.name), getattr(part, f.name)
         assert np.array_equal(a, b), f.name
 
 
 def test_divergence_sets_status_and_keeps_the_state_finite():
     mdp = _mdp6()
-    cfg = L.LearnerConfig(lr_actor=1e3, lr_critic=1e3, lr_reward=1e3)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(lr_actor=1e3, lr_critic=1e3, lr_reward=1e3)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     u = np.random.default_rng(3).random(100_000)
     L.run(mdp, cfg, phi, st, u, 0, 10**9, 10**9)
-    assert st.status in (L.STATUS_NONFINITE, L.STATUS_EXPLODED)
+    assert st.status in (S.STATUS_NONFINITE, S.STATUS_EXPLODED)
     assert st.t < 1000
     for x in (st.theta, st.omega, st.eta, st.actor_accum, st.critic_accum, st.h_sq_sum, st.reward_sum):
         assert np.all(np.isfinite(x))
-    assert max(np.abs(st.theta).max(), np.abs(st.omega).max(), abs(st.eta)) <= L.EXPLODE
+    assert max(np.abs(st.theta).max(), np.abs(st.omega).max(), abs(st.eta)) <= S.EXPLODE
     t = st.t
     L.run(mdp, cfg, phi, st, u, 0, 10**9, 10**9)  # a stopped run stays stopped
     assert st.t == t
@@ -203,9 +205,9 @@ def test_learning_signal_in_a_short_reference_run():
     from mac_core import exact
 
     mdp = TabularMDP.from_grid(GridSpec.from_text("S..\n...\n..G"))
-    cfg = L.LearnerConfig(t_max=4, lr_actor=0.1, lr_critic=0.1, lr_reward=0.1)
-    phi = L.features(mdp, "tabular")
-    st = L.init_state(mdp, cfg, phi)
+    cfg = LearnerConfig(t_max=4, lr_actor=0.1, lr_critic=0.1, lr_reward=0.1)
+    phi = S.features(mdp, "tabular")
+    st = S.init_state(mdp, cfg, phi)
     L.run(mdp, cfg, phi, st, np.random.default_rng(4).random(100_000), 0, 20_000, 10**9)
     j0 = exact.average_reward(mdp, exact.uniform_policy(mdp))
     j = exact.average_reward(mdp, exact.softmax(st.theta))
@@ -223,7 +225,7 @@ def test_outcome_draw_never_picks_a_zero_probability_entry():
     nxt = np.array([[[0, 1, 1, 1]], [[0, 0, 0, 0]]])
     rew = np.array([[[0.0, 5.0, 1.0, 9.0]], [[0.0, 0.0, 0.0, 0.0]]])
     mdp = TabularMDP(P, R, [1.0, 0.0], outcomes=(prob, nxt, rew))
-    tables = L.outcome_tables(mdp)
+    tables = outcome_tables(mdp)
     assert tables[1].tolist() == [[3], [1]]
     assert L.env_step(mdp, tables, 0, 0, 0.29) == (0, 0.0, False)
     assert L.env_step(mdp, tables, 0, 0, 0.3) == (1, 1.0, False)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mac_core import PRESETS, GridSpec, TabularMDP, exact, metrics, mixing
-from mac_core.learners import features
+from mac_core.state import features
 
 GRIDS = ["paper-6x6", "paper-10x10", "maze", "bottleneck", "four-rooms", "frozenlake-8x8"]
 
