@@ -1,7 +1,9 @@
 """Benchmarks that print figures (DESIGN §6: commands, not timed assertions). `python -m mac_core bench`.
 
-- samples/s of the reference (`learners.run`) and the compiled kernel (`kernels.run_fast`) on paper-10x10,
-  T_max 16, tabular, constant-step SGD, MAC and vanilla (kernel alone, and including drawing the uniforms);
+- samples/s of the readable learner (`learners.run`) and the compiled kernel (`kernels.run_fast`) on
+  paper-10x10, T_max 16, tabular, constant-step SGD, MAC and vanilla (wall and CPU time: this machine is shared);
+- `train()` of today against `train()` of `LEGACY_COMMIT` (the code before issue 9), in this process,
+  alternately, best of 3, and against the prototype figures of issue 9;
 - numba: first compile in a fresh cache directory (a subprocess with NUMBA_CACHE_DIR), then start-up with
   that cache;
 - exact diagnostics on a 30×30 open grid: J and ∇J (`exact.diagnose`), τ_mix (`exact.mixing_time`), best of 3.
@@ -31,34 +33,25 @@ _WARMUP = (
 
 def _time_reference(mdp, cfg, phi, samples):
     from . import learners as L
+    from .state import init_state
 
-    st = L.init_state(mdp, cfg, phi)
-    u = np.random.default_rng(0).random(2 * samples + 4 * L.uniforms_needed(cfg))
+    st = init_state(mdp, cfg, phi)
     t0 = time.perf_counter()
-    L.run(mdp, cfg, phi, st, u, 0, samples, 10**12)
+    L.run(mdp, cfg, phi, st, samples, 10**12)
     return st.samples / (time.perf_counter() - t0)
 
 
-def _time_fast(mdp, cfg, phi, samples, block=1 << 22):
+def _time_fast(mdp, cfg, phi, samples):
+    """(samples per wall second, per CPU second) of the kernel alone (uniforms drawn inline)."""
     from . import kernels as K
-    from . import learners as L
+    from .state import init_state
 
-    st = L.init_state(mdp, cfg, phi)
-    tables = L.outcome_tables(mdp)
-    rng = np.random.default_rng(0)
-    K.run_fast(mdp, cfg, phi, st, rng.random(1000), 0, 100, 10**12, tables)  # compiled / loaded
-    st = L.init_state(mdp, cfg, phi)
-    kernel = 0.0
-    t0 = time.perf_counter()
-    u, pos = rng.random(block), 0
-    while st.samples < samples:
-        t1 = time.perf_counter()
-        pos = K.run_fast(mdp, cfg, phi, st, u, pos, samples, 10**12, tables)
-        kernel += time.perf_counter() - t1
-        if len(u) - pos < L.uniforms_needed(cfg):  # refill only when an iteration might not fit
-            u, pos = np.concatenate([u[pos:], rng.random(block)]), 0
-    total = time.perf_counter() - t0
-    return st.samples / kernel, st.samples / total
+    work = K.workspace(mdp, cfg, phi)
+    K.run_fast(mdp, cfg, phi, init_state(mdp, cfg, phi), 100, 10**12, work)  # compiled / loaded
+    st = init_state(mdp, cfg, phi)
+    w0, c0 = time.perf_counter(), time.thread_time()
+    K.run_fast(mdp, cfg, phi, st, samples, 10**12, work)
+    return st.samples / (time.perf_counter() - w0), st.samples / (time.thread_time() - c0)
 
 
 def load_legacy(commit: str = LEGACY_COMMIT):
@@ -97,7 +90,7 @@ def _time_train(module, config_cls, fields: dict) -> tuple[float, float]:
     return n / wall, n / cpu
 
 
-def train_comparison(budget: int = 2_000_000, rounds: int = 3, out=print) -> dict:
+def train_comparison(budget: int = 10_000_000, rounds: int = 3, out=print) -> dict:
     """`train()` today against `train()` of `LEGACY_COMMIT`, alternately in this process, best of `rounds`:
     paper-10x10, T_max 16, constant-step SGD, one seed, exact metrics recorded 500 times (τ_mix 40)."""
     from . import trainer as new
@@ -161,16 +154,23 @@ def _best_of(fn, k=3):
     return best
 
 
-def run(samples: int = 20_000_000, reference_samples: int = 100_000, compile_: bool = True, out=print) -> dict:
+def run(
+    samples: int = 20_000_000,
+    reference_samples: int = 100_000,
+    compile_: bool = True,
+    train_budget: int = 10_000_000,
+    out=print,
+) -> dict:
     """Run the benchmarks, print a table, and return the figures as a dict."""
     from . import exact
-    from . import learners as L
+    from .config import LearnerConfig
     from .grid import PRESETS, empty_grid
     from .mdp import TabularMDP
+    from .state import features
 
     res = {}
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
-    phi = L.features(mdp, "tabular")
+    phi = features(mdp, "tabular")
     out(f"MAC Lab bench — paper-10x10, T_max 16, tabular, constant SGD; {os.cpu_count()} CPU(s)")
     if compile_:
         (w1, i1, c1), (w2, i2, c2) = _compile_times()
@@ -180,14 +180,15 @@ def run(samples: int = 20_000_000, reference_samples: int = 100_000, compile_: b
             f"  start-up with the cache             {c2:7.2f} s   (import mac_core.kernels {i2:.2f} s, wall {w2:.2f} s)"
         )
     for method in ("mac", "vanilla"):
-        cfg = L.LearnerConfig.paper("paper-10x10", method=method)
+        cfg = LearnerConfig.paper("paper-10x10", method=method)
         ref = _time_reference(mdp, cfg, phi, reference_samples)
-        k_only, total = _time_fast(mdp, cfg, phi, samples)
-        res[method] = dict(reference=ref, fast_kernel=k_only, fast_total=total)
+        wall, cpu = _time_fast(mdp, cfg, phi, samples)
+        res[method] = dict(reference=ref, fast_wall=wall, fast_cpu=cpu)
         out(
-            f"  {method:8s} reference {ref / 1e3:8.1f} k samples/s | fast {k_only / 1e6:6.2f} M samples/s kernel, "
-            f"{total / 1e6:6.2f} M/s with uniforms ({1e9 / total:5.1f} ns/sample) | speed-up ×{total / ref:,.0f}"
+            f"  {method:8s} readable {ref / 1e3:7.1f} k samples/s | kernel {wall / 1e6:6.2f} M samples/s wall, "
+            f"{cpu / 1e6:6.2f} M/s CPU ({1e9 / cpu:5.1f} ns/sample) | speed-up ×{wall / ref:,.0f}"
         )
+    res["train"] = train_comparison(train_budget, out=out)
     res.update(_time_trainer(out))
     big = TabularMDP.from_grid(empty_grid(30))
     theta = np.zeros((big.n_states, big.n_actions))
@@ -233,8 +234,16 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=20_000_000, help="samples per fast run (default 20M)")
     p.add_argument("--reference-samples", type=int, default=100_000, help="samples per reference run (default 100k)")
     p.add_argument("--no-compile", action="store_true", help="skip the numba compile / start-up measurement")
+    p.add_argument(
+        "--train-budget", type=int, default=10_000_000, help="samples per train() run of the old/new comparison"
+    )
     a = p.parse_args(argv)
-    run(samples=a.samples, reference_samples=a.reference_samples, compile_=not a.no_compile)
+    run(
+        samples=a.samples,
+        reference_samples=a.reference_samples,
+        compile_=not a.no_compile,
+        train_budget=a.train_budget,
+    )
     return 0
 
 

@@ -137,10 +137,10 @@ class LearnerConfig:
             kw["method"] = method
         return LearnerConfig(**kw)
 
-    @staticmethod
-    def help(name: str) -> str:
+    @classmethod
+    def help(cls, name: str) -> str:
         """The docstring line of a field (the UI's help text and the CLI's --help)."""
-        return _help().get(name, "")
+        return _help(cls).get(name, "")
 
 
 @dataclass(frozen=True)
@@ -245,8 +245,11 @@ class TrainConfig(LearnerConfig):
 
 
 @cache
-def _help() -> dict[str, str]:
-    docs = {**field_docs(LearnerConfig), **field_docs(TrainConfig)}  # TrainConfig's `method` reads 'both' too
+def _help(cls) -> dict[str, str]:
+    docs = {}
+    for c in reversed(cls.__mro__):  # a subclass's docstring wins (TrainConfig's `method` has 'both')
+        if c is not object:
+            docs.update(field_docs(c))
     return {k: " ".join(v.split()) for k, v in docs.items()}
 
 

@@ -227,16 +227,15 @@ def run(
     else:
         it = iter(uniforms)
         draw = it.__next__
-    done = 0
-    while state.samples < max_samples and done < max_iters and state.status == STATUS_OK:
+    t0 = state.t
+    while state.samples < max_samples and state.t - t0 < max_iters and state.status == STATUS_OK:
         backup = state.copy() if uniforms is not None else None
         try:
             iteration(mdp, cfg, phi, state, draw, tables)
         except StopIteration:  # the given numbers ran out mid-iteration: undo it
             state.__dict__.update(backup.__dict__)
             break
-        done += 1
-    return done if state.status == STATUS_OK else done - 1
+    return state.t - t0
 
 
 __all__ = ["draw_initial", "env_step", "iteration", "policy_row", "run", "step_sizes"]

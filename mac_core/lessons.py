@@ -457,7 +457,7 @@ def _verdict_reads(step: Step, outcome: str) -> Finding:
 def _vanilla_n(step: Step) -> int:
     from .trainer import learner_config
 
-    return learner_config(step.train, "vanilla").vanilla_rollout
+    return learner_config(step.train, "vanilla").rollout
 
 
 def _check_continue_6(step: Step) -> list[Finding]:

@@ -5,12 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from mac_core import exact
+from mac_core import exact, xoshiro
 from mac_core import kernels as K
 from mac_core import learners as L
 from mac_core import state as S
-from mac_core.config import LearnerConfig
-from mac_core.config import ConfigError, TrainConfig, protocol_config, protocol_of
+from mac_core.config import ConfigError, LearnerConfig, TrainConfig, protocol_config, protocol_of
 from mac_core.estimators import cut_mlmc_weights, mlmc_weights
 from mac_core.grid import PRESETS, GridSpec
 from mac_core.mdp import TabularMDP, initial_tables, outcome_tables
@@ -25,13 +24,12 @@ SHORT = TabularMDP.from_grid(GridSpec.from_text("S..G\n....\n.H..", slip=0.1))
 def _iterate(mdp, cfg, iters, seed=0):
     """Run the readable learner one iteration at a time; yield (first state, N, state after)."""
     phi = S.features(mdp, cfg.features)
-    st = S.init_state(mdp, cfg, phi)
-    u = np.random.default_rng(seed).random(iters * L.uniforms_needed(cfg))
+    st = S.init_state(mdp, cfg, phi, seed=seed)
+    draw = xoshiro.Xoshiro256Plus(st.rng).random
     tables = (outcome_tables(mdp), initial_tables(mdp))
-    pos = 0
     for _ in range(iters):
         before = st.copy()
-        pos = L.iteration(mdp, cfg, phi, st, u, pos, tables)
+        L.iteration(mdp, cfg, phi, st, draw, tables)
         yield before, int(st.last_path[0]), st.last_path_len - 1, st
 
 
@@ -65,8 +63,7 @@ def test_restart_hides_a_far_goal_from_a_fixed_rollout():
         cfg = LearnerConfig(method="vanilla", vanilla_rollout=4, rollout_start=start, lr_actor=0.05)
         phi = S.features(SIX, cfg.features)
         st = S.init_state(SIX, cfg, phi)
-        u = np.random.default_rng(0).random(20_000 * L.uniforms_needed(cfg))
-        K.run_fast(SIX, cfg, phi, st, u, 0, 10**12, 20_000)  # tested equal to the readable learner
+        K.run_fast(SIX, cfg, phi, st, 10**12, 20_000)  # tested equal to the readable learner
         assert st.t == 20_000
         assert bool(np.any(st.theta != 0.0)) is moved, start
         assert (st.reward_sum > 0) is moved
@@ -162,8 +159,8 @@ def test_config_fields_and_protocols():
     with pytest.raises(ConfigError, match="^protocol"):
         protocol_config(base, "mine")
     tr = Trainer(authors.replace(budget=1_000, seeds=(0,), record_points=20))
-    opt = {r.method: r.cfg.optimizer for r in tr.runs}
-    assert opt == {"mac": "adagrad", "vanilla": "sgd"}
+    opt = {r.method: r.cfg.adagrad for r in tr.runs}
+    assert opt == {"mac": True, "vanilla": False}
     tr = Trainer(base.replace(lr_vanilla=0.2, budget=1_000, seeds=(0,), record_points=20))
-    lrs = {r.method: (r.cfg.lr_actor, r.cfg.lr_critic, r.cfg.lr_reward) for r in tr.runs}
+    lrs = {r.method: r.cfg.step_sizes for r in tr.runs}
     assert lrs == {"mac": (0.005,) * 3, "vanilla": (0.2,) * 3}

@@ -10,9 +10,11 @@ import pytest
 from mac_core import estimators as E
 from mac_core import learners as L
 from mac_core import state as S
-from mac_core.config import LearnerConfig
+from mac_core import xoshiro
+from mac_core.config import ConfigError, LearnerConfig, TrainConfig
 from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP, initial_tables, outcome_tables
+from mac_core.mdp import TabularMDP, outcome_tables
+from mac_core.trainer import learner_config
 
 
 def _mdp6():
@@ -26,8 +28,14 @@ def _mdp6():
         ({"method": "ppo"}, "method"),
         ({"t_max": 1}, "t_max"),
         ({"t_max": 8.0}, "t_max"),
-        ({"mlmc_variant": "x"}, "variant"),
-        ({"vanilla_rollout": 0}, "vanilla_rollout"),
+        ({"mlmc_variant": "x"}, "mlmc_variant"),
+        ({"vanilla_rollout": -1}, "vanilla_rollout"),
+        ({"t_max": 12}, "t_max"),
+        ({"optimizer": "adagrad", "schedule": "theory"}, "optimizer"),
+        ({"lr_vanilla": -1.0}, "lr_vanilla"),
+        ({"rollout_start": "x"}, "rollout_start"),
+        ({"episode_length": -1}, "episode_length"),
+        ({"adagrad_eps": 0.0}, "adagrad_eps"),
         ({"lr_actor": 0.0}, "lr_actor"),
         ({"lr_critic": -1.0}, "lr_critic"),
         ({"lr_reward": float("nan")}, "lr_reward"),
@@ -40,22 +48,41 @@ def _mdp6():
     ],
 )
 def test_config_is_validated(kw, word):
-    with pytest.raises(ValueError, match=word):
+    with pytest.raises(ConfigError) as e:
         LearnerConfig(**kw)
+    assert str(e.value).startswith(word + ":")
 
 
-def test_every_config_field_has_help():
-    help_ = L.field_help()
-    assert set(help_) == {f.name for f in dataclasses.fields(LearnerConfig)}
-    assert all(len(v) > 10 for v in help_.values())
+def test_one_config_every_learner_field_once_with_help():
+    """TrainConfig is LearnerConfig's fields (declared once, with their defaults) plus the experiment's."""
+    learner = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
+    train = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    assert set(learner) < set(train)
+    assert {k: v for k, v in train.items() if k in learner and v != learner[k]} == {"method": "both"}
+    for name in train:
+        assert len(TrainConfig.help(name)) > 10, name
+    assert "both" in TrainConfig.help("method") and "both" not in LearnerConfig.help("method")
+    cfg = TrainConfig(critic_radius=5.0, nu=0.4, sigma=0.6, adagrad_eps=1e-8, lr_vanilla=0.02)
+    assert learner_config(cfg, "vanilla") == LearnerConfig(
+        method="vanilla", critic_radius=5.0, nu=0.4, sigma=0.6, adagrad_eps=1e-8, lr_vanilla=0.02
+    )
 
 
-def test_paper_presets_and_uniform_counts():
+def test_options_that_depend_on_the_method():
+    mac, van = (
+        LearnerConfig(optimizer="adagrad-mac", lr_vanilla=0.3),
+        LearnerConfig(method="vanilla", optimizer="adagrad-mac", lr_vanilla=0.3),
+    )
+    assert mac.adagrad and not van.adagrad
+    assert mac.step_sizes == (0.005, 0.005, 0.005) and van.step_sizes == (0.3, 0.3, 0.3)
+    assert LearnerConfig(t_max=8).rollout == 3 and LearnerConfig(t_max=16).rollout == 4
+    assert LearnerConfig(vanilla_rollout=7).rollout == 7
+
+
+def test_paper_presets_and_sizes():
     c = LearnerConfig.paper("paper-10x10")
-    assert (c.t_max, c.vanilla_rollout, c.lr_actor, c.lr_critic, c.lr_reward) == (16, 4, 0.005, 0.005, 0.005)
-    assert L.uniforms_needed(c) == 1 + 2 * 16
-    assert L.uniforms_needed(dataclasses.replace(c, method="vanilla")) == 2 * 4
-    assert L.uniforms_needed(LearnerConfig(t_max=10)) == 1 + 2 * 8  # 2^j_max <= T_max
+    assert (c.t_max, c.rollout, c.lr_actor, c.lr_critic, c.lr_reward) == (16, 4, 0.005, 0.005, 0.005)
+    assert S.max_rollout_length(c) == 16 and S.max_rollout_length(dataclasses.replace(c, method="vanilla")) == 4
     assert S.histogram_size(LearnerConfig(t_max=8, vanilla_rollout=20)) == 21
 
 
@@ -91,8 +118,8 @@ def test_one_vanilla_step_by_hand():
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     # u = 0.7 >= π(0|s) = 0.5: action 1 (move), reward 1, next state 1; δ = 1 - 0 + ω(1) - ω(0) = 1
-    pos = L.run(mdp, cfg, phi, st, np.array([0.7, 0.0]), 0, 10, 10)
-    assert pos == 2 and st.t == 1 and st.samples == 1 and st.state == 1
+    assert L.run(mdp, cfg, phi, st, 10, 10, uniforms=[0.7, 0.0]) == 1  # then the numbers run out
+    assert st.t == 1 and st.samples == 1 and st.state == 1
     assert st.eta == pytest.approx(0.3)  # η + γ (r - η)
     np.testing.assert_allclose(st.omega, [0.2, 0.0])  # ω + β δ φ(s_0)
     np.testing.assert_allclose(st.theta, [[-0.05, 0.05], [0.0, 0.0]])  # θ + α δ (e_1 - π)
@@ -117,9 +144,10 @@ def test_mlmc_reward_tracking_by_hand(u_level, J, f):
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     assert E.sample_level(u_level, "reference-code", 8) == J
-    u = np.concatenate([[u_level], np.full(16, 0.5)])
-    pos = L.run(mdp, cfg, phi, st, u, 0, 100, 1)
-    assert pos == 1 + 2 * 2**J and st.samples == 2**J and st.rollout_counts[2**J] == 1
+    u = iter(np.concatenate([[u_level], np.full(2 * 2**J + 1, 0.5)]))
+    assert L.run(mdp, cfg, phi, st, 100, 1, uniforms=u) == 1
+    assert len(list(u)) == 1  # 1 + 2 · 2^J uniforms taken
+    assert st.samples == 2**J and st.rollout_counts[2**J] == 1
     assert st.eta == pytest.approx(0.5 * f)
     np.testing.assert_array_equal(st.theta, 0.0)  # one action: ∇ log π = 0
 
@@ -129,8 +157,8 @@ def test_paper_variant_drops_levels_above_t_max():
     cfg = LearnerConfig(t_max=4, mlmc_variant="paper", lr_reward=0.5)
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
-    u = np.concatenate([[0.9], np.full(8, 0.5)])  # J = 4 > j_max = 2: N = 1, l = l^0 = r_1 = 1
-    assert L.run(mdp, cfg, phi, st, u, 0, 100, 1) == 3
+    u = iter([0.9, 0.5, 0.5, 0.5])  # J = 4 > j_max = 2: N = 1, l = l^0 = r_1 = 1
+    assert L.run(mdp, cfg, phi, st, 100, 1, uniforms=u) == 1 and len(list(u)) == 1
     assert st.samples == 1 and st.eta == pytest.approx(0.5)
 
 
@@ -139,44 +167,41 @@ def test_projection_keeps_the_critic_in_the_ball():
     cfg = LearnerConfig(critic_radius=0.01, lr_critic=1.0, lr_actor=0.1, lr_reward=0.1)
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
-    L.run(mdp, cfg, phi, st, np.random.default_rng(0).random(40_000), 0, 10**9, 10**9)
-    assert st.t > 1000 and np.linalg.norm(st.omega) <= 0.01 * (1 + 1e-12)
+    L.run(mdp, cfg, phi, st, 10**9, 2000)
+    assert st.t == 2000 and np.linalg.norm(st.omega) <= 0.01 * (1 + 1e-12)
 
 
 # -- randomness, budgets, save/resume -----------------------------------------------------------------------
 def test_budgets_and_consumption():
     mdp = _mdp6()
-    cfg = LearnerConfig()
+    cfg = LearnerConfig(t_max=8)
     phi = S.features(mdp, "tabular")
-    u = np.random.default_rng(1).random(5000)
-    st = S.init_state(mdp, cfg, phi)
-    pos = L.run(mdp, cfg, phi, st, u, 0, 100, 10**9)
+    st = S.init_state(mdp, cfg, phi, seed=1)
+    assert L.run(mdp, cfg, phi, st, 100, 10**9) == st.t
     assert 100 <= st.samples < 100 + 8  # atomic iterations overshoot by < N
-    assert pos == st.t + 2 * st.samples  # 1 uniform per level, 2 per step
-    st2 = S.init_state(mdp, cfg, phi)
-    pos = L.run(mdp, cfg, phi, st2, u, 0, 10**9, 7)
-    assert st2.t == 7
-    pos = L.run(mdp, cfg, phi, st2, u[:50], 0, 10**9, 10**9)  # stops when fewer than 17 uniforms remain
-    assert len(u[:50]) - pos < L.uniforms_needed(cfg) <= 50 - (pos - 2 * 8 - 1)
-    van = LearnerConfig(method="vanilla")
+    # 1 uniform per level, 2 per step: the stream moved by exactly that many draws
+    again = S.init_state(mdp, cfg, phi, seed=1)
+    xoshiro.uniforms(again.rng, st.t + 2 * st.samples)
+    np.testing.assert_array_equal(st.rng, again.rng)
+    t = st.t
+    assert L.run(mdp, cfg, phi, st, 10**9, 7) == 7 and st.t == t + 7
+    van = LearnerConfig(method="vanilla", vanilla_rollout=3)
     st3 = S.init_state(mdp, van, phi)
-    assert L.run(mdp, van, phi, st3, u, 0, 10**9, 10) == 2 * 3 * 10
+    assert L.run(mdp, van, phi, st3, 10**9, 10) == 10 and st3.samples == 30
 
 
 def test_chunking_does_not_change_the_run_and_json_resume_is_exact():
     mdp = TabularMDP.from_grid(PRESETS["bottleneck"])
     cfg = LearnerConfig(optimizer="adagrad", t_max=16)
     phi = S.features(mdp, "tabular")
-    u = np.random.default_rng(2).random(60_000)
-    whole = S.init_state(mdp, cfg, phi)
-    L.run(mdp, cfg, phi, whole, u, 0, 10**9, 1500)
-    part = S.init_state(mdp, cfg, phi)
-    pos = 0
+    whole = S.init_state(mdp, cfg, phi, seed=2)
+    L.run(mdp, cfg, phi, whole, 10**9, 1500)
+    part = S.init_state(mdp, cfg, phi, seed=2)
     for n in (1, 10, 300, 689):
-        pos = L.run(mdp, cfg, phi, part, u, pos, 10**9, n)
+        L.run(mdp, cfg, phi, part, 10**9, n)
     saved = json.dumps(part.to_dict())
     part = S.LearnerState.from_dict(json.loads(saved))
-    L.run(mdp, cfg, phi, part, u, pos, 10**9, 500)
+    L.run(mdp, cfg, phi, part, 10**9, 500)
     for f in dataclasses.fields(S.LearnerState):
         a, b = getattr(whole, f.name), getattr(part, f.name)
         assert np.array_equal(a, b), f.name
@@ -186,16 +211,15 @@ def test_divergence_sets_status_and_keeps_the_state_finite():
     mdp = _mdp6()
     cfg = LearnerConfig(lr_actor=1e3, lr_critic=1e3, lr_reward=1e3)
     phi = S.features(mdp, "tabular")
-    st = S.init_state(mdp, cfg, phi)
-    u = np.random.default_rng(3).random(100_000)
-    L.run(mdp, cfg, phi, st, u, 0, 10**9, 10**9)
+    st = S.init_state(mdp, cfg, phi, seed=3)
+    L.run(mdp, cfg, phi, st, 10**9, 10**9)
     assert st.status in (S.STATUS_NONFINITE, S.STATUS_EXPLODED)
     assert st.t < 1000
     for x in (st.theta, st.omega, st.eta, st.actor_accum, st.critic_accum, st.h_sq_sum, st.reward_sum):
         assert np.all(np.isfinite(x))
     assert max(np.abs(st.theta).max(), np.abs(st.omega).max(), abs(st.eta)) <= S.EXPLODE
     t = st.t
-    L.run(mdp, cfg, phi, st, u, 0, 10**9, 10**9)  # a stopped run stays stopped
+    assert L.run(mdp, cfg, phi, st, 10**9, 10**9) == 0  # a stopped run stays stopped
     assert st.t == t
     json.dumps(st.to_dict())
 
@@ -205,10 +229,10 @@ def test_learning_signal_in_a_short_reference_run():
     from mac_core import exact
 
     mdp = TabularMDP.from_grid(GridSpec.from_text("S..\n...\n..G"))
-    cfg = LearnerConfig(t_max=4, lr_actor=0.1, lr_critic=0.1, lr_reward=0.1)
+    cfg = LearnerConfig(t_max=4, lr_actor=0.1, lr_critic=0.1, lr_reward=0.1, mlmc_variant="reference-code")
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
-    L.run(mdp, cfg, phi, st, np.random.default_rng(4).random(100_000), 0, 20_000, 10**9)
+    L.run(mdp, cfg, phi, st, 20_000, 10**9)
     j0 = exact.average_reward(mdp, exact.uniform_policy(mdp))
     j = exact.average_reward(mdp, exact.softmax(st.theta))
     assert j > 3 * j0

@@ -78,7 +78,7 @@ def test_step_is_one_iteration_per_run():
     for (t, s, n), r in zip(before, tr.runs, strict=True):
         assert r.state.t == t + 1
         assert r.state.samples - s == (
-            int(np.flatnonzero(r.state.rollout_counts)[0]) if r.method == "mac" else r.cfg.vanilla_rollout
+            int(np.flatnonzero(r.state.rollout_counts)[0]) if r.method == "mac" else r.cfg.rollout
         )
         assert len(r.records["J"]) == n + 1
 
