@@ -389,8 +389,10 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     since_renorm = 0
     status = 0
     done = 0
+    r0, r1, r2, r3 = rng[0], rng[1], rng[2], rng[3]
     while samples < max_samples and done < max_iters:
         done += 1
+        r0, r1, r2, r3 = rng[0], rng[1], rng[2], rng[3]  # where this iteration's uniforms begin
         s, ep_new = _start(rng, init_states, init_cum, cur, ep, draw_start, restart, ep_len)
         N = _level(rng, level_cdf, jm) if is_mac else vanilla_n
         n, ep_new = _rollout(
@@ -488,7 +490,8 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             last_path[i] = ps[i]
         path_len = N + 1
 
-    if status != 0:  # scratch left by the rejected iteration
+    if status != 0:  # the rejected iteration leaves the stream where it began, and no scratch behind
+        rng[0], rng[1], rng[2], rng[3] = r0, r1, r2, r3
         for q in range(touched.shape[0]):
             mark[touched[q]] = False
         h[:] = 0.0

@@ -176,12 +176,14 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     if norm > cfg.critic_radius:  # ... then Π onto the ball ‖ω‖ <= R_ω
         omega_new = omega_new * (cfg.critic_radius / norm)
 
-    # a diverged step is not taken: the state keeps the last good parameters and says why it stopped
+    # a diverged step is not taken: the state stays as it was, and says what broke
     if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
         state.status = STATUS_NONFINITE
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
         return
     if max(abs(eta_new), np.abs(omega_new).max(), np.abs(theta_new).max()) > EXPLODE:
         state.status = STATUS_EXPLODED
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
         return
 
     state.eta = float(eta_new)
@@ -204,6 +206,15 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     state.last_path_len = N + 1
 
 
+def diverged_parts(eta, omega, theta) -> list[str]:
+    """Which of "eta", "omega", "theta" is non-finite or above EXPLODE (the names a rejected step records)."""
+    return [
+        name
+        for name, x in (("eta", np.asarray(eta)), ("omega", omega), ("theta", theta))
+        if not (np.isfinite(x).all() and np.abs(x).max() <= EXPLODE)
+    ]
+
+
 def run(
     mdp: TabularMDP,
     cfg: LearnerConfig,
@@ -219,6 +230,7 @@ def run(
 
     The uniforms come from the run's stream `state.rng` (advanced), or, if given, from the iterable
     `uniforms` (then `state.rng` is left alone; the run stops early, between iterations, if they run out).
+    A rejected (diverged) iteration leaves the state, and the stream, as they were before it.
     """
     check_shapes(mdp, cfg, phi, state)
     tables = (outcome_tables(mdp), initial_tables(mdp))
@@ -230,12 +242,15 @@ def run(
     t0 = state.t
     while state.samples < max_samples and state.t - t0 < max_iters and state.status == STATUS_OK:
         backup = state.copy() if uniforms is not None else None
+        stream = state.rng.copy()
         try:
             iteration(mdp, cfg, phi, state, draw, tables)
         except StopIteration:  # the given numbers ran out mid-iteration: undo it
             state.__dict__.update(backup.__dict__)
             break
+        if state.status != STATUS_OK:  # a rejected iteration leaves the stream where it began, to replay it
+            state.rng[:] = stream
     return state.t - t0
 
 
-__all__ = ["draw_initial", "env_step", "iteration", "policy_row", "run", "step_sizes"]
+__all__ = ["diverged_parts", "draw_initial", "env_step", "iteration", "policy_row", "run", "step_sizes"]

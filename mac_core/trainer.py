@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from . import exact
+from . import exact, learners
 from .config import LearnerConfig, TrainConfig
 from .kernels import run_fast, workspace
 from .learners import draw_initial
-from .mdp import TabularMDP, initial_tables
+from .mdp import TabularMDP, initial_tables, outcome_tables
 from .metrics import record_metrics
-from .state import LearnerState, features, init_state
+from .state import EXPLODE, LearnerState, features, init_state
 from .xoshiro import Xoshiro256Plus
 
 FORMAT = "mac-lab-trainer/2"
@@ -54,6 +54,14 @@ def collapse_rule(ratio: float, peak: float, j: float, j0: float) -> bool:
     """Collapsed: exact J below 1% of J* after having passed 10% of J* (`peak`), or below 1% of J* and below a
     tenth of the starting policy's J `j0` (the policy locked onto a loop that never reaches the goal)."""
     return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or j < j0 / 10)
+
+
+PARTS = {
+    "eta": ("reward tracker η", "η", "reward-tracker step size γ", "lr_reward"),
+    "omega": ("critic ω", "ω", "critic step size β", "lr_critic"),
+    "theta": ("actor θ", "θ", "actor step size α", "lr_actor"),
+}
+"""What `learners.diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
 
 
 @dataclass
@@ -191,14 +199,33 @@ class Trainer:
         run.wall += time.perf_counter() - t0
 
     def _check(self, run: Run) -> bool:
-        """Stop a diverged run with a reason (never raise, never record NaN)."""
-        status = run.state.status
-        if status == 0:
+        """Stop a diverged run with a reason naming what diverged and when (never raise, never record NaN)."""
+        if run.state.status == 0:
             return True
-        reason = "non-finite values" if status == 1 else "|θ|, |ω| or |η| exceeded 1e6"
         with self.lock:
-            run.stop_reason = f"diverged after {run.state.samples:,} samples: {reason}"
+            run.stop_reason = self._divergence(run)
         return False
+
+    def _divergence(self, run: Run) -> str:
+        """'the critic ω diverged at sample N: …', found by replaying the rejected iteration (the kernel keeps
+        the last good state and the stream where that iteration began) with the readable learner, which
+        names the parts that broke."""
+        st = run.state
+        probe = st.copy()
+        probe.status = 0
+        tables = (outcome_tables(self.mdp), initial_tables(self.mdp))
+        learners.iteration(self.mdp, run.cfg, self.phi, probe, Xoshiro256Plus(probe.rng).random, tables)
+        parts = probe.extra.get("diverged", []) if probe.status != 0 else []
+        what = "non-finite" if st.status == 1 else f"above {EXPLODE:,.0f}"
+        if not parts:
+            return f"diverged at sample {st.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
+        names = " and the ".join(PARTS[p][0] for p in parts)
+        fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
+        symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
+        return (
+            f"the {names} diverged at sample {st.samples:,}: the next step would make {symbols} {what}. "
+            f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
+        )
 
     def _record(self, run: Run, force_tau: bool) -> None:
         st = run.state

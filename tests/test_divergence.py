@@ -15,6 +15,7 @@ from streamlit.testing.v1 import AppTest
 
 from mac_core import learners
 from mac_core.config import TrainConfig
+from mac_core.state import EXPLODE, STATUS_EXPLODED
 from mac_core.trainer import Trainer
 
 LARGEST = 1000.0  # TrainConfig accepts step sizes in (0, 1000]; the page's sliders stop at 1.0
@@ -70,13 +71,13 @@ def test_the_named_part_is_the_one_that_diverged():
     for run in tr.runs:
         assert run.stop_reason.startswith("the reward tracker η diverged at sample "), run.stop_reason
         assert "reward-tracker step size γ (lr_reward)" in run.stop_reason
-        assert abs(run.state.eta) <= learners.EXPLODE
+        assert abs(run.state.eta) <= EXPLODE
         # the iteration after the last good state really sends η past the bound: replay it by hand
         probe = run.state.copy()
         probe.status = 0
-        tables = (tr.tables, learners.initial_tables(tr.mdp))
-        assert learners.iteration(tr.mdp, run.cfg, tr.phi, probe, run.u, run.pos, tables) == run.pos
-        assert probe.status == learners.STATUS_EXPLODED and probe.extra["diverged"] == ["eta"]
+        assert learners.run(tr.mdp, run.cfg, tr.phi, probe, 10**12, 1) == 0
+        assert probe.status == STATUS_EXPLODED and probe.extra["diverged"] == ["eta"]
+        np.testing.assert_array_equal(probe.rng, run.state.rng)  # the stream is left where the iteration began
 
 
 def test_diverged_parts_names_each_part():
@@ -101,7 +102,10 @@ def test_a_diverging_run_shows_its_reason_on_the_page_and_no_nan_on_a_chart(app_
     at.run()
     assert not at.exception and not at.error, [e.value for e in at.error]
     reasons = [w.value for w in at.warning if "diverged at sample" in w.value]
-    assert len(reasons) == 4 and all("reward tracker η" in r for r in reasons), reasons
+    assert len(reasons) == 4, reasons
+    for r in reasons:  # each names what diverged and the setting to turn down
+        assert re.search(r"the (reward tracker η|critic ω|actor θ).* diverged at sample [\d,]+: ", r), r
+        assert re.search(r"\((lr_reward|lr_critic|lr_actor)\) keeps it bounded$", r), r
     for chart in at.get("plotly_chart"):
         spec = json.loads(chart.proto.spec)
         for trace in spec["data"]:
