@@ -96,7 +96,8 @@ def test_features():
     np.testing.assert_allclose(phi[mdp.start_state], [0, 0, 1 / math.sqrt(3)])
     np.testing.assert_allclose(phi[-1], [1, 1, 1] / np.sqrt(3))
     line = TabularMDP.from_grid(GridSpec.from_text("S.G"))
-    assert np.isfinite(S.features(line, "coords")).all()
+    # a 1-wide grid: the row coordinate is 0 (not 0/0), the column runs 0, ½, 1; every row has the bias 1/√3
+    np.testing.assert_allclose(S.features(line, "coords"), [[0, 0, 1], [0, 0.5, 1], [0, 1, 1]] / np.sqrt(3), atol=1e-15)
     bare = TabularMDP(np.ones((2, 1, 2)) / 2, np.zeros((2, 1)), [1.0, 0.0])
     with pytest.raises(ValueError, match="coords"):
         S.features(bare, "coords")

@@ -1,9 +1,11 @@
 import json
 import math
+import time
 
 import numpy as np
 import pytest
 
+from mac_core import exact
 from mac_core.config import TrainConfig
 from mac_core.trainer import COLUMNS, Trainer, TrainingSlots, Worker, train
 
@@ -94,18 +96,32 @@ def test_divergence_stops_runs_without_nan():
     assert not np.any(np.isnan(t["tau_mix"]))
 
 
+def _wait_for(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
+        time.sleep(0.01)
+
+
 def test_worker_runs_to_the_end_and_stops_on_request():
     tr = Trainer(SMALL)
     w = Worker(tr).start()
     w._thread.join(60)
-    assert tr.done and not w.running and not w.error
-    tr2 = Trainer(SMALL.replace(budget=10_000_000))
+    assert not w.running, "the worker did not finish a 20k-sample budget in 60 s"
+    assert tr.done and not w.error
+    assert all(r.state.samples >= SMALL.budget and len(r.records["J"]) == SMALL.record_points + 1 for r in tr.runs)
+    # a budget that would take minutes: the worker moves, stops promptly on request, and can be resumed
+    tr2 = Trainer(SMALL.replace(budget=500_000_000))
     w2 = Worker(tr2).start()
-    w2.stop()
-    assert not w2.running and not tr2.done
+    _wait_for(lambda: tr2.samples() > 0, 30, "the first samples")
+    t0 = time.monotonic()
+    w2.stop(timeout=10)
+    assert not w2.running and time.monotonic() - t0 < 10 and not tr2.done and not w2.error
     s = tr2.samples()
-    w2.stop()
-    assert tr2.samples() == s
+    w3 = Worker(tr2).start()
+    _wait_for(lambda: tr2.samples() > s, 30, "the resumed worker to move")
+    w3.stop(timeout=10)
+    assert not w3.running
 
 
 def test_csv_has_a_header_and_a_row_per_record(tmp_path):
@@ -119,28 +135,44 @@ def test_csv_has_a_header_and_a_row_per_record(tmp_path):
 
 
 @pytest.mark.parametrize("features", ["tabular", "coords"])
-def test_both_feature_kinds_train(features):
-    res = train(SMALL.replace(features=features, seeds=(0,)))
-    assert np.all(np.isfinite(res.table()["critic_error"]))
+def test_both_feature_kinds_train_their_critic(features):
+    """The recorded critic error starts at ‖V‖ (ω = 0) and falls; with 'coords' it can never go below the best
+    centred d-weighted fit of V by (row, col, 1) (weighted least squares, computed here), which is > 0: the
+    approximation error shows. The last record is checked against exact.critic_error of the final state."""
+    tr = Trainer(SMALL.replace(features=features, seeds=(0,), budget=200_000, lr_critic=0.05))
+    tr.advance(tr.budget)
+    run = tr.runs[0]
+    err = np.asarray(run.records["critic_error"])
+    pi = exact.softmax(run.state.theta)
+    assert err[-1] == pytest.approx(exact.critic_error(tr.mdp, pi, tr.phi, run.state.omega), rel=1e-8)
+    assert err[-1] < err[0]
+    d = exact.stationary_distribution(tr.mdp, pi)
+    V, _ = exact.differential_values(tr.mdp, pi)
+    w = np.sqrt(d)
+    basis = np.column_stack([tr.phi, np.ones(len(V))])
+    coef = np.linalg.lstsq(basis * w[:, None], V * w, rcond=None)[0]
+    floor = float(np.sqrt(d @ (basis @ coef - V) ** 2))
+    if features == "coords":
+        assert floor > 0.05 and err[-1] >= floor * (1 - 1e-9), (err[0], err[-1], floor)
+    else:
+        assert floor < 1e-9 and err[-1] < 0.5 * err[0], (err[0], err[-1])  # one-hot features fit any V
 
 
 def test_worker_stops_when_its_owner_has_gone():
     tr = Trainer(SMALL.replace(budget=50_000_000))
     present = [True]
     w = Worker(tr, alive=lambda: present[0], grace=0.2).start()
-    while tr.samples() == 0:
-        pass
+    _wait_for(lambda: tr.samples() > 0, 30, "the first samples")
+    time.sleep(0.5)  # longer than the grace: an owner who is present keeps the worker going
     assert w.running
     present[0] = False
     w._thread.join(10)
-    assert not w.running and not tr.done
+    assert not w.running and not tr.done and not w.error
 
 
 def test_throttled_worker_records_every_iteration():
     tr = Trainer(SMALL)
     w = Worker(tr, iterations_per_second=50).start()
-    import time
-
     time.sleep(0.3)
     w.stop()
     n_iter = tr.runs[0].state.t

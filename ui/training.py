@@ -46,7 +46,13 @@ URL_FIELDS = CONTROL_FIELDS
 """What a link carries besides `map`, the grid parameters and `seeds`: exactly the Train page's controls."""
 APP_KEYS = (PROJECTOR_PARAM,)
 """Link keys other parts of the app read (projector mode): known, not the Train page's to report."""
-NOT_IN_LINK = {"tau_points": "the page records τ_mix at a fixed number of points"}
+NOT_IN_LINK = {
+    "tau_points": "the page records τ_mix at a fixed number of points",
+    **{
+        name: "a learner setting the page keeps at its default (the CLI and the sweep set it)"
+        for name in ("critic_radius", "nu", "sigma", "adagrad_eps")
+    },
+}
 """TrainConfig fields a link does not carry, and why (a link naming one is told so)."""
 
 
