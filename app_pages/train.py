@@ -208,7 +208,7 @@ with right:
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
-                st.markdown("  \n".join(f"{figures.LABELS[m]}: J/J* = {e.text()}" for m, e in v.estimates.items()))
+                st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
         fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star))
         st.plotly_chart(P.styled(fig), width="stretch", key="chart_J", config=live)
         if running and not now_running:

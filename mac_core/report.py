@@ -95,7 +95,9 @@ def final_rows(results) -> list[dict[str, str]]:
                 "method": figures.LABELS[method],
                 "seeds": str(len(_finals(t, method, "J"))),
                 "final J(θ)": _mean_interval(_finals(t, method, "J")),
-                "final J/J*": _mean_interval(_finals(t, method, "J") / results.j_star, 3),
+                "final J/J*": _mean_interval(_finals(t, method, "J") / results.j_star, 3)
+                if results.j_star > 0
+                else "–",
                 "final ‖∇J(θ)‖": _mean_interval(_finals(t, method, "grad_norm"), 3),
                 "final critic error": _mean_interval(_finals(t, method, "critic_error"), 3),
                 "final τ_mix(θ)": _mean_interval(_finals(t, method, "tau_mix"), 3),
@@ -139,7 +141,8 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
         verdict_html = "<p>No records yet.</p>"
     else:
         lines = "".join(
-            f"<li>{html.escape(figures.LABELS[m])}: J/J* = {html.escape(e.text())}</li>" for m, e in v.estimates.items()
+            f"<li>{html.escape(figures.LABELS[m])}: {v.unit} = {html.escape(e.text())}</li>"
+            for m, e in v.estimates.items()
         )
         verdict_html = (
             f'<p class="verdict">Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}.</p>'

@@ -20,7 +20,7 @@ RULE = (
     "At the samples per run every run has reached, each method's exact J(θ)/J* is averaged over its seeds, "
     "with a 95% Student t interval (n − 1 degrees of freedom). One method is **ahead** when its whole interval "
     "lies above the other's; when the intervals overlap, or there is only one seed (no interval), there is "
-    "**no clear difference yet**."
+    "**no clear difference yet**. (On a grid whose optimum J* is not positive, J itself is compared.)"
 )
 """The verdict's rule, in words (the help text of the verdict on the Train page and in the report)."""
 
@@ -53,6 +53,8 @@ class Verdict:
     outcome: str
     """"mac", "vanilla", "none" (no clear difference yet) or "single" (one method only: nothing to compare)."""
     sentence: str
+    unit: str = "J/J*"
+    """What the estimates measure: J/J*, or J itself on a grid whose optimum J* is not positive."""
 
 
 SENTENCES = {"mac": "MAC ahead", "vanilla": "vanilla ahead", "none": "no clear difference yet"}
@@ -80,6 +82,8 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
     back, and drop out of their method's seeds once the comparison passes their last record.
     """
     stopped = stopped or set()
+    # J/J* needs a positive optimum (a grid whose rewards are all ≤ 0 has J* ≤ 0): compare J itself there
+    unit, scale = ("J/J*", j_star) if math.isfinite(j_star) and j_star > 0 else ("J", 1.0)
     methods = [m for m in ("mac", "vanilla") if np.any(table["method"] == m)]
     if not methods or not len(table["samples"]):
         return None
@@ -93,13 +97,13 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
     at = min(going) if going else max(x[-1] for x, _ in series.values())
     estimates = {}
     for m in methods:
-        values = [_value_at(x, y, at) / j_star for (mm, _), (x, y) in series.items() if mm == m and x[-1] >= at]
+        values = [_value_at(x, y, at) / scale for (mm, _), (x, y) in series.items() if mm == m and x[-1] >= at]
         if values:
             estimates[m] = estimate(values, m)
     if len(methods) == 1:
         only = estimates.get(methods[0])
         return Verdict(int(at), estimates, "single", f"only {LABELS[methods[0]]} is training: nothing to compare"
-                       + ("" if only is None else f" (J/J* = {only.text()})"))  # fmt: skip
+                       + ("" if only is None else f" ({unit} = {only.text()})"), unit)  # fmt: skip
     mac, van = estimates.get("mac"), estimates.get("vanilla")
     outcome = "none"
     if mac is not None and van is not None and mac.has_interval and van.has_interval:
@@ -110,4 +114,4 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
     sentence = SENTENCES[outcome]
     if outcome == "none" and any(e is not None and not e.has_interval for e in (mac, van)):
         sentence += " (one seed: no interval to judge by)"
-    return Verdict(int(at), estimates, outcome, sentence)
+    return Verdict(int(at), estimates, outcome, sentence, unit)

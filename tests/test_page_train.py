@@ -210,3 +210,15 @@ def test_formulation_controls_reach_the_trainer_and_the_url(app_path):
     # a link with those settings opens them
     at2 = _open(app_path, {"rollout_start": "restart", "episode_length": "200", "lr_vanilla": "0.05"})
     assert (at2.session_state["rollout_start"], at2.session_state["episode_length"]) == ("restart", 200)
+
+
+def test_a_grid_with_no_positive_reward_shows_a_verdict_on_j(app_path):
+    from mac_core import GridSpec
+
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.run()
+    at.session_state["grid_spec"] = GridSpec.from_text("S..\n.H.\n..G", goal_reward=0.0, trap_reward=-1.0)
+    at.switch_page("app_pages/train.py").run()
+    _button(at, "train_step").click().run()
+    assert not at.exception, at.exception
+    assert "Verdict at" in _markdown(at) and "MAC: J = " in _markdown(at)

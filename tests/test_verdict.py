@@ -86,3 +86,13 @@ def test_compared_at_the_samples_every_run_has_reached():
 def test_empty_table_has_no_verdict_and_the_rule_is_stated():
     assert verdict(_table({}), j_star=1.0) is None
     assert "95%" in RULE and "ahead" in RULE and "no clear difference yet" in RULE
+
+
+def test_a_grid_without_a_positive_optimum_compares_j_itself():
+    # rewards all ≤ 0 (the builder allows it) give J* ≤ 0: J/J* is meaningless, and J* = 0 must not crash
+    t = _table({"mac": [-0.1, -0.11, -0.09], "vanilla": [-0.5, -0.51, -0.49]})
+    for j_star in (0.0, -0.05):
+        v = verdict(t, j_star=j_star)
+        assert v.unit == "J" and v.outcome == "mac"
+        assert v.estimates["mac"].mean == pytest.approx(-0.1)
+    assert verdict(t, j_star=1.0).unit == "J/J*"
