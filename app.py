@@ -2,7 +2,7 @@
 
 import streamlit as st
 
-from ui import projector
+from ui import projector, style
 from ui.lessons import sidebar as lesson_sidebar
 
 st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
@@ -18,6 +18,7 @@ pages = [
     st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
 ]
 page = st.navigation(pages)
+style.page_style()  # live charts are never left hidden (see ui/style.py)
 projector.sidebar()  # projector mode: a toggle on every page, kept in the URL
 lesson_sidebar(page.title)  # the step being followed, beside the page it is about
 page.run()
