@@ -30,7 +30,7 @@ st.caption(
 )
 for i, row in enumerate(study.headlines(findings)):
     text, button = st.columns([5, 1], vertical_alignment="center")
-    text.markdown(f"**{row['verdict']}** — {study.sentence(row)}")
+    text.markdown(study.sentence(row))
     if button.button("Open", key=f"findings_open_{i}", help="Open this experiment in Train & compare"):
         tu.open_in_train(study.finding_config(row))
 

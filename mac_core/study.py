@@ -332,35 +332,51 @@ def regime_figure(findings: list[dict]):
     import plotly.graph_objects as go
 
     fig = new_figure()
-    symbols = {"=": "circle", ">": "triangle-up", "<": "triangle-down"}
+    kinds = {
+        "=": ("circle", ""),
+        ">": ("triangle-up", ": ▲ bound, vanilla never got there"),
+        "<": ("triangle-down", ": ▼ bound, MAC never got there"),
+    }
     for form in FORMULATION_NAMES:
         rows = [f for f in findings if f["part"] == "B" and f["formulation"] == form and f["ratio"] not in ("", "nan")]
-        fig.add_trace(
-            go.Scatter(
-                x=[float(f["tau_mix_uniform"]) for f in rows],
-                y=[float(f["ratio"]) for f in rows],
-                mode="markers",
-                name=form,
-                marker={
-                    "color": FORMULATION_COLORS[form],
-                    "size": 12,
-                    "symbol": [symbols[f["ratio_bound"]] for f in rows],
-                    "line": {"width": 1, "color": "#222"},
-                },
-                text=[
-                    f"{f['map']}: {f['formulation']}<br>MAC {f['mac_setting']} (lr {f['mac_lr']}) vs vanilla "
-                    f"{f['vanilla_setting']} (lr {f['vanilla_lr']})<br>ratio {f['ratio_bound']} {float(f['ratio']):.3g}"
-                    f" (to {f['ratio_level']}% of J*)"
-                    for f in rows
-                ],
-                hoverinfo="text",
+        for bound, (symbol, suffix) in kinds.items():
+            pts = [f for f in rows if f["ratio_bound"] == bound]
+            if not pts:
+                continue
+            fig.add_trace(
+                go.Scatter(
+                    x=[float(f["tau_mix_uniform"]) for f in pts],
+                    y=[float(f["ratio"]) for f in pts],
+                    mode="markers",
+                    name=form + suffix,
+                    marker={
+                        "color": FORMULATION_COLORS[form],
+                        "size": 13,
+                        "symbol": symbol,
+                        "line": {"width": 1, "color": "#222"},
+                    },  # fmt: skip
+                    text=[
+                        f"{f['map']}: {f['formulation']}<br>MAC {f['mac_setting']} (step {f['mac_lr']}) vs vanilla "
+                        f"{f['vanilla_setting']} (step {f['vanilla_lr']})<br>ratio {f['ratio_bound']} "
+                        f"{float(f['ratio']):.3g} (to {f['ratio_level']}% of J*)"
+                        for f in pts
+                    ],
+                    hoverinfo="text",
+                )
             )
-        )
     fig.add_hline(y=1, line={"color": "#555", "dash": "dash"}, annotation_text="level")
     fig.update_layout(
         title={"text": "Where MLMC pays: vanilla's samples to 0.9 J* over MAC's (above 1: MAC faster)"},
-        xaxis={"title": {"text": "mixing time τ_mix of the uniform policy (steps, log)"}, "type": "log"},
-        yaxis={"title": {"text": "vanilla / MAC samples to 0.9 J* (log)"}, "type": "log"},
+        xaxis={
+            "title": {"text": "mixing time τ_mix of the uniform policy (steps, log)"},
+            "type": "log",
+            "tickvals": [20, 50, 100, 200, 500, 1000, 2000, 5000],
+        },  # fmt: skip
+        yaxis={
+            "title": {"text": "vanilla / MAC samples to 0.9 J* (0.5 J*), log"},
+            "type": "log",
+            "tickvals": [0.01, 0.03, 0.1, 0.3, 1, 3, 10, 30, 100],
+        },  # fmt: skip
         legend={"title": {"text": "formulation"}},
     )
     return fig
@@ -414,7 +430,7 @@ def sentence(row: dict) -> str:
     )
     verdict = row["verdict"]
     if row["part"] == "A":
-        return f"{where}, protocol {row['protocol']}: {verdict} — {nums}."
+        return f"{where}, protocol {row['protocol']}: **{verdict}** — {nums}."
     speed = ""
     if row.get("ratio_bound") in ("=", ">", "<") and row.get("ratio") not in ("", "nan"):
         level = row["ratio_level"]
@@ -422,7 +438,7 @@ def sentence(row: dict) -> str:
             f"; samples to {level}% of J*: MAC {_samples(row[f'mac_to_{level}'])}, vanilla "
             f"{_samples(row[f'vanilla_to_{level}'])}"
         )
-    return f"{where}, each at its best: {verdict} — {nums}{speed}."
+    return f"{where}, each at its best: **{verdict}** — {nums}{speed}."
 
 
 def headlines(findings: list[dict]) -> list[dict]:

@@ -68,10 +68,6 @@ def test_part_b_picks_each_methods_best_setting_on_the_tuning_runs_and_bounds_th
     assert (cfg.t_max, cfg.vanilla_rollout, cfg.lr_actor, cfg.lr_vanilla) == (256, 64, 0.1, 0.02)
 
 
-NO_TABLE = pytest.mark.skipif(not study.read_findings(), reason="no findings table yet (python -m mac_core study)")
-
-
-@NO_TABLE
 def test_the_repository_findings_table_reads_and_draws():
     findings = study.read_findings()
     assert findings, "mac_core/data/findings.csv is missing: run python -m mac_core study"
@@ -84,7 +80,6 @@ def test_the_repository_findings_table_reads_and_draws():
     assert len(study.headlines(findings)) >= 6
 
 
-@NO_TABLE
 def test_findings_page_opens_a_headline_in_train(app_path):
     at = AppTest.from_file(app_path, default_timeout=60)
     at.run()
