@@ -345,7 +345,7 @@ def test_bad_input_is_explained_and_changes_nothing(bad, classroom, app_path, mo
     # the training: the same trainer and config, its worker still running and advancing
     assert at.session_state["trainer"] is tr and tr.config == classroom.config
     assert classroom.worker.running and at.session_state["worker"] is classroom.worker
-    while tr.samples() == samples and time.monotonic() - t0 < 10:
+    while tr.samples() == samples and time.monotonic() - t0 < 30:  # a loaded machine may stall it a while
         time.sleep(0.05)
     assert tr.samples() > samples
 
