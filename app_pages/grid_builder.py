@@ -235,24 +235,37 @@ m[1].metric("Shortest path S→G", f"{facts.shortest_path} steps", help="Fewest 
 m[2].metric("J* (optimal)", f"{facts.J_star:.4g}", help="Best long-run average reward (relative value iteration).")
 m[3].metric("J (uniform)", f"{facts.J_uniform:.3g}", help="Average reward of the uniform random policy.")
 tau = facts.tau_uniform
-m[4].metric(
-    "τ_mix (uniform)",
-    f"{tau} steps" if tau is not None else "not mixed",
-    help="Smallest t with max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4 for the uniform policy"
-    + ("" if tau is not None else f" — not reached by t = {W.mx.TAU_CAP}"),
-)
-st.plotly_chart(
-    P.styled(
-        gv.tv_figure(
-            [("uniform policy", facts.tv_t, facts.tv)],
-            taus={"uniform policy": tau},
-            title="How fast the uniform policy's chain forgets where it started",
-        )
-    ),
-    key="builder_tv",
-)
-st.caption(
-    "The curve is the worst-case (over start states) total-variation distance between the law of the state "
-    "after t steps and the stationary distribution d. Where it crosses ε = 1/4 is the mixing time τ_mix. "
-    "The Mixing explorer shows how it changes as the policy sharpens."
-)
+if not facts.mixing_computed:
+    m[4].metric(
+        "τ_mix (uniform)",
+        "skipped",
+        help=f"Left out above {W.mx.TAU_MAX_STATES:,} reachable states: the mixing time takes dense matrix "
+        "powers, over a minute on a 60×60 grid.",
+    )
+    st.caption(
+        f"This grid has {facts.n_reachable:,} reachable states: the mixing time and the total-variation curve "
+        f"are computed up to {W.mx.TAU_MAX_STATES:,} (a 30×30 grid), so they are left out here. Training "
+        "records every other exact metric."
+    )
+else:
+    m[4].metric(
+        "τ_mix (uniform)",
+        f"{tau} steps" if tau is not None else "not mixed",
+        help="Smallest t with max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4 for the uniform policy"
+        + ("" if tau is not None else f" — not reached by t = {W.mx.TAU_CAP}"),
+    )
+    st.plotly_chart(
+        P.styled(
+            gv.tv_figure(
+                [("uniform policy", facts.tv_t, facts.tv)],
+                taus={"uniform policy": tau},
+                title="How fast the uniform policy's chain forgets where it started",
+            )
+        ),
+        key="builder_tv",
+    )
+    st.caption(
+        "The curve is the worst-case (over start states) total-variation distance between the law of the state "
+        "after t steps and the stationary distribution d. Where it crosses ε = 1/4 is the mixing time τ_mix. "
+        "The Mixing explorer shows how it changes as the policy sharpens."
+    )

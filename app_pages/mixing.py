@@ -38,6 +38,13 @@ beta = top[1].slider("Sharpness β", 0.0, 8.0, 4.0, 0.5, key="beta", help="Logit
 spec = _spec_named(choice)
 spec_json = spec.to_json()
 mdp = W.mdp_from_json(spec_json)
+if int(mdp.reachable.sum()) > mx.TAU_MAX_STATES:
+    st.warning(
+        f"This grid has {int(mdp.reachable.sum()):,} reachable states. The explorer's exact mixing times take dense "
+        f"matrix powers, over a minute each at this size, so it works on grids of up to {mx.TAU_MAX_STATES:,} "
+        "states (30×30): pick a preset above, or a smaller grid on the Grid builder page."
+    )
+    st.stop()
 big = int(mdp.reachable.sum()) > BIG
 if big:
     heavy = top[2].toggle(

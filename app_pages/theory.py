@@ -177,7 +177,7 @@ st.markdown(
     """
 | Plot (page) | What it shows | Equation |
 |---|---|---|
-| Grid map (Grid builder) | cells by kind; the step onto G earns the goal reward and returns to S | continuing task (DESIGN §2) |
+| Grid map (Grid builder) | cells by kind; the step onto G earns the goal reward and returns to S | continuing task (docs/design.md §2) |
 | TV curve (Grid builder, Mixing explorer) | worst-start distance of the state after t steps to stationarity; the diamond is τ_mix | max_s ‖Pᵗ(s,·) − d‖_TV, def. of τ_mix(ε) |
 | τ_mix(β), J(β) (Mixing explorer) | how fast the chain forgets its start as π_β sharpens (on open grids τ_mix first falls, then climbs), while J(π_β) rises | π_β = softmax(β·1[shortest-path move]) |
 | Rollout bias (Mixing explorer) | bias of a fixed-N average; where it crosses the tolerance is the N a vanilla AC would need | b_N = max_s ‖(1/N)Σ_{t<N} Pᵗ(s,·) − d‖_TV |

@@ -92,10 +92,13 @@ with left:
     )
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
-        points, _ = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
-        st.caption(
-            f"{n_states} states: the exact metrics are recorded {points} times per run (each record costs more)."
+        points, taus = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
+        tau_note = (
+            f"τ_mix (dense matrix powers) {taus} of them"
+            if taus
+            else f"τ_mix not at all (over {W.mx.TAU_MAX_STATES:,} states its dense matrix powers take minutes)"
         )
+        st.caption(f"{n_states} states: the exact metrics are recorded {points} times per run, {tau_note}.")
     st.select_slider(
         "Speed",
         tu.SPEEDS,

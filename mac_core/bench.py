@@ -1,4 +1,4 @@
-"""Benchmarks that print figures (DESIGN §6: commands, not timed assertions). `python -m mac_core bench`.
+"""Benchmarks that print figures (docs/design.md §6: commands, not timed assertions). `python -m mac_core bench`.
 
 - samples/s of the readable learner (`learners.run`) and the compiled kernel (`kernels.run_fast`) on
   paper-10x10, T_max 16, tabular, constant-step SGD, MAC and vanilla (wall and CPU time: this machine is shared);
@@ -6,6 +6,9 @@
   alternately, best of 3, and against the prototype figures of issue 9;
 - numba: first compile in a fresh cache directory (a subprocess with NUMBA_CACHE_DIR), then start-up with
   that cache;
+- one recorded metrics point (J, ‖∇J‖, critic error: `metrics.Recorder`, sparse) on open grids of 100, 400,
+  900 and 3,600 states against the dense path it replaced, the fitted growth exponents, τ_mix's own cost,
+  and how long a Python thread is held up while records run in another (the GIL);
 - exact diagnostics on a 30×30 open grid: J and ∇J (`exact.diagnose`), τ_mix (`exact.mixing_time`), best of 3.
 """
 
@@ -190,6 +193,7 @@ def run(
         )
     res["train"] = train_comparison(train_budget, out=out)
     res.update(_time_trainer(out))
+    res.update(time_records(out))
     big = TabularMDP.from_grid(empty_grid(30))
     theta = np.zeros((big.n_states, big.n_actions))
     pi = exact.softmax(theta)
@@ -227,6 +231,94 @@ def _time_trainer(out) -> dict:
             f"{rate / 1e6:5.2f} M samples/s in total"
         )
     return out_
+
+
+def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
+    """Cost of one record (J, ‖∇J‖, critic error) by the sparse recorder and by the old dense one, on open
+    grids, for a random softmax policy and tabular features; growth exponents fitted by least squares on
+    log cost against log S; τ_mix's cost where it is recorded; the longest stall of a Python thread."""
+    import math
+
+    from . import metrics
+    from .grid import empty_grid
+    from .learners import features
+    from .mdp import TabularMDP
+
+    rng = np.random.default_rng(0)
+    metrics.Recorder(TabularMDP.from_grid(empty_grid(2)), np.eye(3))(np.zeros((3, 5)), np.zeros(3), False, 0)
+    sizes, sparse_s, dense_sizes, dense_s = [], [], [], []
+    out("  one recorded point (J, ‖∇J‖, critic error), random policy, tabular features, best of 5:")
+    for n in sides:
+        mdp = TabularMDP.from_grid(empty_grid(n))
+        phi = features(mdp, "tabular")
+        theta = rng.normal(size=(mdp.n_states, mdp.n_actions))
+        omega = rng.normal(size=mdp.n_states)
+        t0 = time.perf_counter()
+        rec = metrics.Recorder(mdp, phi)
+        setup = time.perf_counter() - t0
+        rec(theta, omega, False, 0)  # compiled / loaded
+        t_new = _best_of(lambda rec=rec, th=theta, om=omega: rec(th, om, False, 0), 5)
+        S = int(mdp.reachable.sum())
+        sizes.append(S)
+        sparse_s.append(t_new)
+        line = f"    S = {S:5d}: sparse {t_new * 1e3:7.2f} ms (once per MDP: {setup * 1e3:5.1f} ms)"
+        if S <= dense_up_to:
+            metrics.dense_record_metrics(mdp, theta, phi, omega)
+            t_old = _best_of(lambda m=mdp, th=theta, p=phi, om=omega: metrics.dense_record_metrics(m, th, p, om), 3)
+            dense_sizes.append(S)
+            dense_s.append(t_old)
+            line += f" | dense {t_old * 1e3:8.2f} ms | ×{t_old / t_new:5.1f}"
+        else:
+            line += " | dense not run (its P[S, A, S'] alone is 518 MB)"
+        if S <= metrics.TAU_MAX_STATES:
+            t_tau = _best_of(lambda rec=rec, th=theta, om=omega: rec(th, om, True, 10_000), 1) - t_new
+            line += f" | τ_mix +{t_tau * 1e3:7.1f} ms"
+        else:
+            line += f" | τ_mix not computed (> {metrics.TAU_MAX_STATES} states)"
+        out(line)
+    k_new = float(np.polyfit(np.log(sizes), np.log(sparse_s), 1)[0])
+    k_old = float(np.polyfit(np.log(dense_sizes), np.log(dense_s), 1)[0])
+    out(
+        f"    growth: sparse ~ S^{k_new:.2f} (goal ≤ S^1.5), dense ~ S^{k_old:.2f} (sizes {dense_sizes[0]}..{dense_sizes[-1]})"
+    )
+    # the GIL: how fast does a pure-Python thread run beside a thread recording the biggest grid, against
+    # beside another pure-Python thread (which holds the GIL whenever it runs)?
+    alone = _python_rate(None)
+    beside_records = _python_rate(lambda: rec(theta, omega, False, 0)) / alone
+    beside_python = _python_rate(lambda: sum(range(20_000))) / alone
+    out(
+        f"    GIL: a Python thread runs at {beside_records:.0%} of its speed alone beside a thread recording "
+        f"S = {sizes[-1]} (beside a pure-Python thread: {beside_python:.0%})"
+    )
+    res = {f"record_{S}_s": t for S, t in zip(sizes, sparse_s, strict=True)}
+    res.update(record_growth=k_new, dense_record_growth=k_old, python_rate_beside_records=beside_records)
+    if not math.isfinite(k_new):
+        raise RuntimeError("could not fit the growth exponent")
+    return res
+
+
+def _python_rate(work, seconds: float = 1.0) -> float:
+    """Iterations per second of a pure-Python loop in this thread while `work()` repeats in another."""
+    import threading
+
+    stop = threading.Event()
+
+    def loop():
+        while not stop.is_set():
+            work()
+
+    worker = threading.Thread(target=loop, daemon=True) if work else None
+    if worker:
+        worker.start()
+    count, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(1000):
+            count += 1
+    rate = count / (time.perf_counter() - t0)
+    stop.set()
+    if worker:
+        worker.join()
+    return rate
 
 
 def main(argv=None) -> int:

@@ -157,7 +157,7 @@ class TrainConfig(LearnerConfig):
     budget: int = 10_000_000
     """Samples (environment steps) per run, the x axis of every chart; 1,000 to 1,000,000,000."""
     record_points: int = 500
-    """How many times per run the exact metrics are recorded (20 to 5,000; fewer on grids over 200 states, where each record costs more)."""
+    """How many times per run the exact metrics are recorded (20 to 5,000; fewer on grids over 900 states, where each record costs more)."""
     tau_points: int = 40
     """How many of those record points also compute the mixing time τ_mix(θ_t) (the costly one; 0 to 5,000, at most every record)."""
 

@@ -7,7 +7,7 @@
     env = gym.make("mac_core/GridWorld-v0", map="S..\\n.#.\\n..G", slip=0.1)  # map text + GridSpec params
     env = gym.make("mac_core/GridWorld-v0", mdp=TabularMDP.from_gymnasium(gym.make("Taxi-v4")))
 
-The task is *continuing* (average reward, DESIGN §2): reaching the goal pays `goal_reward` and puts the
+The task is *continuing* (average reward, docs/design.md §2): reaching the goal pays `goal_reward` and puts the
 agent back on the start, so `terminated` is always False. The id is registered **without** a time limit:
 an episode never ends unless you ask for one, e.g. ``gym.make(..., max_episode_steps=1000)`` (gymnasium then
 adds its `TimeLimit` wrapper, which sets `truncated`).

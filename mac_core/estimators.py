@@ -5,7 +5,7 @@ MAC draws a level J ~ Geom(1/2) on {1, 2, ...}, rolls out N samples x_0, ..., x_
     l^MLMC = l^0 + 2^J (l^J - l^{J-1})   if 2^J <= T_max,      l^j = mean of the first 2^j samples,
     l^MLMC = l^0                         otherwise (N = 1),
 
-(eq. MLMC_Gradient). Two variants of the level law (DESIGN §4.1):
+(eq. MLMC_Gradient). Two variants of the level law (docs/design.md §4.1):
 
 - ``paper`` (Dorfman & Levy): J ~ Geom(1/2); a level with 2^J > T_max is dropped (N = 1). Then
   E[l^MLMC] = E[l^{j_max}] exactly, j_max = floor(log2 T_max) (Prop. 3.1).

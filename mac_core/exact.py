@@ -1,4 +1,4 @@
-"""Exact ground truth for a tabular MDP and a policy (DESIGN §3): what the theory talks about.
+"""Exact ground truth for a tabular MDP and a policy (docs/design.md §3): what the theory talks about.
 
 Conventions. `pi` is an (S, A) array of action probabilities, `theta` an (S, A) array of softmax logits.
 Everything is about the chain started from `mdp.initial`: states it can never reach (a cell walled in,
@@ -8,6 +8,7 @@ mixing time. Linear systems are solved directly, never iterated, except J* (rela
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,9 +29,13 @@ def uniform_policy(mdp: TabularMDP) -> np.ndarray:
 
 
 def policy_chain(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """P_π(s, s') = Σ_a π(a|s) P(s, a, s') and r_π(s) = Σ_a π(a|s) R(s, a)."""
+    """P_π(s, s') = Σ_a π(a|s) P(s, a, s') and r_π(s) = Σ_a π(a|s) R(s, a) (dense (S, S), summed from the
+    outcome tables: the dense P[S, A, S'] is never needed)."""
     pi = _check_pi(mdp, pi)
-    return np.einsum("sa,sat->st", pi, mdp.P), (pi * mdp.R).sum(axis=1)
+    P_pi = np.zeros((mdp.n_states, mdp.n_states))
+    rows = np.broadcast_to(np.arange(mdp.n_states)[:, None, None], mdp.out_next.shape)
+    np.add.at(P_pi, (rows, mdp.out_next), pi[:, :, None] * mdp.out_prob)
+    return P_pi, (pi * mdp.R).sum(axis=1)
 
 
 def stationary_distribution(mdp: TabularMDP, pi: np.ndarray) -> np.ndarray:
@@ -188,8 +193,21 @@ def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> 
 
 
 # -- the optimum --------------------------------------------------------------------------------------
+class NotConverged(RuntimeError):
+    """`optimal_average_reward` reached `max_iter` before its bounds met. `J` is the middle of the certified
+    bracket [J − gap/2, J + gap/2] that J* lies in."""
+
+    def __init__(self, J: float, gap: float, iterations: int):
+        self.J, self.gap, self.iterations = float(J), float(gap), int(iterations)
+        super().__init__(
+            f"J* did not converge in {iterations:,} relative value iterations: it lies in "
+            f"[{J - gap / 2:.6g}, {J + gap / 2:.6g}], shown as {J:.6g}"
+        )
+
+
 def optimal_average_reward(mdp: TabularMDP, tol: float = 1e-10, max_iter: int = 200_000) -> tuple[float, np.ndarray]:
-    """(J*, an optimal deterministic policy as an (S, A) 0/1 array), by relative value iteration (DESIGN §3).
+    """(J*, an optimal deterministic policy as an (S, A) 0/1 array), by relative value iteration (docs/design.md §3).
+    Raises `NotConverged` (with the certified bracket) if the bounds have not met after `max_iter` sweeps.
 
     RVI runs on the aperiodic transform P̃ = ½(I + P), R̃ = ½R (same optimal policies, gain halved), so it
     converges on periodic chains too. For *any* h the gain is bracketed by the bounds
@@ -228,6 +246,8 @@ def optimal_average_reward(mdp: TabularMDP, tol: float = 1e-10, max_iter: int = 
             else:
                 gap *= 2  # values have not spread far enough yet; back off so failed solves stay few
             next_eval = it + gap
+    else:
+        raise NotConverged(lo + hi, 2 * (hi - lo), max_iter)
     q = 0.5 * R + 0.5 * (prob * h[nxt]).sum(axis=2) + 0.5 * h[:, None]
     policy = np.zeros((mdp.n_states, mdp.n_actions))
     policy[idx, q.argmax(axis=1)] = 1.0
@@ -242,17 +262,23 @@ singular), so after a failed evaluation the gap doubles; measured: 2-4 solves on
 
 
 def _bias(prob, nxt, R, pol):
-    """Bias h (h[0] = 0) of the deterministic policy `pol`: (I − P_pol) h + g·1 = r_pol; None if singular."""
+    """Bias h (h[0] = 0) of the deterministic policy `pol`: (I − P_pol) h + g·1 = r_pol; None if singular.
+    A sparse solve (SuperLU): P_pol has at most K entries a row."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     n = len(pol)
     rows = np.arange(n)
-    P_pol = np.zeros((n, n))
-    np.add.at(P_pol, (np.repeat(rows, prob.shape[2]), nxt[rows, pol].ravel()), prob[rows, pol].ravel())
+    k = prob.shape[2]
+    P_pol = sp.csr_matrix((prob[rows, pol].ravel(), (np.repeat(rows, k), nxt[rows, pol].ravel())), shape=(n, n))
     r = R[rows, pol]
-    M = np.eye(n) - P_pol
+    M = (sp.eye(n, format="csr") - P_pol).tolil()
     M[:, 0] = 1.0  # h[0] = 0, so column 0 carries the unknown gain g instead
     try:
-        x = np.linalg.solve(M, r)
-    except np.linalg.LinAlgError:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", spla.MatrixRankWarning)
+            x = spla.spsolve(M.tocsc(), r)
+    except (spla.MatrixRankWarning, RuntimeError):
         return None
     g = x[0]
     h = x.copy()
@@ -279,7 +305,7 @@ def _stationary(mdp: TabularMDP, P_pi: np.ndarray, full_support: bool = False) -
     """Stationary law of the chain started from `mdp.initial` (its Cesàro limit), zero off the reachable set.
 
     Fast path: one linear solve, valid when the chain has a single closed class (every softmax policy on a
-    grid, DESIGN §2). That is checked, not assumed: every reachable state must lead to a state that d
+    grid, docs/design.md §2). That is checked, not assumed: every reachable state must lead to a state that d
     charges. Otherwise (several closed classes, e.g. a deterministic policy that stays put) the limit is
     computed exactly from the closed classes and the absorption probabilities (`_multichain_limit`).
     With `full_support` (π > 0 everywhere) the chain's graph is that of the MDP, whose irreducibility is
@@ -315,9 +341,17 @@ def _irreducible(mdp: TabularMDP) -> bool:
     """Is the reachable part of the MDP one communicating class (under the all-actions graph)? Cached."""
     cached = getattr(mdp, "_irreducible_cache", None)
     if cached is None:
-        reach = mdp.reachable
-        adj = (mdp.P > 0).any(axis=1)[np.ix_(reach, reach)]
-        cached = _all_reach(adj, 0)
+        import scipy.sparse as sp  # here, not at the top: it doubles the import time of mac_core
+        from scipy.sparse.csgraph import connected_components
+
+        reach = np.flatnonzero(mdp.reachable)
+        remap = np.full(mdp.n_states, -1)
+        remap[reach] = np.arange(len(reach))
+        src = np.broadcast_to(np.arange(len(reach))[:, None, None], mdp.out_next[reach].shape)
+        pos = mdp.out_prob[reach] > 0
+        dst = remap[mdp.out_next[reach]]
+        adj = sp.csr_matrix((np.ones(int(pos.sum())), (src[pos], dst[pos])), shape=(len(reach), len(reach)))
+        cached = bool(connected_components(adj, directed=True, connection="strong")[0] == 1)
         mdp._irreducible_cache = cached
     return cached
 
@@ -389,5 +423,5 @@ def _solve_values(mdp: TabularMDP, pi: np.ndarray):
         V[reach] = np.linalg.solve(Z, r_pi[reach] - J)
     except np.linalg.LinAlgError:
         V[reach] = np.linalg.lstsq(Z, r_pi[reach] - J, rcond=None)[0]
-    Q = mdp.R - J + mdp.P @ V
+    Q = mdp.R - J + (mdp.out_prob * V[mdp.out_next]).sum(axis=2)
     return d, J, V, Q

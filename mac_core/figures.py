@@ -13,6 +13,8 @@ import textwrap
 import numpy as np
 import plotly.graph_objects as go
 
+from .metrics import TAU_MAX_STATES
+
 COLORS = {"mac": "#D55E00", "vanilla": "#0072B2"}
 """Fixed colours: MAC vermillion, vanilla AC blue (colour-blind safe)."""
 LABELS = {"mac": "MAC", "vanilla": "Vanilla AC"}
@@ -181,6 +183,8 @@ def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
     layout = {}
     annotations = []
     for i, (metric, title, ytitle, log) in enumerate(PANEL):
+        if metric == "tau_mix" and len(table[metric]) and np.all(np.isnan(table[metric])):
+            title += f" — not computed above {TAU_MAX_STATES:,} states"
         k = "" if i == 0 else str(i + 1)
         axes = ("x" + k, "y" + k)
         for method in methods_in(table):

@@ -12,7 +12,7 @@ Cell kinds (one table, used by the parser, the MDP builder, the UI and the docs)
 | `~`       | sticky  | a move out of this cell fails (agent stays) with probability `stick`     |
 
 The task is continuing (average reward): there are no episodes, the goal and traps send the agent back
-to the start (DESIGN §2, and what the paper's code does with `reset_to_start`).
+to the start (docs/design.md §2, and what the paper's code does with `reset_to_start`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numbers
 from collections import deque
 from dataclasses import asdict, dataclass, field, replace
 
-MAX_SIZE = 30
+MAX_SIZE = 60
 """Largest number of rows or columns a grid may have."""
 MAX_UPLOAD_BYTES = 200_000
 """Largest uploaded map or grid file (a host may lower it: `limits.Limits.upload_kb`)."""

@@ -6,7 +6,7 @@ code: only the settings (`config.py`), the state (`state.py`) and the model (`md
 
 The loop of `_kernel` calls one small compiled helper per line of Algorithm 1: `_start` (line 4's first
 state), `_level` (line 3), `_rollout` (lines 4-7), `_terms` (line 8), `_candidates` and `_verdict`
-(line 9, the projection and the divergence checks), `_commit`. What makes it fast (DESIGN §8):
+(line 9, the projection and the divergence checks), `_commit`. What makes it fast (docs/design.md §8):
 - uniforms are drawn inline (`_uniform`: xoshiro256+, the generator of `xoshiro.py`; its state lives in
   `LearnerState.rng`), so nothing is pre-drawn and a call may run any number of iterations;
 - each state's softmax row and its cumulative sums are cached; after an update only touched rows are

@@ -1,4 +1,4 @@
-"""MAC and vanilla actor-critic, written to be read next to Algorithm 1 of the paper (DESIGN §4).
+"""MAC and vanilla actor-critic, written to be read next to Algorithm 1 of the paper (docs/design.md §4).
 
 One iteration t (`iteration`), with θ_t (softmax logits, S×A), ω_t (linear critic, V_ω(s) = φ(s)ᵀω) and
 η_t (average-reward estimate):
@@ -13,7 +13,7 @@ One iteration t (`iteration`), with θ_t (softmax logits, S×A), ω_t (linear cr
                ω_{t+1} = Π_{‖ω‖≤R_ω}(ω_t + β_t g)          (critic: TD(0))
                θ_{t+1} = θ_t + α_t h                       (actor)
 
-The paper's update (eq. Critic_update_MAC) has typos that are fixed here as DESIGN §4.5 says: the signs of
+The paper's update (eq. Critic_update_MAC) has typos that are fixed here as docs/design.md §4.5 says: the signs of
 the reward-tracking and critic steps (f = r - η is an ascent direction for η, TD(0) moves ω *along* δφ),
 and the actor steps with α_t times h (h already contains δ), not η_t δ h.
 
@@ -161,7 +161,7 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     h_sq_sum = state.h_sq_sum + squared_norm(h)
     gamma, beta, alpha = step_sizes(cfg, t, h_sq_sum)
 
-    # line 9: the updates (DESIGN §4.5: signs and the actor's step fixed)
+    # line 9: the updates (docs/design.md §4.5: signs and the actor's step fixed)
     eta_new = eta + gamma * f  # η ← η + γ_t f
     if cfg.adagrad:
         critic_accum = state.critic_accum + g * g

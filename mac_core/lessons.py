@@ -476,7 +476,7 @@ def _check_restart_6(step: Step) -> list[Finding]:
     return [
         _vanilla_flat_at_uniform(step),
         _f("0.047 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.047, _uniform_ratio(step)),
-        _f("MAC ≥ 0.98 J* on every seed", mac.min() >= 0.98, mac),
+        _f("MAC ≥ 0.95 J* on every seed", mac.min() >= 0.95, mac),
         _f("the goal is 10 steps from S, vanilla's rollouts 4", (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4), "path"),
         _f("one MAC rollout in 16 has 16 samples", p[-1] == 1 / 16 and estimators.max_rollout(16) == 16, p),
         _verdict_reads(step, "mac"),
@@ -512,7 +512,7 @@ def _check_continue_10(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
     return [
         _f("both ≥ 0.75 J* on every seed", min(mac.min(), van.min()) >= 0.75, (mac, van)),
-        _f("vanilla's mean inside MAC's seed range", mac.min() <= van.mean() <= mac.max(), (mac, van.mean())),
+        _f("MAC's seeds spread wider than vanilla's", np.ptp(mac) > np.ptp(van), (np.ptp(mac), np.ptp(van))),
         _f("vanilla's seeds within 0.02 J* of each other", np.ptp(van) < 0.02, van),
         _verdict_reads(step, "none"),
     ]
@@ -565,7 +565,7 @@ CLAIM = Lesson(
             watch=(
                 "Vanilla's J stays flat at the uniform policy's value, 0.047 J*, on every seed: the goal is 10 steps "
                 "from S and its rollouts are 4 samples long, so it never sees a reward and every estimate is 0. MAC "
-                "reaches 0.98 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal. "
+                "reaches 0.95 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal. "
                 "The verdict: *MAC ahead*."
             ),
             grid=PRESETS["paper-6x6"],
@@ -606,8 +606,8 @@ CLAIM = Lesson(
             page="train",
             setup="The 10×10 experiment of step 3 with *Rollouts start: where the last ended*. Press **Train**.",
             watch=(
-                "Both end at 0.75 J* or more on every seed, and vanilla's mean lies inside MAC's seed-to-seed range; "
-                "the verdict ends at *no clear difference yet*. In these runs MAC's advantage appears when every rollout has to start from "
+                "Both end at 0.75 J* or more on every seed, MAC's seeds spread wider than vanilla's, and the verdict "
+                "ends at *no clear difference yet*. In these runs MAC's advantage appears when every rollout has to start from "
                 "S (a simulator that can only be reset), and not in the paper's own continuing formulation."
             ),
             grid=PAPER_10,

@@ -27,41 +27,54 @@ class TabularMDP:
     """
 
     def __init__(self, P, R, initial, *, outcomes=None, shape=None, coords=None, kinds=None, name="", grid=None):
-        P = np.array(P, dtype=np.float64)
-        R = np.array(R, dtype=np.float64)
+        """`P` (S, A, S') and `R` (S, A) dense, or `P=None` with `outcomes` (then P is built only if read,
+        and `R` may be None: the outcomes' expected reward). Big grids are built the second way: a
+        60×60 grid's dense P would take 518 MB."""
         initial = np.array(initial, dtype=np.float64)
-        if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] < 1 or P.shape[1] < 1:
-            raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
-        n_s, n_a = P.shape[:2]
-        if R.shape != (n_s, n_a):
-            raise ValueError(f"R must have shape {(n_s, n_a)}, got {R.shape}")
+        if P is None:
+            if outcomes is None:
+                raise ValueError("give P or the outcome tables")
+            outcomes = _check_outcome_laws(outcomes, len(initial))
+            out_prob, _, out_reward, _ = outcomes
+            expected = (out_prob * out_reward).sum(axis=2)
+            R = expected if R is None else np.array(R, dtype=np.float64)
+            if R.shape != expected.shape or np.abs(R - expected).max() > 1e-8:
+                raise ValueError("the outcome tables disagree with R")
+            n_s = out_prob.shape[0]
+        else:
+            P = np.array(P, dtype=np.float64)
+            R = np.array(R, dtype=np.float64)
+            if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] < 1 or P.shape[1] < 1:
+                raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
+            n_s, n_a = P.shape[:2]
+            if R.shape != (n_s, n_a):
+                raise ValueError(f"R must have shape {(n_s, n_a)}, got {R.shape}")
+            if not (np.all(np.isfinite(P)) and np.all(np.isfinite(R))):
+                raise ValueError("P, R and initial must be finite")
+            bad = np.argwhere((P < -_TOL).any(axis=2) | (np.abs(P.sum(axis=2) - 1) > 1e-8))
+            if len(bad):
+                s, a = bad[0].tolist()
+                raise ValueError(
+                    f"each row P[s, a, :] must be a probability vector; P[{s}, {a}, :] has sum {P[s, a].sum():.12g}"
+                    f" and minimum {P[s, a].min():.3g}"
+                )
+            outcomes = _outcomes_from_P(P, R) if outcomes is None else _check_outcomes(P, R, outcomes)
         if initial.shape != (n_s,):
             raise ValueError(f"initial must have shape {(n_s,)}, got {initial.shape}")
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(R)) and np.all(np.isfinite(initial))):
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(initial))):
             raise ValueError("P, R and initial must be finite")
-        bad = np.argwhere((P < -_TOL).any(axis=2) | (np.abs(P.sum(axis=2) - 1) > 1e-8))
-        if len(bad):
-            s, a = bad[0].tolist()
-            raise ValueError(
-                f"each row P[s, a, :] must be a probability vector; P[{s}, {a}, :] has sum {P[s, a].sum():.12g}"
-                f" and minimum {P[s, a].min():.3g}"
-            )
         if np.any(initial < -_TOL) or abs(initial.sum() - 1) > 1e-8:
             raise ValueError("initial must be a probability vector")
-        self.P, self.R, self.initial = P, R, initial
-        if outcomes is None:
-            outcomes = _outcomes_from_P(P, R)
-        else:
-            outcomes = _check_outcomes(P, R, outcomes)
+        self._P, self.R, self.initial = P, R, initial
         self.out_prob, self.out_next, self.out_reward, self.out_done = (np.ascontiguousarray(x) for x in outcomes)
         self.shape = shape
         self.coords = None if coords is None else np.asarray(coords, dtype=np.int64)
         self.kinds = None if kinds is None else np.asarray(kinds)
         self.name = name
         self.grid = grid
-        self.reachable = _reachable(P, initial)
+        self.reachable = _reachable(self.out_prob, self.out_next, initial)
         for x in (
-            self.P,
+            self._P,
             self.R,
             self.initial,
             self.out_prob,
@@ -70,15 +83,69 @@ class TabularMDP:
             self.out_done,
             self.reachable,
         ):
-            x.setflags(write=False)
+            if x is not None:
+                x.setflags(write=False)
+
+    @property
+    def P(self) -> np.ndarray:
+        """P[s, a, s'] as a dense (S, A, S) array, built from the outcome tables when first read (and kept).
+        The exact maths and the trainer never read it: they use the outcome tables."""
+        if self._P is None:
+            P = np.zeros((self.n_states, self.n_actions, self.n_states))
+            s_idx, a_idx = np.indices(self.out_next.shape)[:2]
+            np.add.at(P, (s_idx, a_idx, self.out_next), self.out_prob)
+            P.setflags(write=False)
+            self._P = P
+        return self._P
+
+    def to_dict(self) -> dict:
+        """The MDP as plain JSON-able lists (outcome tables, initial law, drawing info); `from_dict` reads it."""
+        d = {
+            "out_prob": self.out_prob.tolist(),
+            "out_next": self.out_next.tolist(),
+            "out_reward": self.out_reward.tolist(),
+            "out_done": self.out_done.tolist(),
+            "initial": self.initial.tolist(),
+            "name": self.name,
+        }
+        if self.shape is not None:
+            d["shape"] = [int(x) for x in self.shape]
+        if self.coords is not None:
+            d["coords"] = self.coords.tolist()
+        if self.kinds is not None:
+            d["kinds"] = [str(k) for k in self.kinds]
+        if self.grid is not None:
+            d["grid"] = self.grid.to_json()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TabularMDP:
+        grid = GridSpec.from_json(d["grid"]) if "grid" in d else None
+        outcomes = (
+            np.array(d["out_prob"]),
+            np.array(d["out_next"], dtype=np.int64),
+            np.array(d["out_reward"]),
+            np.array(d["out_done"], dtype=np.bool_),
+        )
+        return cls(
+            None,
+            None,
+            d["initial"],
+            outcomes=outcomes,
+            shape=tuple(d["shape"]) if "shape" in d else None,
+            coords=d.get("coords"),
+            kinds=d.get("kinds"),
+            name=d.get("name", ""),
+            grid=grid,
+        )
 
     @property
     def n_states(self) -> int:
-        return self.P.shape[0]
+        return self.out_prob.shape[0]
 
     @property
     def n_actions(self) -> int:
-        return self.P.shape[1]
+        return self.out_prob.shape[1]
 
     @property
     def start_state(self) -> int:
@@ -91,7 +158,7 @@ class TabularMDP:
     # -- builders ------------------------------------------------------------------------------
     @classmethod
     def from_grid(cls, spec: GridSpec | str) -> TabularMDP:
-        """Build the continuing-task MDP of a grid (DESIGN §2). States: non-wall cells, row-major.
+        """Build the continuing-task MDP of a grid (docs/design.md §2). States: non-wall cells, row-major.
 
         `spec` is a GridSpec, a preset name (`PRESETS`) or map text. Landing on `G` (or `H`) earns the
         goal (trap) reward and puts the agent on `S`, so the goal and trap cells are states that are never
@@ -183,8 +250,6 @@ class TabularMDP:
         out_next = np.zeros((n_s, n_a, k), dtype=np.int64)
         out_reward = np.zeros((n_s, n_a, k))
         out_done = np.zeros((n_s, n_a, k), dtype=np.bool_)
-        P = np.zeros((n_s, n_a, n_s))
-        R = np.zeros((n_s, n_a))
         for s in range(n_s):
             for a in range(n_a):
                 items = sorted(table[s][a].items())
@@ -192,23 +257,45 @@ class TabularMDP:
                 for i, ((s2, rew, done), p) in enumerate(items):
                     p = p / total  # removes rounding drift so rows sum to one
                     out_prob[s, a, i], out_next[s, a, i], out_reward[s, a, i], out_done[s, a, i] = p, s2, rew, done
-                    P[s, a, s2] += p
-                    R[s, a] += p * rew
                 # pad with copies of the first outcome at probability 0 (never sampled)
                 out_next[s, a, len(items) :] = out_next[s, a, 0]
-        return cls(P, R, initial, outcomes=(out_prob, out_next, out_reward, out_done), **kw)
+        return cls(None, None, initial, outcomes=(out_prob, out_next, out_reward, out_done), **kw)
 
 
-def _reachable(P, initial):
-    """States reachable from the support of `initial` under some sequence of actions."""
-    adj = (P > 0).any(axis=1)
+def _reachable(out_prob, out_next, initial):
+    """States reachable from the support of `initial` under some sequence of actions (breadth-first search
+    over the outcome tables: no S×S matrix)."""
     seen = initial > 0
-    frontier = seen.copy()
-    while frontier.any():
-        new = adj[frontier].any(axis=0) & ~seen
-        seen |= new
-        frontier = new
+    frontier = np.flatnonzero(seen)
+    while len(frontier):
+        nxt = np.unique(out_next[frontier][out_prob[frontier] > 0])
+        frontier = nxt[~seen[nxt]]
+        seen[frontier] = True
     return seen
+
+
+def _check_outcome_laws(outcomes, n_s):
+    """Outcome tables (S, A, K) on their own: laws over next states in range (no P to compare with);
+    `out_done`, optional, is all False when not given."""
+    if len(outcomes) == 3:
+        outcomes = (*outcomes, np.zeros(np.shape(outcomes[0]), dtype=np.bool_))
+    out_prob, out_next, out_reward, out_done = (np.asarray(x) for x in outcomes)
+    if (
+        out_prob.ndim != 3
+        or out_prob.shape[0] != n_s
+        or not (out_prob.shape == out_next.shape == out_reward.shape == out_done.shape)
+    ):
+        raise ValueError(f"outcome tables must all have shape ({n_s}, A, K)")
+    out_prob = out_prob.astype(np.float64)
+    out_next = out_next.astype(np.int64)
+    out_reward = out_reward.astype(np.float64)
+    if not (np.all(np.isfinite(out_prob)) and np.all(np.isfinite(out_reward))):
+        raise ValueError("outcome tables must be finite")
+    if out_next.min() < 0 or out_next.max() >= n_s:
+        raise ValueError("out_next has a state index out of range")
+    if np.any(out_prob < 0) or np.any(np.abs(out_prob.sum(axis=2) - 1) > 1e-8):
+        raise ValueError("each out_prob[s, a, :] must be a probability vector")
+    return out_prob, out_next, out_reward, out_done.astype(np.bool_)
 
 
 def _check_outcomes(P, R, outcomes):

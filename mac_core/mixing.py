@@ -1,6 +1,6 @@
 """Mixing-time experiments on grid worlds: sharpened policies, τ_mix sweeps, the bias of fixed rollouts.
 
-Everything here is exact (powers of P_θ, linear solves), never sampled. The story it serves (DESIGN §2):
+Everything here is exact (powers of P_θ, linear solves), never sampled. The story it serves (docs/design.md §2):
 the mixing time depends on the policy: as a softmax policy sharpens toward the shortest path, on an open grid
 its chain first mixes faster, then (nearly deterministic, nearly periodic) more and more slowly; so a rollout
 length tuned for one policy is wrong for another, while MLMC's random 2^j rollouts adapt.
@@ -13,9 +13,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import exact
+from . import exact, metrics
 from .grid import MOVES, GridSpec
 from .mdp import TabularMDP
+from .metrics import TAU_MAX_STATES
 
 TAU_CAP = 10_000
 """Largest t tried when computing a mixing time; slower (or periodic) chains report "not mixed"."""
@@ -205,29 +206,41 @@ class GridFacts:
     J_uniform: float
     """Average reward of the uniform policy."""
     tau_uniform: int | None
-    """τ_mix(1/4) of the uniform policy, or None if not mixed by `TAU_CAP`."""
+    """τ_mix(1/4) of the uniform policy, or None if not mixed by `TAU_CAP` (or not computed)."""
     tv_t: np.ndarray
     """Times t of the TV curve of the uniform policy."""
     tv: np.ndarray
     """max_s ‖P^t(s,·) − d‖_TV of the uniform policy at `tv_t`."""
+    mixing_computed: bool = True
+    """False above `metrics.TAU_MAX_STATES` reachable states: τ_mix and the TV curve take dense matrix
+    powers (over a minute on 60×60), so they are left out (`tau_uniform` None, the curve empty)."""
 
 
 def grid_facts(spec: GridSpec, eps: float = 0.25, points: int = 120) -> GridFacts:
     mdp = TabularMDP.from_grid(spec)
     pi = exact.uniform_policy(mdp)
-    tau = exact.mixing_time(mdp, pi, eps=eps, cap=TAU_CAP)
-    J_star, _ = exact.optimal_average_reward(mdp)
-    horizon = min(TAU_CAP, 3 * tau if tau else TAU_CAP)
-    ts, tv = exact.tv_curve(mdp, pi, max(horizon, 10), points=points)
+    n_reachable = int(mdp.reachable.sum())
+    mixing = n_reachable <= TAU_MAX_STATES
+    tau = exact.mixing_time(mdp, pi, eps=eps, cap=TAU_CAP) if mixing else None
+    try:
+        J_star, _ = exact.optimal_average_reward(mdp)
+    except exact.NotConverged as e:  # not seen on grids up to 60×60; the middle of the certified bracket
+        J_star = e.J
+    if mixing:
+        horizon = min(TAU_CAP, 3 * tau if tau else TAU_CAP)
+        ts, tv = exact.tv_curve(mdp, pi, max(horizon, 10), points=points)
+    else:
+        ts, tv = np.zeros(0, dtype=np.int64), np.zeros(0)
     return GridFacts(
         n_states=mdp.n_states,
-        n_reachable=int(mdp.reachable.sum()),
+        n_reachable=n_reachable,
         shortest_path=spec.shortest_path(),
         J_star=J_star,
-        J_uniform=exact.average_reward(mdp, pi),
+        J_uniform=metrics.average_reward(mdp, np.zeros(pi.shape)),
         tau_uniform=tau,
         tv_t=ts,
         tv=tv,
+        mixing_computed=mixing,
     )
 
 

@@ -1,4 +1,4 @@
-"""Multi-seed training in chunks (DESIGN §4–5): start / pause / resume / step, exact metrics, save / load.
+"""Multi-seed training in chunks (docs/design.md §5): start / pause / resume / step, exact metrics, save / load.
 
 A `Trainer` holds one `Run` per (method, seed). `advance(n)` moves every run n samples further with the
 fast kernel, spreading runs over the cores (the kernel releases the GIL), and records the exact metrics
@@ -25,12 +25,13 @@ from .config import LearnerConfig, TrainConfig
 from .kernels import run_fast, workspace
 from .learners import draw_initial
 from .mdp import TabularMDP, initial_tables, outcome_tables
-from .metrics import record_metrics
+from .metrics import TAU_MAX_STATES, Recorder
 from .state import EXPLODE, LearnerState, features, init_state
 from .xoshiro import Xoshiro256Plus
 
 FORMAT = "mac-lab-trainer/2"
-"""Save-file format (2: the random stream is xoshiro256+ inside the learner state)."""
+"""Save-file format (2: the random stream is xoshiro256+ inside the learner state, keyed by the method's
+name; the MDP is saved when the trainer was given one)."""
 TAU_CAP = 10_000
 """Mixing times beyond this are recorded as infinite ("not mixed by the cap")."""
 COLUMNS = (
@@ -84,14 +85,32 @@ class Run:
 
 
 def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple[int, int]:
-    """(record points, τ_mix points) per run: as configured up to 200 states; beyond, scaled down by
-    (200/S)² (to at least 40 and 5), since the exact metrics cost grows like S³ (78 ms a record on a
-    30×30 grid against 0.2 ms on 10×10) and would otherwise take longer than the training itself."""
-    if n_states <= 200:
-        return record_points, min(tau_points, record_points)
-    scale = (200 / n_states) ** 2
-    points = min(record_points, max(40, round(record_points * scale)))
-    return points, min(tau_points, points, max(5, round(tau_points * scale)))
+    """(record points, τ_mix points) per run: as configured up to `FULL_RECORDS_UP_TO` states; beyond,
+    records scale down by (900/S)^1.5 (to at least 40) and τ_mix points by (200/S)² (to at least 5).
+
+    A sparse record costs about S^1.3 (`python -m mac_core bench`: ~1 ms at 900 states, 5-15 ms at 3,600) and
+    would otherwise outlast the training itself on big grids; τ_mix still takes dense matrix powers (S³),
+    so it keeps the old, steeper scaling, and above `metrics.TAU_MAX_STATES` it is not computed."""
+    if n_states > TAU_MAX_STATES:
+        tau_points = 0  # not computed at all (metrics.TAU_MAX_STATES)
+    points = record_points
+    if n_states > FULL_RECORDS_UP_TO:
+        points = min(record_points, max(40, round(record_points * (FULL_RECORDS_UP_TO / n_states) ** 1.5)))
+    taus = min(tau_points, points)
+    if n_states > 200:
+        taus = min(taus, max(5, round(tau_points * (200 / n_states) ** 2)))
+    return points, taus
+
+
+FULL_RECORDS_UP_TO = 900
+"""Grids up to this many reachable states (30×30) record as many points as configured."""
+
+
+def method_key(method: str) -> int:
+    """The method's name as an integer, the second word of its runs' seed: streams are keyed by the name,
+    not by the method's place in `config.methods`, so a (seed, method) pair draws the same stream whichever
+    other methods run beside it (docs/design.md §5)."""
+    return int.from_bytes(method.encode(), "little")
 
 
 def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
@@ -105,9 +124,18 @@ class Trainer:
     def __init__(self, config: TrainConfig, mdp: TabularMDP | None = None):
         self.config = config
         self.spec = config.grid_spec()
+        self.custom_mdp = mdp is not None
+        """Was the MDP given (then it is saved with the runs) rather than built from the config's grid?"""
         self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
         self.phi = features(self.mdp, config.features)
-        self.j_star, _ = exact.optimal_average_reward(self.mdp)
+        self.recorder = Recorder(self.mdp, self.phi)
+        self.notes: list[str] = []
+        """Things a user should know about this experiment (J* not certified)."""
+        try:
+            self.j_star, _ = exact.optimal_average_reward(self.mdp)
+        except exact.NotConverged as e:
+            self.j_star = e.J
+            self.notes.append(str(e))
         self.record_points, self.tau_points = record_schedule(
             config.record_points, config.tau_points, int(self.mdp.reachable.sum())
         )
@@ -121,10 +149,8 @@ class Trainer:
 
     def _new_run(self, method: str, seed: int) -> Run:
         cfg = learner_config(self.config, method)
-        # one independent stream per (seed, method): the same seed gives the same run on any page or CLI
-        state = init_state(
-            self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, self.config.methods.index(method)])
-        )
+        # one independent stream per (seed, method name): the same seed gives the same run on any page or CLI
+        state = init_state(self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, method_key(method)]))
         # the first uniform of the stream draws the start state
         state.state = draw_initial(initial_tables(self.mdp), Xoshiro256Plus(state.rng).random())
         return Run(method, seed, cfg, state, workspace(self.mdp, cfg, self.phi))
@@ -232,7 +258,7 @@ class Trainer:
         rec = run.records
         every = max(1, self.record_points // self.tau_points) if self.tau_points else 0
         with_tau = force_tau or bool(every and run.next_record % every == 0)
-        J, grad_norm, crit, tau = record_metrics(self.mdp, st.theta, self.phi, st.omega, with_tau, TAU_CAP)
+        J, grad_norm, crit, tau = self.recorder(st.theta, st.omega, with_tau, TAU_CAP)
         if tau is None:
             tau = rec["tau_mix"][-1]
         row = {
@@ -253,10 +279,10 @@ class Trainer:
                 run.collapsed_at = st.samples
             run.peak_ratio = max(run.peak_ratio, ratio)
             row["collapsed"] = float(bool(run.collapsed_at))
-        if not all(math.isfinite(v) or (k == "tau_mix" and v == math.inf) for k, v in row.items()):
+        if not all(math.isfinite(v) or (k == "tau_mix" and not v < math.inf) for k, v in row.items()):
             with self.lock:
                 bad = ", ".join(
-                    k for k, v in row.items() if not (math.isfinite(v) or (k == "tau_mix" and v == math.inf))
+                    k for k, v in row.items() if not (math.isfinite(v) or (k == "tau_mix" and not v < math.inf))
                 )
                 run.stop_reason = (
                     f"the exact metrics diverged at sample {st.samples:,}: {bad} of the policy reached there is not "
@@ -316,7 +342,10 @@ class Trainer:
                 }
                 for r in self.runs
             ]
-        return json.dumps({"format": FORMAT, "config": self.config.to_dict(), "runs": runs})
+        data = {"format": FORMAT, "config": self.config.to_dict(), "runs": runs}
+        if self.custom_mdp:
+            data["mdp"] = self.mdp.to_dict()
+        return json.dumps(data)
 
     @classmethod
     def from_json(cls, text: str) -> Trainer:
@@ -329,7 +358,8 @@ class Trainer:
                     "its random streams cannot be resumed; start it again from its config"
                 )
             raise ValueError(f"not a saved MAC Lab training (missing format {FORMAT!r})")
-        self = cls(TrainConfig.from_dict(data["config"]))
+        mdp = TabularMDP.from_dict(data["mdp"]) if "mdp" in data else None
+        self = cls(TrainConfig.from_dict(data["config"]), mdp=mdp)
         for run, saved in zip(self.runs, data["runs"], strict=True):
             if (run.method, run.seed) != (saved["method"], saved["seed"]):
                 raise ValueError("saved runs do not match the saved config")

@@ -117,12 +117,10 @@ def test_a_diverging_run_shows_its_reason_on_the_page_and_no_nan_on_a_chart(app_
         assert "NaN" not in chart.proto.spec
 
 
-def test_non_finite_exact_metrics_stop_the_run_naming_them(monkeypatch):
-    import mac_core.trainer as trainer_module
-
+def test_non_finite_exact_metrics_stop_the_run_naming_them():
     tr = Trainer(TrainConfig(map="paper-6x6", method="mac", seeds=(0,), budget=10_000, record_points=20))
-    real = trainer_module.record_metrics
-    monkeypatch.setattr(trainer_module, "record_metrics", lambda *a: (math.nan, *real(*a)[1:]))
+    real = tr.recorder
+    tr.recorder = lambda *a: (math.nan, *real(*a)[1:])
     tr.advance(10_000)
     (run,) = tr.runs
     assert (

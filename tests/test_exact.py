@@ -1,4 +1,4 @@
-"""Exact diagnostics (DESIGN §3) against closed forms, DESIGN §2's sanity numbers, brute force and finite differences."""
+"""Exact diagnostics (docs/design.md §3) against closed forms, docs/design.md §2's sanity numbers, brute force and finite differences."""
 
 import itertools
 import math
@@ -48,7 +48,7 @@ def max_tv(mdp, pi, t):
 
 
 def toward_goal(mdp, beta):
-    """θ[s, down] = β off the bottom row, else θ[s, right] = β (DESIGN §2's sharpening policy)."""
+    """θ[s, down] = β off the bottom row, else θ[s, right] = β (docs/design.md §2's sharpening policy)."""
     theta = np.zeros((mdp.n_states, mdp.n_actions))
     bottom = mdp.shape[0] - 1
     for s, (r, _) in enumerate(mdp.coords):
@@ -132,7 +132,7 @@ def test_single_state():
     assert exact.optimal_average_reward(mdp)[0] == pytest.approx(0.7, abs=1e-12)
 
 
-# -- DESIGN §2 sanity numbers --------------------------------------------------------------------------
+# -- docs/design.md §2 sanity numbers --------------------------------------------------------------------------
 @pytest.mark.parametrize("n, J_star, J_unif, tau", [(6, 1 / 10, 0.004697, 23), (10, 1 / 18, 0.001328, 64)])
 def test_paper_grid_sanity_numbers(n, J_star, J_unif, tau):
     mdp = TabularMDP.from_grid(PRESETS[f"paper-{n}x{n}"])
@@ -144,7 +144,7 @@ def test_paper_grid_sanity_numbers(n, J_star, J_unif, tau):
 
 
 def test_uniform_J_more_digits():
-    # pinned from this implementation, checked against DESIGN's rounded values above and an independent
+    # pinned from this implementation, checked against the rounded values of docs/design.md §2 above and an independent
     # power-iteration estimate of d below
     mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
     pi = exact.uniform_policy(mdp)
@@ -161,7 +161,7 @@ def test_mixing_time_grows_as_the_policy_sharpens(beta, tau):
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
     pi = exact.softmax(toward_goal(mdp, beta))
     assert exact.mixing_time(mdp, pi) == tau
-    # bracket by direct powering in float64 (DESIGN says 847 for β=6: the TV at 846 is already 0.249934)
+    # bracket by direct powering in float64 (docs/design.md §2: 846, not 847 for β=6: the TV at 846 is already 0.249934)
     assert max_tv(mdp, pi, tau) <= 0.25 < max_tv(mdp, pi, tau - 1)
     if beta == 6:
         assert abs(max_tv(mdp, pi, 846) - 0.249934) < 1e-6
@@ -404,3 +404,11 @@ def test_policy_shape_is_checked():
     mdp = TabularMDP.from_grid("SG")
     with pytest.raises(ValueError, match="pi must have shape"):
         exact.average_reward(mdp, np.ones((3, 5)) / 5)
+
+
+def test_optimal_average_reward_raises_with_a_certified_bracket_when_it_runs_out_of_iterations():
+    mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
+    J_star, _ = exact.optimal_average_reward(mdp)
+    with pytest.raises(exact.NotConverged, match="did not converge in 3 relative value iterations") as e:
+        exact.optimal_average_reward(mdp, max_iter=3)
+    assert e.value.gap > 0 and abs(e.value.J - J_star) <= e.value.gap / 2 + 1e-15

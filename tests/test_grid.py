@@ -1,4 +1,4 @@
-"""GridSpec: parsing, round trips, validation messages, and that the presets are what they claim (DESIGN §2)."""
+"""GridSpec: parsing, round trips, validation messages, and that the presets are what they claim (docs/design.md §2)."""
 
 import json
 import math
@@ -78,8 +78,8 @@ INVALID = [
     ("inner space", "S . G", {}, ["unknown character ' '", "row 0, column 1"]),
     ("empty", "", {}, ["empty"]),
     ("blank", "  \n\n \t ", {}, ["empty"]),
-    ("too wide", "S" + "." * MAX_SIZE + "G", {}, ["1×32", "30×30"]),
-    ("too tall", "\n".join(["S"] + ["."] * MAX_SIZE + ["G"]), {}, ["32×1", "30×30"]),
+    ("too wide", "S" + "." * MAX_SIZE + "G", {}, ["1×62", "60×60"]),
+    ("too tall", "\n".join(["S"] + ["."] * MAX_SIZE + ["G"]), {}, ["62×1", "60×60"]),
     ("slip negative", "SG", {"slip": -0.1}, ["slip", "[0.0, 1.0]", "-0.1"]),
     ("slip above one", "SG", {"slip": 1.5}, ["slip", "1.5"]),
     ("slip nan", "SG", {"slip": float("nan")}, ["slip", "nan"]),
@@ -158,7 +158,7 @@ def test_empty_grid():
     assert g.shape == (4, 7) and g.start == (0, 0) and g.find("G") == [(3, 6)]
     assert g.shortest_path() == 3 + 6
     assert empty_grid(1, 2).rows == ("SG",)
-    for bad in [(0, 3), (1, 1), (31, 2), (2, 31)]:
+    for bad in [(0, 3), (1, 1), (61, 2), (2, 61)]:
         with pytest.raises(GridError):
             empty_grid(*bad)
 

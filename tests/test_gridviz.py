@@ -87,11 +87,13 @@ def test_tv_figure_labels_and_tau_markers():
 
 
 def test_greedy_policy_reproduces_design_sanity_numbers():
-    """DESIGN §2: on 10×10, sharpening toward the shortest path gives τ_mix 128 at β=4, ≈847 at β=6."""
+    """docs/design.md §2: on 10×10, sharpening toward the shortest path gives τ_mix 128 at β=4, ≈847 at β=6."""
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
     assert mx.beta_sweep(mdp, [0])[0].tau == 64
     assert mx.beta_sweep(mdp, [4])[0].tau == 128
-    assert mx.beta_sweep(mdp, [6])[0].tau == 846  # DESIGN says 847; float64 powering: TV(846) = 0.249934
+    assert (
+        mx.beta_sweep(mdp, [6])[0].tau == 846
+    )  # docs/design.md §2: 846, not 847; float64 powering: TV(846) = 0.249934
     # and on this grid the greedy action is the one RVI finds optimal
     _, opt = exact.optimal_average_reward(mdp)
     greedy = mx.greedy_actions(mdp)

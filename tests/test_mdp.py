@@ -1,4 +1,4 @@
-"""TabularMDP: the grid dynamics of DESIGN §2, the gymnasium toy_text import, validation."""
+"""TabularMDP: the grid dynamics of docs/design.md §2, the gymnasium toy_text import, validation."""
 
 import gymnasium as gym
 import numpy as np

@@ -48,3 +48,138 @@ def test_walled_in_pocket_and_slip_fall_back_or_agree():
     assert J == pytest.approx(exact.average_reward(mdp, exact.softmax(theta)), rel=1e-9)
     assert g == pytest.approx(np.linalg.norm(exact.policy_gradient(mdp, theta)), rel=1e-8)
     assert tau == exact.mixing_time(mdp, exact.softmax(theta))
+
+
+# -- the sparse recorder: several closed classes, deterministic policies, closed forms, the dense path ------
+def _exact_triple(mdp, theta, phi, omega):
+    diag = exact.diagnose(mdp, theta)
+    crit = exact.critic_error(mdp, exact.softmax(theta), phi, omega, V=diag.V, d=diag.d)
+    return diag.J, diag.grad_norm, crit
+
+
+def _deterministic(mdp, actions, big=800.0):
+    """Logits whose softmax is exactly one-hot (exp(-800) underflows to 0) on `actions`."""
+    theta = np.zeros((mdp.n_states, mdp.n_actions))
+    theta[np.arange(mdp.n_states), actions] = big
+    return theta
+
+
+@pytest.mark.parametrize("name", ["paper-6x6", "maze", "four-rooms", "frozenlake-8x8"])
+def test_recorded_metrics_equal_exact_for_deterministic_and_several_class_policies(name):
+    mdp = TabularMDP.from_grid(PRESETS[name])
+    phi = features(mdp, "tabular")
+    rec = metrics.Recorder(mdp, phi)
+    rng = np.random.default_rng(3)
+    omega = rng.normal(size=mdp.n_states)
+    _, optimal = exact.optimal_average_reward(mdp)
+    cases = {
+        "stay everywhere (every state its own closed class)": _deterministic(mdp, np.zeros(mdp.n_states, int)),
+        "optimal deterministic policy (one closed class, the rest transient)": _deterministic(
+            mdp, optimal.argmax(axis=1)
+        ),
+        "random deterministic policy": _deterministic(mdp, rng.integers(0, mdp.n_actions, mdp.n_states)),
+        "half the states stay, the others random": _deterministic(
+            mdp, np.where(rng.random(mdp.n_states) < 0.5, 0, rng.integers(0, mdp.n_actions, mdp.n_states))
+        ),
+    }
+    for label, theta in cases.items():
+        got = rec(theta, omega, True, 10_000)
+        J, g, crit = _exact_triple(mdp, theta, phi, omega)
+        assert all(np.isfinite(got[:3])), label
+        assert got[0] == pytest.approx(J, rel=1e-9, abs=1e-14), label
+        assert got[1] == pytest.approx(g, rel=1e-8, abs=1e-12), label
+        assert got[2] == pytest.approx(crit, rel=1e-8, abs=1e-12), label
+        tau = exact.mixing_time(mdp, exact.softmax(theta), cap=10_000)
+        assert got[3] == (math.inf if tau is None else tau), label
+    stay = cases["stay everywhere (every state its own closed class)"]
+    assert rec(stay, omega, False, 0)[0] == 0.0  # issue 10: θ[:, 0] = 800 stays at S forever, J = 0
+
+
+def test_several_closed_classes_go_to_exact_and_one_closed_class_stays_on_the_fast_path():
+    mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
+    rec = metrics.Recorder(mdp, features(mdp, "tabular"))
+    omega = np.zeros(mdp.n_states)
+    rec(_deterministic(mdp, np.zeros(mdp.n_states, int)), omega, False, 0)
+    assert rec.fallbacks == 1
+    _, optimal = exact.optimal_average_reward(mdp)
+    rec(_deterministic(mdp, optimal.argmax(axis=1)), omega, False, 0)
+    rec(np.random.default_rng(0).normal(size=(mdp.n_states, mdp.n_actions)), omega, False, 0)
+    assert rec.fallbacks == 1
+
+
+def test_recorder_on_a_two_state_chain_matches_the_closed_forms():
+    """P = [[1-a, a], [b, 1-b]], r = (1, 0): d = (b, a)/(a+b), J = b/(a+b), V = (a, -b)/(a+b)², ∇J = 0 (one
+    action), critic error of ω = 0: ‖V‖_d = √(ab)/(a+b)², of ω = V + 5: 0."""
+    a, b = 0.3, 0.05
+    P = np.array([[1 - a, a], [b, 1 - b]])
+    mdp = TabularMDP(P[:, None, :], np.array([[1.0], [0.0]]), [1.0, 0.0])
+    phi = np.eye(2)
+    rec = metrics.Recorder(mdp, phi)
+    V = np.array([a, -b]) / (a + b) ** 2
+    J, g, crit, _ = rec(np.zeros((2, 1)), np.zeros(2), False, 0)
+    assert J == pytest.approx(b / (a + b), rel=1e-14)
+    assert g == pytest.approx(0.0, abs=1e-15)
+    assert crit == pytest.approx(np.sqrt(a * b) / (a + b) ** 2, rel=1e-12)
+    assert rec(np.zeros((2, 1)), V + 5.0, False, 0)[2] == pytest.approx(0.0, abs=1e-12)
+    assert rec.fallbacks == 0
+
+
+def test_recorded_gradient_norm_matches_finite_differences_of_the_recorded_J():
+    mdp = TabularMDP.from_grid(GridSpec.from_text("S...\n.#~.\n..H.\n...G", slip=0.2, stick=0.5))
+    assert mdp.out_prob.shape[2] > 1  # slip and a sticky cell: several outcomes per (s, a)
+    rec = metrics.Recorder(mdp, features(mdp, "coords"))
+    theta = np.random.default_rng(5).normal(size=(mdp.n_states, mdp.n_actions))
+    omega = np.zeros(3)
+    h = 1e-5
+    grad = np.zeros_like(theta)
+    for s in range(mdp.n_states):
+        for a in range(mdp.n_actions):
+            tp, tm = theta.copy(), theta.copy()
+            tp[s, a] += h
+            tm[s, a] -= h
+            grad[s, a] = (rec(tp, omega, False, 0)[0] - rec(tm, omega, False, 0)[0]) / (2 * h)
+    assert rec(theta, omega, False, 0)[1] == pytest.approx(np.linalg.norm(grad), rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["paper-10x10", "bottleneck", "two-rooms"])
+def test_sparse_recorder_agrees_with_the_dense_one_it_replaced(name):
+    mdp = TabularMDP.from_grid(PRESETS[name])
+    phi = features(mdp, "tabular")
+    rec = metrics.Recorder(mdp, phi)
+    rng = np.random.default_rng(11)
+    # (at scale 4 bottleneck's chain has d down to 1e-12 and the two disagree with exact.py and each other
+    # at 2e-8: conditioning, not a mistake; the agreement asked here is to ~1e-10)
+    for scale in (0.5, 2.0):
+        theta = scale * rng.normal(size=(mdp.n_states, mdp.n_actions))
+        omega = rng.normal(size=mdp.n_states)
+        new = rec(theta, omega, False, 0)[:3]
+        old = metrics.dense_record_metrics(mdp, theta, phi, omega)
+        np.testing.assert_allclose(new, old, rtol=1e-8, atol=1e-13)
+    assert rec.fallbacks == 0
+
+
+def test_a_big_grid_records_sparse_and_leaves_tau_out():
+    from mac_core.grid import empty_grid
+
+    mdp = TabularMDP.from_grid(empty_grid(40))
+    rec = metrics.Recorder(mdp, features(mdp, "coords"))
+    J, g, crit, tau = rec(np.zeros((mdp.n_states, mdp.n_actions)), np.zeros(3), True, 10_000)
+    assert math.isnan(tau) and rec.fallbacks == 0 and mdp._P is None
+    # the uniform random walk on an open grid from the corner: compare with the dense ground truth once
+    assert J == pytest.approx(exact.average_reward(mdp, exact.uniform_policy(mdp)), rel=1e-9)
+
+
+def test_closed_class_finds_the_only_closed_class_or_reports_several():
+    def csr(edges, n):
+        rows = [[j for i, j in edges if i == s] for s in range(n)]
+        indptr = np.cumsum([0] + [len(r) for r in rows])
+        return np.asarray(indptr, dtype=np.int64), np.asarray([j for r in rows for j in sorted(r)], dtype=np.int64)
+
+    # 0 → 1 ⇄ 2, 3 → 2: one closed class {1, 2}; 0 and 3 are transient
+    assert metrics._closed_class(*csr([(0, 1), (1, 2), (2, 1), (3, 2)], 4)) in (1, 2)
+    # 0 → 1 (absorbing), 0 → 2 (absorbing): two closed classes
+    assert metrics._closed_class(*csr([(0, 1), (0, 2), (1, 1), (2, 2)], 3)) == -1
+    # a cycle through every state: the whole chain is the class
+    assert metrics._closed_class(*csr([(0, 1), (1, 2), (2, 0)], 3)) in (0, 1, 2)
+    # {0, 1} closed, {2, 3} closed, 4 feeds both
+    assert metrics._closed_class(*csr([(0, 1), (1, 0), (2, 3), (3, 2), (4, 0), (4, 2)], 5)) == -1

@@ -77,6 +77,19 @@ def test_new_empty_grid(at):
     assert _metric(at, "Shortest path") == "9 steps"
 
 
+def test_a_60x60_grid_shows_its_facts_and_says_why_the_mixing_time_is_left_out(at):
+    at.number_input(key="n_rows").set_value(60).run()
+    at.number_input(key="n_cols").set_value(60).run()
+    at.button[0].click().run()
+    assert not at.exception and not at.error
+    assert _grid(at).shape == (60, 60)
+    assert _metric(at, "States") == "3600"
+    assert _metric(at, "Shortest path") == "118 steps"
+    assert _metric(at, "τ_mix") == "skipped"
+    assert _metric(at, "J* (optimal)") == f"{1 / 118:.4g}"  # one goal reward every 118 moves (landing on G resets)
+    assert any("left out here" in c.value for c in at.caption)
+
+
 def test_upload_text_json_and_bad_files(at):
     up = at.file_uploader(key="upload")
     up.set_value(("m.txt", b"S.\n.G\n", "text/plain")).run()

@@ -18,7 +18,7 @@ def _metric(at, label):
 
 def test_renders_with_the_design_numbers(at):
     assert at.title[0].value == "Mixing explorer"
-    assert _metric(at, "τ_mix(π_β)") == "128"  # 10×10, β = 4 (DESIGN §2)
+    assert _metric(at, "τ_mix(π_β)") == "128"  # 10×10, β = 4 (docs/design.md §2)
     assert _metric(at, "τ_mix uniform") == "64"
     assert not at.info  # small grid: sweeps computed without asking
 
@@ -49,3 +49,17 @@ def test_large_grid_waits_for_the_toggle(app_path):
     at.switch_page("app_pages/mixing.py").run()
     assert not at.exception
     assert any("Compute sweeps" in i.value for i in at.info)
+
+
+def test_a_grid_over_900_states_says_the_explorer_stops_at_900(app_path):
+    from mac_core.grid import empty_grid
+
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.session_state["grid_spec"] = empty_grid(60)
+    at.run()
+    at.switch_page("app_pages/mixing.py").run()
+    assert not at.exception
+    assert any("3,599 reachable states" in w.value and "up to 900" in w.value for w in at.warning)
+    assert not at.metric  # nothing was computed
+    at.selectbox(key="mix_grid").set_value("paper-10x10").run()
+    assert not at.exception and not at.warning

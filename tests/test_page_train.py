@@ -127,7 +127,14 @@ def test_big_grid_with_few_record_points_says_how_many_are_recorded(app_path):
     at.switch_page("app_pages/train.py").run()
     at.number_input(key="record_points").set_value(20).run()
     assert not at.exception, at.exception
-    assert any("399 states" in c.value and "20 times per run" in c.value for c in at.caption)
+    assert any(
+        "399 states" in c.value and "20 times per run, τ_mix (dense matrix powers) 10 of them" in c.value
+        for c in at.caption
+    )
+    at.session_state["grid_spec"] = empty_grid(60)
+    at.switch_page("app_pages/train.py").run()
+    assert not at.exception, at.exception
+    assert any("3599 states" in c.value and "20 times per run, τ_mix not at all" in c.value for c in at.caption)
 
 
 # -- the verdict, one sample count, Train after a finished run -----------------------------------------

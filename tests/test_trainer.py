@@ -205,11 +205,13 @@ def test_big_grids_record_fewer_points():
     from mac_core.trainer import record_schedule
 
     assert record_schedule(500, 40, 100) == (500, 40)
-    assert record_schedule(500, 40, 900) == (40, 5)
+    assert record_schedule(500, 40, 900) == (500, 5)  # records in full up to 900 states, τ_mix 40 × (200/900)²
+    assert record_schedule(500, 40, 3600) == (62, 0)  # 500 × (900/3600)^1.5; τ_mix not computed above 900
     assert record_schedule(20, 20, 900) == (20, 5)
+    assert record_schedule(500, 40, 400) == (500, 10)
     tr = Trainer(TrainConfig(map=empty_grid(20), method="mac", seeds=(0,), budget=40_000, record_points=500))
     tr.advance(40_000)
-    assert tr.record_points == 126  # 500 × (200 / 399)²
+    assert (tr.record_points, tr.tau_points) == (500, 10)  # 399 states: τ_mix 40 × (200 / 399)²
     assert len(tr.runs[0].records["J"]) == tr.record_points + 1
 
 
@@ -250,3 +252,69 @@ def test_training_slots_take_turns_and_let_waiters_stop():
     assert not any(w.running for w in workers) and slots.trainings == 0
     with pytest.raises(ValueError):
         TrainingSlots(0)
+
+
+# -- random streams, save format 2, the custom MDP --------------------------------------------------------
+def test_a_seed_and_method_give_the_same_run_whichever_methods_run():
+    """Streams are keyed by the method's name: vanilla seed 1 alone is vanilla seed 1 inside "both"."""
+    both = Trainer(SMALL)
+    both.advance(SMALL.budget)
+    for method in ("vanilla", "mac"):
+        alone = Trainer(SMALL.replace(method=method, seeds=(1,)))
+        alone.advance(SMALL.budget)
+        ra = alone.runs[0]
+        rb = next(r for r in both.runs if (r.method, r.seed) == (method, 1))
+        np.testing.assert_array_equal(ra.state.theta, rb.state.theta)
+        assert ra.state.eta == rb.state.eta and ra.state.samples == rb.state.samples
+        for k in COLUMNS:
+            if k != "wall_time":
+                assert ra.records[k] == rb.records[k], k
+
+
+def test_streams_of_two_methods_and_two_seeds_differ():
+    tr = Trainer(SMALL)
+    starts = {tuple(np.asarray(r.state.rng).tolist()) for r in tr.runs}
+    assert len(starts) == len(tr.runs) == 4
+
+
+def _chain_mdp():
+    """A 3-state, 2-action MDP that is not a grid: action 0 moves on, action 1 stays; reward on leaving 2."""
+    from mac_core.mdp import TabularMDP
+
+    P = np.zeros((3, 2, 3))
+    for s in range(3):
+        P[s, 0, (s + 1) % 3] = 0.9
+        P[s, 0, s] = 0.1
+        P[s, 1, s] = 1.0
+    R = np.zeros((3, 2))
+    R[2, 0] = 1.0
+    return TabularMDP(P, R, [1.0, 0.0, 0.0], name="ring")
+
+
+def test_a_custom_mdp_is_saved_and_a_resumed_run_is_bit_for_bit():
+    cfg = SMALL.replace(budget=6_000, record_points=20, tau_points=2)
+    mdp = _chain_mdp()
+    a = Trainer(cfg, mdp=mdp)
+    a.advance(cfg.budget)
+    b = Trainer(cfg, mdp=mdp)
+    b.advance(2_345)
+    c = Trainer.from_json(b.to_json())
+    assert c.mdp.name == "ring" and c.mdp.n_states == 3 and c.mdp.n_actions == 2
+    np.testing.assert_array_equal(c.mdp.P, mdp.P)
+    np.testing.assert_array_equal(c.mdp.R, mdp.R)
+    c.advance(cfg.budget)
+    _assert_same(a, c)
+
+
+def test_big_grids_train_without_building_the_dense_transition_array():
+    """60×60 (3,600 states): P[S, A, S'] would be 518 MB; the trainer and its records never build it, and
+    τ_mix (dense matrix powers) is recorded as not computed."""
+    from mac_core.grid import empty_grid
+
+    cfg = TrainConfig(map=empty_grid(60), method="mac", seeds=(0,), budget=4_000, record_points=20, features="coords")
+    tr = Trainer(cfg)
+    tr.advance(cfg.budget)
+    assert tr.mdp._P is None
+    t = tr.table()
+    assert len(t["J"]) == 21 and np.all(np.isfinite(t["J"])) and np.all(np.isfinite(t["grad_norm"]))
+    assert np.all(np.isnan(t["tau_mix"])) and not tr.runs[0].stop_reason
