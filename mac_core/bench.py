@@ -241,8 +241,8 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
 
     from . import metrics
     from .grid import empty_grid
-    from .learners import features
     from .mdp import TabularMDP
+    from .state import features
 
     rng = np.random.default_rng(0)
     metrics.Recorder(TabularMDP.from_grid(empty_grid(2)), np.eye(3))(np.zeros((3, 5)), np.zeros(3), False, 0)
