@@ -213,7 +213,7 @@ def test_formulation_controls_reach_the_trainer_and_the_url(app_path):
     tr = at.session_state["trainer"]
     cfgs = {r.method: r.cfg for r in tr.runs}
     assert cfgs["mac"].rollout_start == "restart" and cfgs["vanilla"].episode_length == 200
-    assert cfgs["vanilla"].lr_actor == 0.05 and cfgs["mac"].lr_actor == at.session_state["lr_actor"]
+    assert cfgs["vanilla"].step_sizes == (0.05,) * 3 and cfgs["mac"].step_sizes[0] == at.session_state["lr_actor"]
     # a link with those settings opens them
     at2 = _open(app_path, {"rollout_start": "restart", "episode_length": "200", "lr_vanilla": "0.05"})
     assert (at2.session_state["rollout_start"], at2.session_state["episode_length"]) == ("restart", 200)
