@@ -25,7 +25,7 @@ def rerun_command(config: TrainConfig) -> str:
     """`python -m mac_core train ...` with every option that differs from the defaults (shell-quoted)."""
     defaults = TrainConfig()
     parts = ["python", "-m", "mac_core", "train"]
-    for f in fields(TrainConfig):
+    for f in sorted(fields(TrainConfig), key=lambda f: f.name != "map"):  # the grid first, then field order
         value, default = getattr(config, f.name), getattr(defaults, f.name)
         if f.name == "map":
             spec = config.grid_spec()

@@ -99,7 +99,9 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=120_000)
     wait_idle(page, timeout=60)
     text = verdict.first.inner_text()
-    assert "Verdict at 400,000 samples per run" in text and "3 seeds" in text
+    # at the budget: an iteration is atomic, so a run may end up to T_max - 1 = 7 samples past it
+    at_budget = r"Verdict at 400,00[0-7] samples per run"
+    assert re.search(at_budget, text) and "3 seeds" in text, text
     assert page.locator(".st-key-train_start button").first.inner_text().strip() == "Train a fresh run"
 
     with page.expect_download(timeout=120_000) as dl:
@@ -107,7 +109,7 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     path = tmp_path / "report.html"
     dl.value.save_as(path)
     html = path.read_text(encoding="utf-8")
-    assert "Verdict at 400,000 samples per run" in html and "&quot;t_max&quot;: 8" in html
+    assert re.search(at_budget, html) and "&quot;t_max&quot;: 8" in html
     assert "python -m mac_core train --map paper-6x6 --t-max 8" in html
     assert not re.search(r"<(script|link)\b[^>]*(src|href)\s*=\s*[\"']?(https?:)?//", html, flags=re.I)
 
