@@ -12,6 +12,7 @@ tests/e2e/test_bad_input_browser.py.
 from __future__ import annotations
 
 import json
+import pathlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -287,9 +288,8 @@ class Classroom:
 
 @pytest.fixture(scope="module")
 def classroom():
-    from conftest import APP
-
-    c = Classroom(APP)
+    # not `from conftest import APP`: in a whole run another folder's conftest module may hold that name
+    c = Classroom(str(pathlib.Path(__file__).resolve().parents[1] / "app.py"))
     yield c
     c.close()
 

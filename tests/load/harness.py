@@ -24,6 +24,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 
@@ -167,6 +168,25 @@ def _wait(predicate, timeout: float, what: str, interval: float = 0.2):
             return value
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def in_thread(fn):
+    """fn() in a fresh thread: Playwright's sync API refuses to start where an asyncio loop already runs, as
+    it does in the main thread once the browser tests' session-wide Playwright is up (a whole pytest run)."""
+    out = {}
+
+    def target():
+        try:
+            out["value"] = fn()
+        except BaseException as e:  # re-raised in the caller's thread, with its traceback
+            out["error"] = e
+
+    t = threading.Thread(target=target, name="load-test-playwright")
+    t.start()
+    t.join()
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
 
 
 def percentile(values, q: float) -> float:

@@ -14,7 +14,7 @@ import time
 import urllib.request
 
 import pytest
-from harness import CHROMIUM_ARGS, ROOT, free_port, serve
+from harness import CHROMIUM_ARGS, ROOT, free_port, in_thread, serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.load]
 SITE = ROOT / "docs" / "hosting" / "nginx-mac-lab.conf"
@@ -38,6 +38,28 @@ http {{
 """
 
 
+def _two_sessions(chromium: str, url: str) -> None:
+    """Two browser sessions through the proxy, each training and pausing."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+        try:
+            for _ in range(2):
+                page = browser.new_context().new_page()
+                page.set_default_timeout(60_000)
+                page.goto(f"{url}/train?map=paper-6x6&budget=200000000&seeds=1")
+                page.locator(".st-key-train_start button").first.click()
+                label = page.locator('.st-key-progress [data-testid="stProgress"]')
+                label.filter(has_text="running").wait_for()
+                page.locator(".st-key-train_pause button").first.click()
+                label.filter(has_text="paused").wait_for()
+                assert page.locator('[data-testid="stException"]').count() == 0
+                page.context.close()
+        finally:
+            browser.close()
+
+
 def test_two_app_processes_behind_nginx(tmp_path):
     nginx = shutil.which("nginx", path=f"{os.environ.get('PATH', '')}:/usr/sbin")
     if nginx is None:
@@ -45,8 +67,6 @@ def test_two_app_processes_behind_nginx(tmp_path):
     chromium = shutil.which("chromium")
     if chromium is None:
         pytest.skip("chromium is not on PATH")
-    from playwright.sync_api import sync_playwright
-
     with serve() as (url_a, _), serve() as (url_b, _):
         backends = [int(u.rsplit(":", 1)[1]) for u in (url_a, url_b)]
         listen = free_port()
@@ -66,22 +86,7 @@ def test_two_app_processes_behind_nginx(tmp_path):
                     if time.monotonic() > deadline:
                         raise
                     time.sleep(0.2)
-            with sync_playwright() as pw:
-                browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
-                try:
-                    for _ in range(2):
-                        page = browser.new_context().new_page()
-                        page.set_default_timeout(60_000)
-                        page.goto(f"{url}/train?map=paper-6x6&budget=200000000&seeds=1")
-                        page.locator(".st-key-train_start button").first.click()
-                        label = page.locator('.st-key-progress [data-testid="stProgress"]')
-                        label.filter(has_text="running").wait_for()
-                        page.locator(".st-key-train_pause button").first.click()
-                        label.filter(has_text="paused").wait_for()
-                        assert page.locator('[data-testid="stException"]').count() == 0
-                        page.context.close()
-                finally:
-                    browser.close()
+            in_thread(lambda: _two_sessions(chromium, url))
         finally:
             proxy.terminate()
             proxy.wait(timeout=10)
