@@ -183,13 +183,16 @@ def test_a_browser_closed_mid_run_stops_its_training(browser, page, app_url):
 
 
 def _csv(page) -> str:
-    with page.expect_download() as dl:
+    # a download button's click reruns the page: wait for the last one's rerun, or this click can be lost
+    wait_idle(page, timeout=60)
+    with page.expect_download(timeout=90_000) as dl:
         click(page, "dl_csv")
     return dl.value.path().read_text()
 
 
 def _config(page) -> TrainConfig:
-    with page.expect_download() as dl:
+    wait_idle(page, timeout=60)
+    with page.expect_download(timeout=90_000) as dl:
         click(page, "dl_config")
     return TrainConfig.from_json(dl.value.path().read_text())
 
