@@ -1,19 +1,26 @@
 """The exact metrics a Trainer records, compiled: J(θ), ‖∇J(θ)‖, the critic error and τ_mix(θ) (docs/design.md §5).
 
-`exact.py` is the readable ground truth; this module computes the same numbers (to ~1e-10, tested) with
-sparse solves, so a record costs about S^1.3 instead of S³, and with the GIL released: recording happens
-hundreds of times per run while the page is being redrawn, and GIL-holding records starved the web server.
+`exact.py` is the readable ground truth; this module computes the same numbers (to ~1e-10, tested) with a
+compiled sparse LU, so a record costs about S^1.3 instead of S³, in one numba call that releases the GIL:
+recording happens hundreds of times per run while the page is being redrawn, and GIL-holding records
+starved the web server.
 
-A record (`Recorder.__call__`):
-1. numba builds P_π as a sparse matrix from the outcome tables (never the dense P[S, A, S']), and finds
-   its closed classes (Tarjan's strongly connected components). Several closed classes (a deterministic
-   policy that stays put, say) go to `exact.py`, whose `_multichain_limit` handles them.
+Once per MDP (`Recorder.__init__`): the outcome tables on the reachable states, the pattern that holds every
+policy's P_π (the uniform policy's) with the slot each outcome adds to, a fill-reducing order (SuperLU's
+minimum degree, once) and the filled pattern of the LU factors (`_symbolic`).
+A record (`Recorder.__call__`, `_record`):
+1. P_π's values are written into its fixed pattern from the outcome tables (never the dense P[S, A, S']),
+   and its closed classes found (Tarjan's strongly connected components over the positive entries).
+   Several closed classes (a deterministic policy that stays put, say) go to `exact.py`, whose
+   `_multichain_limit` handles them.
 2. With one closed class and a state k in it, B = (I − P_π) without row and column k is a nonsingular
    M-matrix. Then d solves dᵀ(I − P_π) = 0 as Bᵀ d₋ₖ = P_π(k, ·)₋ₖ with d_k = 1 (normalised after), and the
    differential value solves B h₋ₖ = (r_π − J)₋ₖ with h_k = 0, V = h − (d·h)·1. One LU factorisation of B
-   (SciPy's SuperLU, which releases the GIL in both the factorisation and the solves; a fill-reducing
-   order computed once per MDP, no pivoting: Gaussian elimination is stable on M-matrices) serves both.
-3. numba finishes: ∇J = d π (Q − V) from the outcome tables, the critic error, and τ_mix on small chains.
+   (`_lu_factor`: values into the precomputed filled pattern, no pivoting: Gaussian elimination is stable on
+   M-matrices) serves both; row and column k are replaced by the identity's so the pattern never changes.
+3. ∇J = d π (Q − V) from the outcome tables, the critic error, and τ_mix on small chains.
+No dense path for small chains: at 35 and 99 states the whole sparse record (10 and 25 µs) costs less than
+the two dense solves alone (16 and 120 µs, measured with numba's np.linalg.solve).
 """
 
 from __future__ import annotations
@@ -43,81 +50,258 @@ def _flush(M):
     return M
 
 
+# -- a sparse LU whose pattern is fixed: the pattern and its fill once per MDP, the values per record ------
+# Every policy's P_π has its nonzeros inside one pattern (the uniform policy's), so the pattern of the
+# factors is worked out once (`_symbolic`: the symbolic Cholesky factor of the symmetrised pattern, which
+# holds the L and U of any values when no pivoting is done); a record only writes values into fixed slots,
+# factors them in place and solves. The factors share the filled pattern, one CSR (ptr, idx sorted within
+# a row, diag: where each row's diagonal sits): L strictly left of the diagonal (unit diagonal, not
+# stored), U from the diagonal on. (In this file, not a module of its own: numba's cache does not notice a
+# change in another module's compiled functions that a cached one calls.)
+@njit(cache=True, nogil=True)
+def _sort_range(a, lo, hi):
+    """Insertion sort of a[lo:hi] (a column of L: short)."""
+    for i in range(lo + 1, hi):
+        key = a[i]
+        j = i - 1
+        while j >= lo and a[j] > key:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = key
+
+
+@njit(cache=True, nogil=True)
+def _symbolic(ptr, idx):
+    """The filled pattern (ptr, idx, diag) of the LU, without pivoting, of a matrix whose nonzeros are in
+    the CSR pattern (ptr, idx) (an entry may be listed twice; the diagonal is added)."""
+    n = ptr.size - 1
+    # the symmetrised pattern, below the diagonal, by columns: column j holds i > j when (i, j) or (j, i)
+    a_ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for e in range(ptr[i], ptr[i + 1]):
+            j = idx[e]
+            if j != i:
+                a_ptr[min(i, j) + 1] += 1
+    for j in range(n):
+        a_ptr[j + 1] += a_ptr[j]
+    a_idx = np.empty(a_ptr[n], dtype=np.int64)
+    fill = a_ptr[:-1].copy()
+    for i in range(n):
+        for e in range(ptr[i], ptr[i + 1]):
+            j = idx[e]
+            if j != i:
+                lo = min(i, j)
+                a_idx[fill[lo]] = max(i, j)
+                fill[lo] += 1
+    # the columns of L: column j = its own entries ∪ its elimination-tree children's columns, minus j
+    l_ptr = np.zeros(n + 1, dtype=np.int64)
+    l_idx = np.empty(max(16, 4 * a_idx.size), dtype=np.int64)
+    first_child = np.full(n, -1, dtype=np.int64)
+    next_sibling = np.full(n, -1, dtype=np.int64)
+    mark = np.full(n, -1, dtype=np.int64)
+    for j in range(n):
+        top = l_ptr[j]
+        if top + n - j > l_idx.size:
+            grown = np.empty(max(2 * l_idx.size, top + n - j), dtype=np.int64)
+            grown[:top] = l_idx[:top]
+            l_idx = grown
+        mark[j] = j
+        for e in range(a_ptr[j], a_ptr[j + 1]):
+            i = a_idx[e]
+            if mark[i] != j:
+                mark[i] = j
+                l_idx[top] = i
+                top += 1
+        c = first_child[j]
+        while c >= 0:
+            for e in range(l_ptr[c], l_ptr[c + 1]):
+                i = l_idx[e]
+                if mark[i] != j:
+                    mark[i] = j
+                    l_idx[top] = i
+                    top += 1
+            c = next_sibling[c]
+        _sort_range(l_idx, l_ptr[j], top)
+        l_ptr[j + 1] = top
+        if top > l_ptr[j]:  # parent: the column's first entry below the diagonal
+            p = l_idx[l_ptr[j]]
+            next_sibling[j] = first_child[p]
+            first_child[p] = j
+    # the filled pattern by rows: row i = {j < i: i in column j of L} ∪ {i} ∪ column i of L
+    count = np.ones(n, dtype=np.int64)
+    for j in range(n):
+        count[j] += l_ptr[j + 1] - l_ptr[j]
+        for e in range(l_ptr[j], l_ptr[j + 1]):
+            count[l_idx[e]] += 1
+    f_ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        f_ptr[i + 1] = f_ptr[i] + count[i]
+    f_idx = np.empty(f_ptr[n], dtype=np.int64)
+    at = f_ptr[:-1].copy()
+    diag = np.empty(n, dtype=np.int64)
+    for j in range(n):  # by ascending j, so each row's left part comes out sorted
+        diag[j] = at[j]
+        f_idx[at[j]] = j
+        at[j] += 1
+        for e in range(l_ptr[j], l_ptr[j + 1]):
+            i = l_idx[e]
+            f_idx[at[j]] = i
+            at[j] += 1
+            f_idx[at[i]] = j
+            at[i] += 1
+    return f_ptr, f_idx, diag
+
+
+@njit(cache=True, nogil=True)
+def _slot(ptr, idx, i, j):
+    """Where entry (i, j) sits in the pattern (ptr, idx sorted within a row); -1 if it is not there."""
+    lo, hi = ptr[i], ptr[i + 1]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if idx[mid] < j:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < ptr[i + 1] and idx[lo] == j else -1
+
+
+@njit(cache=True, nogil=True)
+def _lu_factor(ptr, idx, diag, vals):
+    """LU of the matrix with values `vals` on the filled pattern, in place (row by row: each row is reduced
+    by the rows above it that its left part names). False if a pivot is zero or not finite."""
+    n = ptr.size - 1
+    w = np.zeros(n)
+    for i in range(n):
+        for e in range(ptr[i], ptr[i + 1]):
+            w[idx[e]] = vals[e]
+        for e in range(ptr[i], diag[i]):
+            c = idx[e]
+            lic = w[c] / vals[diag[c]]
+            w[c] = lic
+            if lic != 0.0:
+                for f in range(diag[c] + 1, ptr[c + 1]):
+                    w[idx[f]] -= lic * vals[f]
+        for e in range(ptr[i], ptr[i + 1]):
+            vals[e] = w[idx[e]]
+            w[idx[e]] = 0.0
+        u = vals[diag[i]]
+        if u == 0.0 or not np.isfinite(u):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _lu_solve(ptr, idx, diag, vals, b):
+    """Solve LU x = b in place of b."""
+    n = ptr.size - 1
+    for i in range(n):
+        t = b[i]
+        for e in range(ptr[i], diag[i]):
+            t -= vals[e] * b[idx[e]]
+        b[i] = t
+    for i in range(n - 1, -1, -1):
+        t = b[i]
+        for e in range(diag[i] + 1, ptr[i + 1]):
+            t -= vals[e] * b[idx[e]]
+        b[i] = t / vals[diag[i]]
+    return b
+
+
+@njit(cache=True, nogil=True)
+def _lu_solve_transposed(ptr, idx, diag, vals, b):
+    """Solve (LU)ᵀ x = Uᵀ Lᵀ x = b in place of b."""
+    n = ptr.size - 1
+    for i in range(n):
+        t = b[i] / vals[diag[i]]
+        b[i] = t
+        for e in range(diag[i] + 1, ptr[i + 1]):
+            b[idx[e]] -= vals[e] * t
+    for i in range(n - 1, -1, -1):
+        t = b[i]
+        for e in range(ptr[i], diag[i]):
+            b[idx[e]] -= vals[e] * t
+    return b
+
+
 # -- the sparse recorder -------------------------------------------------------------------------------
 @njit(cache=True, nogil=True)
-def _softmax(theta):
-    n, n_a = theta.shape
-    pi = np.empty((n, n_a))
-    for s in range(n):
+def _softmax_rows(theta, rows):
+    """π(·|rows[i]) of the softmax logits θ, row i for state rows[i]."""
+    n_a = theta.shape[1]
+    pi = np.empty((rows.size, n_a))
+    for i in range(rows.size):
+        s = rows[i]
         m = theta[s, 0]
         for a in range(1, n_a):
             m = max(m, theta[s, a])
         tot = 0.0
         for a in range(n_a):
-            pi[s, a] = math.exp(theta[s, a] - m)
-            tot += pi[s, a]
+            pi[i, a] = math.exp(theta[s, a] - m)
+            tot += pi[i, a]
         for a in range(n_a):
-            pi[s, a] /= tot
+            pi[i, a] /= tot
     return pi
 
 
 @njit(cache=True, nogil=True)
-def _sort_segment(keys, values, lo, hi):
-    """Insertion sort of keys[lo:hi] (and values alongside, unless None): a row has at most a few entries."""
-    for i in range(lo + 1, hi):
-        key = keys[i]
-        val = 0.0 if values is None else values[i]
-        j = i - 1
-        while j >= lo and keys[j] > key:
-            keys[j + 1] = keys[j]
-            if values is not None:
-                values[j + 1] = values[j]
-            j -= 1
-        keys[j + 1] = key
-        if values is not None:
-            values[j + 1] = val
-
-
-@njit(cache=True, nogil=True)
-def _chain(pi, prob, nxt, R):
-    """P_π in CSR (indptr, indices, data; positive entries only, columns sorted) and r_π, on the reachable
-    states, from the outcome tables: P_π(i, j) = Σ_a π(a|i) Σ_k prob[i, a, k] [nxt[i, a, k] = j]."""
-    n, n_a, n_k = prob.shape
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    indices = np.empty(n * n_a * n_k, dtype=np.int64)
-    data = np.empty(n * n_a * n_k)
-    r = np.zeros(n)
-    acc = np.zeros(n)
+def _pattern(prob, nxt):
+    """The CSR pattern (ptr, idx; columns sorted) holding every policy's P_π on the reachable states (an
+    edge i → j wherever some outcome of some action has probability > 0), and slot[i, a, o]: the entry
+    outcome o of (i, a) adds to (-1 where its probability is 0)."""
+    n, n_a, n_o = prob.shape
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    idx = np.empty(n * n_a * n_o, dtype=np.int64)
     seen = np.zeros(n, dtype=np.bool_)
-    nnz = 0
     for i in range(n):
-        start = nnz
+        top = ptr[i]
         for a in range(n_a):
-            w = pi[i, a]
-            r[i] += w * R[i, a]
-            for k in range(n_k):
-                p = w * prob[i, a, k]
-                if p > 0.0:
-                    j = nxt[i, a, k]
-                    if not seen[j]:
-                        seen[j] = True
-                        indices[nnz] = j
-                        nnz += 1
-                    acc[j] += p
-        _sort_segment(indices, None, start, nnz)
-        for e in range(start, nnz):
-            j = indices[e]
-            data[e] = acc[j]
-            acc[j] = 0.0
-            seen[j] = False
-        indptr[i + 1] = nnz
-    return indptr, indices[:nnz], data[:nnz], r
+            for o in range(n_o):
+                j = nxt[i, a, o]
+                if prob[i, a, o] > 0.0 and not seen[j]:
+                    seen[j] = True
+                    idx[top] = j
+                    top += 1
+        idx[ptr[i] : top].sort()
+        for e in range(ptr[i], top):
+            seen[idx[e]] = False
+        ptr[i + 1] = top
+    idx = idx[: ptr[n]].copy()
+    slot = np.full((n, n_a, n_o), -1, dtype=np.int64)
+    for i in range(n):
+        for a in range(n_a):
+            for o in range(n_o):
+                if prob[i, a, o] > 0.0:
+                    slot[i, a, o] = _slot(ptr, idx, i, nxt[i, a, o])
+    return ptr, idx, slot
 
 
 @njit(cache=True, nogil=True)
-def _closed_class(indptr, indices):
+def _lu_layout(ptr, idx, rank):
+    """The filled pattern of the LU of Π (I − P_π) Πᵀ (state i at place rank[i]), and for each entry e of
+    P_π's pattern the slot of its (rank[i], rank[j]) in that pattern."""
+    n = ptr.size - 1
+    m_ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        m_ptr[rank[i] + 1] = ptr[i + 1] - ptr[i]
+    for i in range(n):
+        m_ptr[i + 1] += m_ptr[i]
+    m_idx = np.empty(idx.size, dtype=np.int64)
+    for i in range(n):
+        at = m_ptr[rank[i]]
+        for e in range(ptr[i], ptr[i + 1]):
+            m_idx[at + e - ptr[i]] = rank[idx[e]]
+    f_ptr, f_idx, f_diag = _symbolic(m_ptr, m_idx)
+    of_p = np.empty(idx.size, dtype=np.int64)
+    for i in range(n):
+        for e in range(ptr[i], ptr[i + 1]):
+            of_p[e] = _slot(f_ptr, f_idx, rank[i], rank[idx[e]])
+    return f_ptr, f_idx, f_diag, of_p
+
+
+@njit(cache=True, nogil=True)
+def _closed_class(indptr, indices, data):
     """A state of the chain's only closed class, or -1 if it has several (Tarjan's strongly connected
-    components, iterative; a component is closed when no edge leaves it)."""
+    components, iterative, over the entries with data > 0; a component is closed when no edge leaves it)."""
     n = indptr.size - 1
     index = np.full(n, -1, dtype=np.int64)
     low = np.zeros(n, dtype=np.int64)
@@ -145,6 +329,8 @@ def _closed_class(indptr, indices):
             e = call_edge[depth - 1]
             if e < indptr[v + 1]:
                 call_edge[depth - 1] = e + 1
+                if not data[e] > 0.0:
+                    continue
                 w = indices[e]
                 if index[w] < 0:
                     index[w] = low[w] = counter
@@ -174,7 +360,7 @@ def _closed_class(indptr, indices):
     leaves = np.zeros(n_comp, dtype=np.bool_)
     for i in range(n):
         for e in range(indptr[i], indptr[i + 1]):
-            if comp[indices[e]] != comp[i]:
+            if data[e] > 0.0 and comp[indices[e]] != comp[i]:
                 leaves[comp[i]] = True
     closed = -1
     for c in range(n_comp):
@@ -186,56 +372,6 @@ def _closed_class(indptr, indices):
         if comp[i] == closed:
             return i
     return -1
-
-
-@njit(cache=True, nogil=True)
-def _reduced(indptr, indices, data, k, rank):
-    """CSR of B' = Π (I − P_π)₋ₖ,₋ₖ Πᵀ (the rows and columns put in the fill-reducing order `rank`, state k
-    dropped), which SciPy reads as the CSC of B'ᵀ. Returns (indptr, indices, data, pos): pos[i] is state
-    i's place in B' (-1 for k)."""
-    n = indptr.size - 1
-    rk = rank[k]
-    pos = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        pos[i] = rank[i] - (rank[i] > rk)
-    pos[k] = -1
-    inv = np.empty(n - 1, dtype=np.int64)
-    for i in range(n):
-        if i != k:
-            inv[pos[i]] = i
-    b_ptr = np.zeros(n, dtype=np.int64)
-    b_idx = np.empty(indices.size + n, dtype=np.int32)
-    b_val = np.empty(indices.size + n)
-    nnz = 0
-    for row in range(n - 1):
-        i = inv[row]
-        start = nnz
-        diag = 1.0
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if j == i:
-                diag -= data[e]
-            elif j != k:
-                b_idx[nnz] = pos[j]
-                b_val[nnz] = -data[e]
-                nnz += 1
-        b_idx[nnz] = row
-        b_val[nnz] = diag
-        nnz += 1
-        _sort_segment(b_idx, b_val, start, nnz)
-        b_ptr[row + 1] = nnz
-    return b_ptr, b_idx[:nnz], b_val[:nnz], pos
-
-
-@njit(cache=True, nogil=True)
-def _d_rhs(indptr, indices, data, k, pos):
-    """P_π(k, j) for j ≠ k, in B's order: the right-hand side of Bᵀ d₋ₖ = P_π(k, ·)₋ₖ."""
-    rhs = np.zeros(indptr.size - 2)
-    for e in range(indptr[k], indptr[k + 1]):
-        j = indices[e]
-        if j != k:
-            rhs[pos[j]] = data[e]
-    return rhs
 
 
 @njit(cache=True, nogil=True)
@@ -257,16 +393,7 @@ def _stationary_from(x, k, pos, indptr, indices, data):
 
 
 @njit(cache=True, nogil=True)
-def _v_rhs(r, J, k, pos):
-    rhs = np.empty(pos.size - 1)
-    for i in range(pos.size):
-        if i != k:
-            rhs[pos[i]] = r[i] - J
-    return rhs
-
-
-@njit(cache=True, nogil=True)
-def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, n_states, tabular, phi, omega):
+def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, tabular, phi, omega):
     """V from the solution y of B h₋ₖ = (r_π − J)₋ₖ, then ‖∇J‖ and the critic error."""
     n, n_a, n_k = prob.shape
     h = np.empty(n)
@@ -301,6 +428,53 @@ def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, n_states, tabular, phi, om
 
 
 @njit(cache=True, nogil=True)
+def _record(theta, omega, reach, prob, nxt, R, tabular, phi, ptr, idx, slot, rank, f_ptr, f_idx, f_diag, of_p):
+    """One record on the fast path: (status, J, ‖∇J‖, critic error, P_π's values on (ptr, idx), d).
+    status 0: done; 1: several closed classes; 2: a solve failed its check (the caller asks exact.py)."""
+    n, n_a, n_o = prob.shape
+    pi = _softmax_rows(theta, reach)
+    data = np.zeros(idx.size)
+    r = np.zeros(n)
+    for i in range(n):
+        for a in range(n_a):
+            w = pi[i, a]
+            r[i] += w * R[i, a]
+            for o in range(n_o):
+                p = w * prob[i, a, o]
+                if p > 0.0:
+                    data[slot[i, a, o]] += p
+    k = _closed_class(ptr, idx, data)
+    if k < 0:
+        return 1, 0.0, 0.0, 0.0, data, r
+    # M = Π (I − P_π) Πᵀ with state k's row and column replaced by the identity's: B, and a decoupled 1
+    vals = np.zeros(f_idx.size)
+    for i in range(n):
+        vals[f_diag[rank[i]]] = 1.0
+    for i in range(n):
+        if i != k:
+            for e in range(ptr[i], ptr[i + 1]):
+                if idx[e] != k:
+                    vals[of_p[e]] -= data[e]
+    if not _lu_factor(f_ptr, f_idx, f_diag, vals):
+        return 2, 0.0, 0.0, 0.0, data, r
+    x = np.zeros(n)  # Bᵀ d₋ₖ = P_π(k, ·)₋ₖ
+    for e in range(ptr[k], ptr[k + 1]):
+        if idx[e] != k:
+            x[rank[idx[e]]] = data[e]
+    ok, d = _stationary_from(_lu_solve_transposed(f_ptr, f_idx, f_diag, vals, x), k, rank, ptr, idx, data)
+    if not ok:
+        return 2, 0.0, 0.0, 0.0, data, d
+    J = d @ r
+    y = np.empty(n)  # B h₋ₖ = (r_π − J)₋ₖ
+    for i in range(n):
+        y[rank[i]] = r[i] - J
+    y[rank[k]] = 0.0
+    _lu_solve(f_ptr, f_idx, f_diag, vals, y)
+    ok, g, crit = _finish(y, k, rank, d, J, pi, prob, nxt, R, reach, tabular, phi, omega)
+    return (0 if ok else 2), J, g, crit, data, d
+
+
+@njit(cache=True, nogil=True)
 def _dense(indptr, indices, data):
     n = indptr.size - 1
     P = np.zeros((n, n))
@@ -312,7 +486,9 @@ def _dense(indptr, indices, data):
 
 class Recorder:
     """The exact metrics of one MDP and feature map Φ, for many (θ, ω): the per-MDP work (the outcome
-    tables on the reachable states, whether Φ is one-hot, a fill-reducing order) is done once.
+    tables on the reachable states, whether Φ is one-hot, P_π's pattern, a fill-reducing order and the
+    filled pattern of the LU factors) is done once; a record writes values into fixed slots and solves.
+    Read-only after construction, so the threads of a Trainer share one.
 
     `recorder(theta, omega, with_tau, cap)` → (J, ‖∇J‖, critic error, τ_mix or None), equal to
     `exact.diagnose` / `exact.critic_error` / `exact.mixing_time` (τ only if asked; math.inf when not mixed
@@ -334,7 +510,9 @@ class Recorder:
         self.R = np.ascontiguousarray(mdp.R[reach])
         n_s = mdp.n_states
         self.tabular = self.phi.shape == (n_s, n_s) and _is_identity(self.phi)
-        self.rank = _fill_reducing_rank(self.prob, self.nxt, self.R)
+        self.ptr, self.idx, self.slot = _pattern(self.prob, self.nxt)
+        self.rank = _fill_reducing_rank(self.ptr, self.idx)
+        self.lu = _lu_layout(self.ptr, self.idx, self.rank)
         self.fallbacks = 0
         """How many records `exact.py` computed (the fast path could not)."""
 
@@ -348,55 +526,24 @@ class Recorder:
         return out
 
     def _fast(self, theta, omega, with_tau, cap):
-        import scipy.sparse as sp  # (imported when first used: it doubles the import time of mac_core)
-        import scipy.sparse.linalg as spla
-
-        pi = _softmax(theta[self.reach])
-        indptr, indices, data, r = _chain(pi, self.prob, self.nxt, self.R)
-        k = _closed_class(indptr, indices)
-        if k < 0:
-            return None
-        b_ptr, b_idx, b_val, pos = _reduced(indptr, indices, data, k, self.rank)
-        n = len(pos) - 1
-        Bt = sp.csc_matrix((b_val, b_idx, b_ptr), shape=(n, n))  # the CSR of B' read as the CSC of B'ᵀ
-        try:
-            lu = spla.splu(Bt, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-        except RuntimeError:  # exactly singular: cannot happen with one closed class, but never raise
-            return None
-        ok, d = _stationary_from(lu.solve(_d_rhs(indptr, indices, data, k, pos)), k, pos, indptr, indices, data)
-        if not ok:
-            return None
-        J = float(d @ r)
-        y = lu.solve(_v_rhs(r, J, k, pos), trans="T")
-        ok, g, crit = _finish(
-            y,
-            k,
-            pos,
-            d,
-            J,
-            pi,
-            self.prob,
-            self.nxt,
-            self.R,
-            self.reach,
-            self.mdp.n_states,
-            self.tabular,
-            self.phi,
-            omega,
-        )
-        if not ok:
+        status, J, g, crit, data, d = _record(
+            theta, omega, self.reach, self.prob, self.nxt, self.R, self.tabular, self.phi,
+            self.ptr, self.idx, self.slot, self.rank, *self.lu,
+        )  # fmt: skip
+        if status:
             return None
         tau = None
-        if with_tau and n + 1 > TAU_MAX_STATES:
+        n = len(self.reach)
+        if with_tau and n > TAU_MAX_STATES:
             tau = math.nan
         elif with_tau:
-            if n + 1 <= MIX_FAST_MAX_STATES:
-                t = _mixing(_dense(indptr, indices, data), d, 0.25, cap)
+            if n <= MIX_FAST_MAX_STATES:
+                t = _mixing(_dense(self.ptr, self.idx, data), d, 0.25, cap)
             else:
                 t = exact.mixing_time(self.mdp, exact.softmax(theta), cap=cap)
                 t = -1 if t is None else t
             tau = math.inf if t < 0 else float(t)
-        return J, float(g), float(crit), tau
+        return float(J), float(g), float(crit), tau
 
     def _exact(self, theta, omega, with_tau, cap):
         diag = exact.diagnose(self.mdp, theta)
@@ -417,18 +564,17 @@ def _is_identity(phi: np.ndarray) -> bool:
     return bool(np.all(np.diagonal(phi) == 1.0) and np.count_nonzero(phi) == n)
 
 
-def _fill_reducing_rank(prob, nxt, R) -> np.ndarray:
+def _fill_reducing_rank(ptr, idx) -> np.ndarray:
     """rank[i]: state i's place in a fill-reducing elimination order of I − P_π, computed once per MDP by
-    SuperLU's minimum degree on the pattern of Bᵀ + B under the uniform policy (every action's edges; a
-    policy's own pattern is a subset)."""
-    import scipy.sparse as sp
+    SuperLU's minimum degree on the pattern of Bᵀ + B for the pattern that holds every policy's."""
+    import scipy.sparse as sp  # (imported when first used: it doubles the import time of mac_core)
     import scipy.sparse.linalg as spla
 
-    n, n_a, _ = prob.shape
+    n = ptr.size - 1
     if n <= 2:
         return np.arange(n)
-    indptr, indices, data, _ = _chain(np.full((n, n_a), 1.0 / n_a), prob, nxt, R)
-    M = sp.eye(n, format="csr") - 0.5 * sp.csr_matrix((data, indices, indptr), shape=(n, n))  # nonsingular
+    per_row = np.repeat(1.0 / np.diff(ptr), np.diff(ptr))  # a stochastic matrix on the pattern
+    M = sp.eye(n, format="csr") - 0.5 * sp.csr_matrix((per_row, idx, ptr), shape=(n, n))  # nonsingular
     lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     return lu.perm_c.astype(np.int64)  # perm_c[i] is the column state i moves to
 

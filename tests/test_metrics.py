@@ -17,10 +17,11 @@ def test_record_metrics_equal_exact(name, kind):
     mdp = TabularMDP.from_grid(PRESETS[name])
     phi = features(mdp, kind)
     rng = np.random.default_rng(7)
+    rec = metrics.Recorder(mdp, phi)  # one recorder for every θ: nothing of one record leaks into the next
     for scale in (0.0, 1.0, 3.0):
         theta = scale * rng.normal(size=(mdp.n_states, mdp.n_actions))
         omega = rng.normal(size=phi.shape[1])
-        J, g, crit, tau = metrics.record_metrics(mdp, theta, phi, omega, True, 10_000)
+        J, g, crit, tau = rec(theta, omega, True, 10_000)
         diag = exact.diagnose(mdp, theta)
         pi = exact.softmax(theta)
         assert J == pytest.approx(diag.J, rel=1e-9, abs=1e-14)
@@ -28,6 +29,7 @@ def test_record_metrics_equal_exact(name, kind):
         assert crit == pytest.approx(exact.critic_error(mdp, pi, phi, omega), rel=1e-8, abs=1e-12)
         expected = exact.mixing_time(mdp, pi, cap=10_000)
         assert tau == (math.inf if expected is None else expected)
+    assert rec.fallbacks == 0  # full-support policies: one closed class, all on the fast path
 
 
 def test_sharpened_policy_mixing_time_and_no_tau_unless_asked():
@@ -65,12 +67,13 @@ def _deterministic(mdp, actions, big=800.0):
 
 
 @pytest.mark.parametrize("name", ["paper-6x6", "maze", "four-rooms", "frozenlake-8x8"])
-def test_recorded_metrics_equal_exact_for_deterministic_and_several_class_policies(name):
+@pytest.mark.parametrize("kind", ["tabular", "coords"])
+def test_recorded_metrics_equal_exact_for_deterministic_and_several_class_policies(name, kind):
     mdp = TabularMDP.from_grid(PRESETS[name])
-    phi = features(mdp, "tabular")
+    phi = features(mdp, kind)
     rec = metrics.Recorder(mdp, phi)
     rng = np.random.default_rng(3)
-    omega = rng.normal(size=mdp.n_states)
+    omega = rng.normal(size=phi.shape[1])
     _, optimal = exact.optimal_average_reward(mdp)
     cases = {
         "stay everywhere (every state its own closed class)": _deterministic(mdp, np.zeros(mdp.n_states, int)),
@@ -173,7 +176,8 @@ def test_closed_class_finds_the_only_closed_class_or_reports_several():
     def csr(edges, n):
         rows = [[j for i, j in edges if i == s] for s in range(n)]
         indptr = np.cumsum([0] + [len(r) for r in rows])
-        return np.asarray(indptr, dtype=np.int64), np.asarray([j for r in rows for j in sorted(r)], dtype=np.int64)
+        indices = np.asarray([j for r in rows for j in sorted(r)], dtype=np.int64)
+        return np.asarray(indptr, dtype=np.int64), indices, np.ones(len(indices))
 
     # 0 → 1 ⇄ 2, 3 → 2: one closed class {1, 2}; 0 and 3 are transient
     assert metrics._closed_class(*csr([(0, 1), (1, 2), (2, 1), (3, 2)], 4)) in (1, 2)
@@ -183,3 +187,68 @@ def test_closed_class_finds_the_only_closed_class_or_reports_several():
     assert metrics._closed_class(*csr([(0, 1), (1, 2), (2, 0)], 3)) in (0, 1, 2)
     # {0, 1} closed, {2, 3} closed, 4 feeds both
     assert metrics._closed_class(*csr([(0, 1), (1, 0), (2, 3), (3, 2), (4, 0), (4, 2)], 5)) == -1
+
+
+def test_closed_class_ignores_entries_with_zero_probability():
+    """The pattern holds every action's edges; a policy's chain is only its positive entries."""
+    ptr = np.array([0, 2, 3], dtype=np.int64)
+    idx = np.array([0, 1, 1], dtype=np.int64)
+    # 0 → 0 and 1 → 1 (absorbing each), 0 → 1 in the pattern but with probability 0: two closed classes
+    assert metrics._closed_class(ptr, idx, np.array([1.0, 0.0, 1.0])) == -1
+    assert metrics._closed_class(ptr, idx, np.array([0.5, 0.5, 1.0])) == 1
+
+
+# -- the compiled sparse LU with a fixed pattern (metrics._symbolic, _lu_factor, _lu_solve*) ---------------------------------------------
+def _m_matrix(rng, n, density):
+    """A random nonsingular M-matrix I − 0.9·P (P row-stochastic on a random unsymmetric pattern)."""
+    mask = rng.random((n, n)) < density
+    P = np.where(mask, rng.random((n, n)), 0.0)
+    P[np.arange(n), rng.integers(0, n, n)] += 0.1  # every row has an entry
+    P /= P.sum(axis=1, keepdims=True)
+    return np.eye(n) - 0.9 * P
+
+
+def _lu_no_pivoting(M):
+    A = M.copy()
+    for j in range(len(A)):
+        A[j + 1 :, j] /= A[j, j]
+        A[j + 1 :, j + 1 :] -= np.outer(A[j + 1 :, j], A[j, j + 1 :])
+    return A
+
+
+@pytest.mark.parametrize("n, density", [(1, 1.0), (2, 0.5), (12, 0.15), (40, 0.06), (40, 0.3)])
+def test_sparse_lu_holds_the_fill_and_solves_both_ways(n, density):
+    rng = np.random.default_rng(n)
+    M = _m_matrix(rng, n, density)
+    rows, cols = np.nonzero(M)
+    ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
+    f_ptr, f_idx, diag = metrics._symbolic(ptr, cols.astype(np.int64))
+    in_pattern = np.zeros((n, n), dtype=bool)
+    in_pattern[np.repeat(np.arange(n), np.diff(f_ptr)), f_idx] = True
+    assert all(f_idx[diag[i]] == i for i in range(n))
+    assert np.all(in_pattern[np.abs(_lu_no_pivoting(M)) > 1e-300])  # every fill-in has a slot
+    vals = M[np.repeat(np.arange(n), np.diff(f_ptr)), f_idx].copy()
+    assert metrics._lu_factor(f_ptr, f_idx, diag, vals)
+    b = rng.normal(size=n)
+    np.testing.assert_allclose(metrics._lu_solve(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M, b), rtol=1e-11)
+    np.testing.assert_allclose(
+        metrics._lu_solve_transposed(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M.T, b), rtol=1e-11
+    )
+
+
+def test_sparse_lu_reports_a_zero_pivot():
+    ptr, idx = np.array([0, 2, 4], dtype=np.int64), np.array([0, 1, 0, 1], dtype=np.int64)
+    f_ptr, f_idx, diag = metrics._symbolic(ptr, idx)
+    assert not metrics._lu_factor(f_ptr, f_idx, diag, np.array([1.0, -1.0, -1.0, 1.0]))  # I − [[0, 1], [1, 0]]
+
+
+def test_a_failed_fast_path_falls_back_to_exact(monkeypatch):
+    """Whatever `_record` cannot finish (status 2: a pivot or a check failed) exact.py computes."""
+    mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
+    phi = features(mdp, "tabular")
+    rec = metrics.Recorder(mdp, phi)
+    theta = np.random.default_rng(2).normal(size=(mdp.n_states, mdp.n_actions))
+    omega = np.ones(mdp.n_states)
+    fast = rec(theta, omega, True, 10_000)
+    monkeypatch.setattr(metrics, "_record", lambda *a: (2, 0.0, 0.0, 0.0, None, None))
+    assert rec(theta, omega, True, 10_000) == pytest.approx(fast, rel=1e-9) and rec.fallbacks == 1
