@@ -233,6 +233,12 @@ MIXING = Lesson(
 LAB_BASE = {"lab_policy": "sharpened", "lab_beta": 3.0, "lab_tmax": 256, "lab_seed": 0}
 
 
+def _lab_step(title: str, setup: str, watch: str, check, start: str = "start", n: int = 5000) -> Step:
+    """A step on the MLMC estimator lab: paper-10x10, `LAB_BASE`'s policy, rollouts from `start`, n estimates."""
+    state = {**LAB_BASE, "lab_start": start, "lab_n": n}
+    return Step(title=title, page="mlmc", setup=setup, watch=watch, grid=PAPER_10, state=state, check=check)
+
+
 @cache
 def _lab_run(spec: GridSpec, policy: str, beta: float, start: str, t_top: int, n: int, seed: int):
     """The MLMC lab page's computation for these widget values (see app_pages/mlmc.py)."""
@@ -324,9 +330,8 @@ MLMC = Lesson(
         "log₂T_max samples — Proposition 3.1, seen exactly."
     ),
     steps=(
-        Step(
+        _lab_step(
             title="From the stationary law nothing is biased",
-            page="mlmc",
             setup=(
                 "Opens the **MLMC estimator lab** on paper-10x10 with the policy sharpened toward the goal (β = 3), "
                 "rollouts started from the stationary law d_θ, T_max from 2 to 256, 2,000 estimates a point. "
@@ -337,13 +342,12 @@ MLMC = Lesson(
                 "A rollout started from d_θ is stationary from its first sample, so every average of its terms — "
                 "short, long or MLMC — has the right mean. Bias only comes from starting somewhere else."
             ),
-            grid=PAPER_10,
-            state={**LAB_BASE, "lab_start": "stationary", "lab_n": 2000},
+            start="stationary",
+            n=2000,
             check=_check_stationary,
         ),
-        Step(
+        _lab_step(
             title="From S, short rollouts are biased",
-            page="mlmc",
             setup="Same policy, but every rollout starts at the start cell S; 5,000 estimates a point. Press **Run the comparison**.",
             watch=(
                 "The goal is 18 steps from S. The average of T_max samples loses its bias as T_max grows: 0.0053 at "
@@ -351,13 +355,10 @@ MLMC = Lesson(
                 "T_max 32 on it is within 1.5× of it). The fixed-N average of vanilla AC (N = log₂T_max, so at most "
                 "8 samples) stays biased: at T_max 256 its bias is still more than 10× its noise floor."
             ),
-            grid=PAPER_10,
-            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
             check=_check_from_start,
         ),
-        Step(
+        _lab_step(
             title="What it costs",
-            page="mlmc",
             setup="The same comparison (press **Run the comparison** if the charts are not there).",
             watch=(
                 "The cost chart: the average of T_max samples costs T_max samples (256 at the right), MLMC about "
@@ -365,26 +366,20 @@ MLMC = Lesson(
                 "average's mean for the price of a short rollout: a level j ~ Geom(1/2) gives a rollout of 2ʲ "
                 "samples, long ones rarely."
             ),
-            grid=PAPER_10,
-            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
             check=_check_cost,
         ),
-        Step(
+        _lab_step(
             title="…and its price: variance",
-            page="mlmc",
             setup="The same comparison.",
             watch=(
                 "The variance chart: MLMC's variance grows at every doubling of T_max (about 14× from T_max 2 to "
                 "256), because a rare long rollout is weighted by 2ʲ; the average of T_max samples gets *less* noisy "
                 "(more than 50× less). A larger T_max buys MLMC less bias with more noise."
             ),
-            grid=PAPER_10,
-            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
             check=_check_variance,
         ),
-        Step(
+        _lab_step(
             title="Proposition 3.1, exactly",
-            page="mlmc",
             setup="The same comparison; scroll to *Proposition 3.1, seen exactly*.",
             watch=(
                 "The table computes each estimator's expectation from the powers of P_θ, without sampling. "
@@ -394,8 +389,6 @@ MLMC = Lesson(
                 "of 64 samples expects only a tenth of J (0.00013 against 0.0013), so every estimator sees almost "
                 "nothing — that is why this lesson sharpens the policy first."
             ),
-            grid=PAPER_10,
-            state={**LAB_BASE, "lab_start": "start", "lab_n": 5000},
             check=_check_prop31,
         ),
     ),
@@ -408,6 +401,11 @@ def _train_config(map_: str, t_max: int, lr: float, budget: int, rollout_start: 
         map=map_, method="both", t_max=t_max, lr_actor=lr, lr_critic=lr, lr_reward=lr, budget=budget,
         rollout_start=rollout_start, seeds=(0, 1, 2), record_points=100, **kw,
     )  # fmt: skip
+
+
+def _train_step(title: str, setup: str, watch: str, train: TrainConfig, check) -> Step:
+    """A step on Train & compare: every control set to `train`, on its grid."""
+    return Step(title=title, page="train", setup=setup, watch=watch, grid=train.grid_spec(), train=train, check=check)
 
 
 @cache
@@ -541,9 +539,8 @@ CLAIM = Lesson(
         "the chain where the last one ended (the paper's formulation), restarts at S, or runs in episodes."
     ),
     steps=(
-        Step(
+        _train_step(
             title="The paper's formulation: one continuing chain",
-            page="train",
             setup=(
                 "Opens **Train & compare** on paper-6x6: both methods, T_max 16 (vanilla's N = 4), all step sizes "
                 "0.05, 1M samples per run, 3 seeds, *Rollouts start: where the last ended*. Press **Train** (a few "
@@ -554,13 +551,11 @@ CLAIM = Lesson(
                 "verdict above the chart ends at *no clear difference yet*. Each rollout starts where the last one ended, so vanilla's short rollouts still walk the "
                 "whole grid over time and pass the goal."
             ),
-            grid=PRESETS["paper-6x6"],
             train=CONTINUE_6,
             check=_check_continue_6,
         ),
-        Step(
+        _train_step(
             title="Every rollout from S",
-            page="train",
             setup="The same experiment with *Rollouts start: at S, every time*. Press **Train**.",
             watch=(
                 "Vanilla's J stays flat at the uniform policy's value, 0.047 J*, on every seed: the goal is 10 steps "
@@ -568,13 +563,11 @@ CLAIM = Lesson(
                 "reaches 0.95 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal. "
                 "The verdict: *MAC ahead*."
             ),
-            grid=PRESETS["paper-6x6"],
             train=CONTINUE_6.replace(rollout_start="restart"),
             check=_check_restart_6,
         ),
-        Step(
+        _train_step(
             title="The 10×10 grid, from S",
-            page="train",
             setup=(
                 "Opens Train & compare on paper-10x10: T_max 256 (vanilla's N = 8, auto), step sizes 0.05, 2M "
                 "samples per run, 3 seeds, every rollout from S. Press **Train**."
@@ -583,13 +576,11 @@ CLAIM = Lesson(
                 "MAC reaches 0.7 to 0.9 J* on every seed by 2M samples; vanilla stays at the uniform policy's "
                 "0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there. The verdict: *MAC ahead*."
             ),
-            grid=PAPER_10,
             train=RESTART_10,
             check=_check_restart_10,
         ),
-        Step(
+        _train_step(
             title="Longer vanilla rollouts do not rescue it",
-            page="train",
             setup="The same, with *Vanilla rollout N* = 64. Press **Train**.",
             watch=(
                 "Now vanilla's rollouts can reach the goal and its J moves off the uniform policy's, barely: it ends "
@@ -597,26 +588,22 @@ CLAIM = Lesson(
                 "mean rollout is about 8 samples (about 250,000 updates), yet its rare long ones reach the goal; "
                 "it ends between 0.7 and 0.9 J* again. The verdict: *MAC ahead*."
             ),
-            grid=PAPER_10,
             train=RESTART_10.replace(vanilla_rollout=64),
             check=_check_long_vanilla,
         ),
-        Step(
+        _train_step(
             title="Back to a continuing chain",
-            page="train",
             setup="The 10×10 experiment of step 3 with *Rollouts start: where the last ended*. Press **Train**.",
             watch=(
                 "Both end at 0.75 J* or more on every seed, MAC's seeds spread wider than vanilla's, and the verdict "
                 "ends at *no clear difference yet*. In these runs MAC's advantage appears when every rollout has to start from "
                 "S (a simulator that can only be reset), and not in the paper's own continuing formulation."
             ),
-            grid=PAPER_10,
             train=RESTART_10.replace(rollout_start="continue"),
             check=_check_continue_10,
         ),
-        Step(
+        _train_step(
             title="Episodes, as the authors' code ran them",
-            page="train",
             setup=(
                 "The 6×6 experiment of step 1 (rollouts continue) with *Episode length* 200: an episode ends at the "
                 "goal or after 200 samples, a rollout is cut where its episode ends, and a timed-out episode "
@@ -627,7 +614,6 @@ CLAIM = Lesson(
                 "0.95 J* or more on every seed and MAC between 0.78 and 0.86; the verdict reads *vanilla ahead*. "
                 "Which method wins depends on how the samples are gathered, not only on the estimator."
             ),
-            grid=PRESETS["paper-6x6"],
             train=CONTINUE_6.replace(episode_length=200),
             check=_check_episodes_6,
         ),

@@ -78,7 +78,10 @@ class Limits:
             if text is None or not text.strip():
                 continue
             lo, hi = BOUNDS[f.name]
-            value = _whole_number(text)
+            try:
+                value = whole_number(text)
+            except ValueError:
+                value = None
             if value is None or value < lo:
                 log.warning("%s=%r is not a whole number >= %s; using the default", var, text, lo)
                 continue
@@ -149,8 +152,9 @@ BOUNDS = {
 """(smallest, largest) value of each cap."""
 
 
-def _whole_number(text: str) -> int | None:
-    """'50000000', '50_000_000', '50,000,000' or '5e7' -> 50000000; None if not a whole number."""
+def whole_number(text: str) -> int:
+    """'50000000', '50_000_000', '50,000,000' or '5e7' -> 50000000; anything else: ValueError saying what a
+    whole number is (the host's MACLAB_* variables and a link's query parameters are read by this)."""
     t = text.strip().replace("_", "").replace(",", "")
     try:
         return int(t)
@@ -159,5 +163,7 @@ def _whole_number(text: str) -> int | None:
     try:
         x = float(t)
     except ValueError:
-        return None
-    return int(x) if math.isfinite(x) and x == int(x) else None
+        raise ValueError(f"{text!r} is not a whole number") from None
+    if not math.isfinite(x) or x != int(x):
+        raise ValueError(f"{text!r} is not a whole number")
+    return int(x)

@@ -71,6 +71,18 @@ def _sort_range(a, lo, hi):
 
 
 @njit(cache=True, nogil=True)
+def _append_unmarked(src, lo, hi, dst, top, mark, stamp):
+    """Append the entries of src[lo:hi] not yet marked `stamp` to dst from `top` (marking them); the new top."""
+    for e in range(lo, hi):
+        i = src[e]
+        if mark[i] != stamp:
+            mark[i] = stamp
+            dst[top] = i
+            top += 1
+    return top
+
+
+@njit(cache=True, nogil=True)
 def _symbolic(ptr, idx):
     """The filled pattern (ptr, idx, diag) of the LU, without pivoting, of a matrix whose nonzeros are in
     the CSR pattern (ptr, idx) (an entry may be listed twice; the diagonal is added)."""
@@ -106,20 +118,10 @@ def _symbolic(ptr, idx):
             grown[:top] = l_idx[:top]
             l_idx = grown
         mark[j] = j
-        for e in range(a_ptr[j], a_ptr[j + 1]):
-            i = a_idx[e]
-            if mark[i] != j:
-                mark[i] = j
-                l_idx[top] = i
-                top += 1
+        top = _append_unmarked(a_idx, a_ptr[j], a_ptr[j + 1], l_idx, top, mark, j)
         c = first_child[j]
         while c >= 0:
-            for e in range(l_ptr[c], l_ptr[c + 1]):
-                i = l_idx[e]
-                if mark[i] != j:
-                    mark[i] = j
-                    l_idx[top] = i
-                    top += 1
+            top = _append_unmarked(l_idx, l_ptr[c], l_ptr[c + 1], l_idx, top, mark, j)
             c = next_sibling[c]
         _sort_range(l_idx, l_ptr[j], top)
         l_ptr[j + 1] = top
@@ -648,17 +650,7 @@ def _dense_metrics(P, R, reach, theta, phi, omega):
     the sparse one, kept for `bench` (old against new, same run) and for the agreement tests."""
     n_s, n_a = theta.shape
     n = reach.size
-    pi = np.empty((n_s, n_a))
-    for s in range(n_s):
-        m = theta[s, 0]
-        for a in range(1, n_a):
-            m = max(m, theta[s, a])
-        tot = 0.0
-        for a in range(n_a):
-            pi[s, a] = math.exp(theta[s, a] - m)
-            tot += pi[s, a]
-        for a in range(n_a):
-            pi[s, a] /= tot
+    pi = _softmax_rows(theta, np.arange(n_s))
     Pr = np.zeros((n, n))
     r = np.zeros(n)
     for i in range(n):

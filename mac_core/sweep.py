@@ -93,6 +93,12 @@ STUDY_GRIDS = {
 1-wide corridors of sticky cells (a move succeeds with probability 1 - stick)."""
 
 
+def config_map(name_or_text: str) -> str | GridSpec:
+    """What a TrainConfig's `map` is for a grid of a sweep: a preset by its name, any other grid (a study
+    grid, a map file, map text) as its GridSpec."""
+    return name_or_text if name_or_text in PRESETS else grid(name_or_text)
+
+
 def grid(name_or_text: str) -> GridSpec:
     """A preset, a study grid, a path to a map file, or map text."""
     if name_or_text in PRESETS:
@@ -144,7 +150,7 @@ def expand(options: dict[str, Iterable], seeds: Iterable[int], protocol: str = "
                 raise ConfigError(f"formulation: must be one of {', '.join(FORMULATIONS)}, got {f!r}")
             choice.update(FORMULATIONS[f])
         for method in methods:
-            base = TrainConfig(map=map_name if map_name in PRESETS else grid(map_name), method=method)
+            base = TrainConfig(map=config_map(map_name), method=method)
             if protocol != "custom":
                 base = protocol_config(base, protocol)
             cfg = _normalise(base.replace(**choice, record_points=RECORD_POINTS, tau_points=0))
@@ -301,14 +307,19 @@ def _group_key(row: dict, with_budget: bool = True) -> tuple:
     return tuple((k, str(row[k])) for k in COLUMNS if k not in skip)
 
 
-def best_step_sizes(rows: list[dict], with_budget: bool = True) -> dict[tuple, float]:
-    """{group: the lr_actor whose tuning runs have the highest mean area under J/J*} (a diverged or collapsed
-    run counts with its area so far)."""
+def step_size_scores(rows: list[dict], with_budget: bool = True) -> dict[tuple, dict[float, float]]:
+    """{group: {lr_actor: the mean area under J/J* of its tuning runs}} (a diverged or collapsed run counts
+    with its area so far)."""
     by: dict[tuple, dict[float, list[float]]] = {}
     for row in rows:
         auc = float(row["auc_j_ratio"]) if row["auc_j_ratio"] not in ("", "nan") else 0.0
         by.setdefault(_group_key(row, with_budget), {}).setdefault(float(row["lr_actor"]), []).append(auc)
-    return {g: max(lrs, key=lambda lr: (sum(lrs[lr]) / len(lrs[lr]), -lr)) for g, lrs in by.items()}
+    return {g: {lr: sum(aucs) / len(aucs) for lr, aucs in lrs.items()} for g, lrs in by.items()}
+
+
+def best_step_sizes(rows: list[dict], with_budget: bool = True) -> dict[tuple, float]:
+    """{group: the lr_actor with the highest `step_size_scores` (the smaller one on a tie)}."""
+    return {g: max(s, key=lambda lr: (s[lr], -lr)) for g, s in step_size_scores(rows, with_budget).items()}
 
 
 def run_fair(
@@ -368,3 +379,23 @@ def _describe(run: dict) -> dict:
         "schedule": cfg.schedule,
         "budget": cfg.budget,
     }
+
+
+def row_config(row: dict) -> TrainConfig:
+    """The TrainConfig (one method, one seed) of a sweep.csv row: `_describe` read backwards."""
+    settings = {"t_max": int(row["t_max"]), "mlmc_variant": row["mlmc_variant"]} if row["method"] == "mac" else {}
+    return TrainConfig(
+        map=config_map(row["map"]),
+        method=row["method"],
+        rollout_start=row["rollout_start"],
+        episode_length=int(row["episode_length"]),
+        vanilla_rollout=0 if settings else int(row["vanilla_rollout"]),
+        optimizer=row["optimizer"],
+        schedule=row["schedule"],
+        lr_actor=float(row["lr_actor"]),
+        lr_critic=float(row["lr_critic"]),
+        lr_reward=float(row["lr_reward"]),
+        budget=int(row["budget"]),
+        seeds=(int(row["seed"]),),
+        **settings,
+    )

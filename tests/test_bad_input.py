@@ -374,6 +374,13 @@ def test_keys_other_pages_read_are_not_reported():
     assert config_from_query({"projector": "1", "t_max": "8"})[2] == []
 
 
+def test_a_link_reads_whole_numbers_as_the_host_variables_do():
+    from ui.training import config_from_query
+
+    cfg, _, problems = config_from_query({"budget": "2,000,000", "t_max": "3.2e1", "record_points": "1_000"})
+    assert problems == [] and (cfg.budget, cfg.t_max, cfg.record_points) == (2_000_000, 32, 1_000)
+
+
 def test_grid_parameters_in_a_link_without_a_map_apply_to_the_grid_in_use(app_path):
     at = AppTest.from_file(app_path, default_timeout=60).run()
     at.switch_page(BUILDER).run()

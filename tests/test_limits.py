@@ -107,3 +107,12 @@ def test_a_session_over_the_servers_training_cap_is_told_to_wait(app_path, monke
     _press(b, "train_start")  # a place is free now
     assert b.session_state["worker"].running and not any("MACLAB_MAX_TRAININGS" in w.value for w in b.warning)
     b.session_state["worker"].stop()
+
+
+def test_one_whole_number_reader_for_host_variables_and_links():
+    from mac_core.limits import whole_number
+
+    assert [whole_number(t) for t in ("16", " 1_000_000 ", "50,000,000", "5e7")] == [16, 10**6, 5 * 10**7, 5 * 10**7]
+    for bad in ("abc", "1500.5", "inf", "nan", "", "1e400"):
+        with pytest.raises(ValueError, match="is not a whole number"):
+            whole_number(bad)

@@ -17,6 +17,8 @@ def _row(**kw):
         lr_actor="0.01", auc_j_ratio="0.5", samples_to_50="", samples_to_90="", collapsed_at="",
     )  # fmt: skip
     row.update({k: str(v) for k, v in kw.items()})
+    row["lr_critic"] = row["lr_reward"] = row["lr_actor"]
+    row["seed"] = row["seed"] or "0"
     if row["method"] == "mac":
         row.setdefault("t_max", "8")
         row["t_max"] = row["t_max"] or "8"

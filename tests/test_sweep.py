@@ -47,6 +47,24 @@ def test_protocols_set_their_fields_and_options_override():
     assert (run["config"]["episode_length"], run["config"]["rollout_start"]) == (0, "restart")
 
 
+def test_a_rows_config_reads_back_the_rows_settings():
+    """`row_config` is `_describe` read backwards: every setting column of a row survives the round trip
+    (the per-method optimiser of adagrad-mac, vanilla's default N, MAC's level rule, a study grid)."""
+    runs = sweep.expand(
+        {"map": ["paper-6x6", "sticky-corridor-20"], "method": ["both"], "vanilla_rollout": [0, 4], "t_max": [8]},
+        [2],
+        protocol="authors-code",
+    )
+    runs += sweep.expand({**TINY, "method": ["both"], "formulation": ["restart"], "lr": [0.3]}, [1], "paper")
+    assert {r["config"]["optimizer"] for r in runs} == {"adagrad-mac", "sgd"}
+    for run in runs:
+        c = run["config"]
+        row = {**sweep._describe(run), "seed": c["seeds"][0]}
+        row.update({k: c[k] for k in ("lr_actor", "lr_critic", "lr_reward")})
+        back = {"config": sweep.row_config(row).to_dict(), "map_name": row["map"], "protocol": row["protocol"]}
+        assert sweep._describe(back) == sweep._describe(run), row
+
+
 def test_rows_resume_and_match_a_direct_run(tmp_path, monkeypatch):
     runs = sweep.expand({**TINY, "method": ["mac", "vanilla"], "formulation": ["continue", "restart"]}, [5])
     rows = sweep.run_sweep(runs, str(tmp_path), workers=1, progress=False)
@@ -149,3 +167,14 @@ def test_a_too_large_step_size_is_flagged_collapsed():
     (marks,) = [tr for tr in figures.learning_figure(t, res.j_star).data if tr.name == "MAC: collapsed"]
     assert sorted(marks.x) == sorted(res.collapsed.values())
     assert res.csv_text().splitlines()[0].endswith(",collapsed")
+
+
+def test_a_smaller_step_size_avoids_the_collapse():
+    """The Train page's collapse warning says "a smaller step size usually avoids it": the collapsing case
+    above (MAC at 0.5 on 6×6, seeds 0 and 1) at a tenth of the step size does not collapse and learns."""
+    cfg = TrainConfig(map="paper-6x6", t_max=8, lr_actor=0.05, lr_critic=0.05, lr_reward=0.05, budget=100_000,
+                      seeds=(0, 1), record_points=50, tau_points=0)  # fmt: skip
+    res = train(cfg)
+    assert res.collapsed == {}
+    final = res.final("mac") / res.j_star
+    assert len(final) == 2 and final.min() > 0.4  # 0.51 and 0.50: learning, not locked near 0

@@ -13,7 +13,7 @@ import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
 from mac_core.config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
-from mac_core.limits import ENV, Limits
+from mac_core.limits import ENV, Limits, whole_number
 from mac_core.trainer import Trainer, TrainingSlots, Worker
 
 from .projector import PARAM as PROJECTOR_PARAM
@@ -80,22 +80,6 @@ def config_to_query(cfg: TrainConfig, spec: GridSpec) -> dict[str, str]:
     return q
 
 
-def _whole(text: str) -> int:
-    """'16', '1_000_000', '1e6' -> int; anything else: ValueError saying what a whole number is."""
-    t = text.strip().replace("_", "")
-    try:
-        return int(t)
-    except ValueError:
-        pass
-    try:
-        x = float(t)
-    except ValueError:
-        raise ValueError(f"{text!r} is not a whole number") from None
-    if not math.isfinite(x) or x != int(x):
-        raise ValueError(f"{text!r} is not a whole number")
-    return int(x)
-
-
 def _number(text: str) -> float:
     try:
         x = float(text)
@@ -109,7 +93,7 @@ def _number(text: str) -> float:
 def _parse(name: str, text: str):
     kind = type(getattr(DEFAULTS, name))
     if kind is int:
-        return _whole(text)
+        return whole_number(text)
     if kind is float:
         return _number(text)
     return text
@@ -161,7 +145,7 @@ def config_from_query(
         if name not in query:
             continue
         try:
-            value = _whole(query[name]) if name == "seeds" else _parse(name, query[name])
+            value = whole_number(query[name]) if name == "seeds" else _parse(name, query[name])
             change = {name: tuple(range(max(value, 0))) if name == "seeds" else value}
             limits.check_config(base.replace(**change))
             changes.update(change)
