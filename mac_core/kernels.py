@@ -95,12 +95,14 @@ def _refresh_row(theta, pi, cum, s):
             m = theta[s, b]
     total = 0.0
     for b in range(n_a):
-        e = math.exp(theta[s, b] - m)
+        d = theta[s, b] - m
+        e = math.exp(d) if d != 0.0 else 1.0  # exp(0) = 1 exactly: the largest logit needs no exp
         pi[s, b] = e
         total += e
+    inv = 1.0 / total
     c = 0.0
     for b in range(n_a):
-        p = pi[s, b] / total
+        p = pi[s, b] * inv
         pi[s, b] = p
         c += p
         cum[s, b] = c
@@ -132,36 +134,6 @@ def _level(rng, level_cdf, jm):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _rollout(rng, cum, det, n_out, cum_out, out_next, out_reward, out_done, s, N, ep, ep_len, ps, pa, pr):
-    """Lines 4-7: up to N steps from s into ps, pa, pr; returns (n, episode samples). With episodes the
-    rollout is cut where its episode ends (the goal, a trap, or the time-out)."""
-    n_a = cum.shape[1]
-    for i in range(N):
-        ua = _uniform(rng)
-        uo = _uniform(rng)
-        a = 0
-        for b in range(n_a - 1):
-            a += ua >= cum[s, b]
-        o = 0
-        if not det[s, a]:
-            for q in range(n_out[s, a] - 1):
-                o += uo >= cum_out[s, a, q]
-        ps[i] = s
-        pa[i] = a
-        pr[i] = out_reward[s, a, o]
-        s2 = out_next[s, a, o]
-        if ep_len > 0:
-            ep += 1
-            end = out_done[s, a, o]
-            if end or ep >= ep_len:
-                ps[i + 1] = s2
-                return i + 1, 0 if end else ep
-        s = s2
-    ps[N] = s
-    return N, ep
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _weight(i, N, is_mac, cut):
     """w_i of Σ_i w_i l_i: MLMC (`estimators.mlmc_weights`, `cut_mlmc_weights` for a cut rollout) or 1/N."""
     if not is_mac:
@@ -188,35 +160,82 @@ def _value(phi, omega, s, tabular):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _terms(N, cut, is_mac, tabular, eta, omega, phi, pi, ps, pa, pr, g, h, touched, mark):
-    """Line 8: f = Σ w_i (r_i - η); g += Σ w_i δ_i φ(s_i); h[s_i] += w_i δ_i (e_{a_i} - π(·|s_i)).
-    Returns (f, the number of distinct rows s_i, listed ascending in `touched`)."""
-    n_a = pi.shape[1]
-    n_t = 0
-    f = 0.0
+def _add_sample(w, si, ai, ri, s2, frozen, terms, n_t):
+    """Line 8 for one sample with weight w: g += w δ φ(s_i), h[s_i] += w δ (e_{a_i} - π(·|s_i)), s_i joins
+    the touched rows (kept ascending if `ordered`: the order of `learners.squared_norm`, which the "theory"
+    schedule's Σ‖h‖² needs). Returns (w (r_i - η), n_t).
+    A sample with w = 0 is never passed here: it would add exactly nothing (δ is finite)."""
+    eta, omega, phi, pi, tabular, ordered = frozen
+    g, h, touched, mark = terms
+    delta = ri - eta + _value(phi, omega, s2, tabular) - _value(phi, omega, si, tabular)
+    cw = w * delta
+    if tabular:
+        g[si] += cw
+    else:
+        for j in range(g.shape[0]):
+            g[j] += cw * phi[si, j]
+    for b in range(h.shape[1]):
+        h[si, b] += cw * ((1.0 if b == ai else 0.0) - pi[si, b])
+    if not mark[si]:
+        mark[si] = True
+        q = n_t  # insertion into the ascending list of touched rows
+        while ordered and q > 0 and touched[q - 1] > si:
+            touched[q] = touched[q - 1]
+            q -= 1
+        touched[q] = si
+        n_t += 1
+    return w * (ri - eta), n_t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, terms):
+    """Lines 4-7: up to N steps from s into path = (ps, pa, pr); returns (n, episode samples, f, touched rows).
+    With episodes the rollout is cut where its episode ends (the goal, a trap, or the time-out). `fused`
+    (no episodes, so the weights are known before the rollout): line 8's terms are added as the samples
+    come, while the next step's lookups are under way; otherwise `_terms` adds them afterwards."""
+    out_next, out_reward, out_done, cum_out, n_out, det = model[:6]
+    ps, pa, pr = path
+    n_a = cum.shape[1]
+    f, n_t = 0.0, 0
+    for i in range(N):
+        ua = _uniform(rng)
+        uo = _uniform(rng)
+        a = 0
+        for b in range(n_a - 1):
+            a += ua >= cum[s, b]
+        o = 0
+        if not det[s, a]:
+            for q in range(n_out[s, a] - 1):
+                o += uo >= cum_out[s, a, q]
+        r = out_reward[s, a, o]
+        s2 = out_next[s, a, o]
+        ps[i], pa[i], pr[i] = s, a, r
+        if fused:
+            w = _weight(i, N, is_mac, False)
+            if w != 0.0:
+                df, n_t = _add_sample(w, s, a, r, s2, frozen, terms, n_t)
+                f += df
+        if ep_len > 0:
+            ep += 1
+            end = out_done[s, a, o]
+            if end or ep >= ep_len:
+                ps[i + 1] = s2
+                return i + 1, 0 if end else ep, f, n_t
+        s = s2
+    ps[N] = s
+    return N, ep, f, n_t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _terms(N, cut, is_mac, frozen, path, terms):
+    """Line 8 after the rollout (with episodes, whose cut changes the weights): (f, touched rows)."""
+    ps, pa, pr = path
+    f, n_t = 0.0, 0
     for i in range(N):
         w = _weight(i, N, is_mac, cut)
-        si = ps[i]
-        delta = pr[i] - eta + _value(phi, omega, ps[i + 1], tabular) - _value(phi, omega, si, tabular)
-        f += w * (pr[i] - eta)
-        cw = w * delta
-        if tabular:
-            g[si] += cw
-        else:
-            for j in range(g.shape[0]):
-                g[j] += cw * phi[si, j]
-        ai = pa[i]
-        for b in range(n_a):
-            gl = (1.0 if b == ai else 0.0) - pi[si, b]
-            h[si, b] += cw * gl
-        if not mark[si]:
-            mark[si] = True
-            q = n_t  # insertion into the ascending list of touched rows
-            while q > 0 and touched[q - 1] > si:
-                touched[q] = touched[q - 1]
-                q -= 1
-            touched[q] = si
-            n_t += 1
+        if w != 0.0:
+            df, n_t = _add_sample(w, ps[i], pa[i], pr[i], ps[i + 1], frozen, terms, n_t)
+            f += df
     return f, n_t
 
 
@@ -229,149 +248,86 @@ def _step(x, acc, grad, lr, eps, adagrad):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _candidates(
-    n_t, touched, crit_idx, n_c, theta, actor_acc, h, alpha, omega, critic_acc, g, beta, eps, adagrad, th_new, om_new
-):
-    """Line 9 (before the projection): θ' on the touched rows into th_new, ω' on the critic coordinates
-    crit_idx[:n_c] into om_new; returns whether all are finite."""
-    n_a = theta.shape[1]
-    finite = True
-    for q in range(n_t):
-        si = touched[q]
-        for b in range(n_a):
-            v = _step(theta[si, b], actor_acc[si, b], h[si, b], alpha, eps, adagrad)
-            th_new[q, b] = v
+def _update(x, acc, grad, idx, lr, eps, adagrad, saved):
+    """Line 9 on the coordinates idx[:n] of x (θ flattened to rows, or ω), in place: x ← step(x, grad), the
+    AdaGrad sums take grad², grad is reset, the old values are kept in `saved` (to undo a rejected step).
+    One code for the actor (rows of A coordinates) and the critic (A = 1). Returns (all finite, max |x'|,
+    Σ (x'² - x²))."""
+    n, width = idx.shape[0], x.shape[1]
+    finite, big, dsq = True, 0.0, 0.0
+    for q in range(n):
+        i = idx[q]
+        for b in range(width):
+            old, a, gr = x[i, b], acc[i, b], grad[i, b]
+            v = _step(old, a, gr, lr, eps, adagrad)
+            saved[0, q, b], saved[1, q, b] = old, a
+            x[i, b] = v
+            if adagrad:
+                acc[i, b] = a + gr * gr
+            grad[i, b] = 0.0
             finite = finite and math.isfinite(v)
-    for q in range(n_c):
-        j = crit_idx[q]
-        v = _step(omega[j], critic_acc[j], g[j], beta, eps, adagrad)
-        om_new[q] = v
-        finite = finite and math.isfinite(v)
-    return finite
+            big = max(big, abs(v))
+            dsq += v * v - old * old
+    return finite, big, dsq
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _squared_norm_with(omega, crit_idx, n_c, om_new):
-    """‖ω'‖² exactly (left to right over all coordinates), ω' = ω with om_new at crit_idx[:n_c]."""
-    k = omega.shape[0]
-    if n_c == k:  # every coordinate changes (dense features)
-        sq = 0.0
-        for j in range(k):
-            sq += om_new[j] * om_new[j]
-        return sq
-    old = np.empty(n_c)
-    for q in range(n_c):
-        old[q] = omega[crit_idx[q]]
-        omega[crit_idx[q]] = om_new[q]
+def _undo(x, acc, idx, saved):
+    """Undo `_update` on the coordinates idx[:n] (x and the AdaGrad sums take their saved values)."""
+    for q in range(idx.shape[0]):
+        for b in range(x.shape[1]):
+            x[idx[q], b], acc[idx[q], b] = saved[0, q, b], saved[1, q, b]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _squared_norm(omega):
+    """‖ω‖², left to right (as `learners.squared_norm`)."""
     sq = 0.0
-    for j in range(k):
+    for j in range(omega.shape[0]):
         sq += omega[j] * omega[j]
-    for q in range(n_c):
-        omega[crit_idx[q]] = old[q]
     return sq
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _verdict(eta_new, n_t, th_new, omega, crit_idx, n_c, om_new, sq, radius, force_exact):
-    """The projection Π onto ‖ω‖ <= R and the explosion check on the final values: (exploded, project,
-    exact, scale, ‖ω'‖²). ‖ω'‖² is updated from `sq` and recomputed exactly near R (or if forced)."""
-    k = omega.shape[0]
-    sq_new = sq
-    if n_c == k:
-        exact = True
-    else:
-        for q in range(n_c):
-            j = crit_idx[q]
-            sq_new += om_new[q] * om_new[q] - omega[j] * omega[j]
-        exact = sq_new > _NEAR * radius * radius or force_exact
+def _projection(omega, sq, radius, exact):
+    """Π onto ‖ω‖ <= R: (project?, scale, ‖ω‖² computed exactly?, ‖ω‖²). `sq` is kept incrementally; near R
+    (or if `exact`) it is recomputed, so the decision and the factor are the reference's."""
+    exact = exact or sq > _NEAR * radius * radius
     if exact:
-        sq_new = _squared_norm_with(omega, crit_idx, n_c, om_new)
-    norm = math.sqrt(sq_new)
+        sq = _squared_norm(omega)
+    norm = math.sqrt(sq)
     project = exact and norm > radius
-    scale = radius / norm if project else 1.0
-    big = abs(eta_new) > EXPLODE
-    for q in range(n_t):
-        for b in range(th_new.shape[1]):
-            big = big or abs(th_new[q, b]) > EXPLODE
-    if project and n_c < k:  # the untouched coordinates are scaled too
-        for j in range(k):
-            v = omega[j] * scale
-            big = big or not math.isfinite(v) or abs(v) > EXPLODE
-    for q in range(n_c):
-        v = om_new[q] * scale if project else om_new[q]
-        big = big or (project and not math.isfinite(v)) or abs(v) > EXPLODE
-    return big, project, exact, scale, sq_new
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _commit(
-    n_t,
-    touched,
-    crit_idx,
-    n_c,
-    theta,
-    actor_acc,
-    h,
-    th_new,
-    pi,
-    cum,
-    mark,
-    omega,
-    critic_acc,
-    g,
-    om_new,
-    adagrad,
-    project,
-    scale,
-):
-    """Line 9: θ, ω (projected) and the AdaGrad sums take their new values; h, g and marks are reset and the
-    cached policy rows of the touched states recomputed."""
-    n_a = theta.shape[1]
-    for q in range(n_t):
-        si = touched[q]
-        for b in range(n_a):
-            if adagrad:
-                actor_acc[si, b] = actor_acc[si, b] + h[si, b] * h[si, b]
-            theta[si, b] = th_new[q, b]
-            h[si, b] = 0.0
-        _refresh_row(theta, pi, cum, si)
-        mark[si] = False
-    for q in range(n_c):
-        j = crit_idx[q]
-        if adagrad:
-            critic_acc[j] = critic_acc[j] + g[j] * g[j]
-        omega[j] = om_new[q]
-        g[j] = 0.0
-    if project:
-        for j in range(omega.shape[0]):
-            omega[j] = omega[j] * scale
+    return project, (radius / norm if project else 1.0), exact, sq
 
 
 @njit(cache=True, nogil=True)
 def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters):
     """Iterations of Algorithm 1 until the budget or a divergence; the state is updated in place."""
-    out_next, out_reward, out_done, cum_out, n_out, det, init_states, init_cum, phi = model
-    theta, omega, actor_acc, critic_acc, visits, rollout_counts, last_path, rng = state
-    pi, cum, ps, pa, pr, touched, mark, h, g, th_new, om_new, all_k = work
-    # borrowed views (no reference counts) for the loop: the caller holds every array for the call
-    out_next, out_reward, out_done, cum_out = (
-        _borrow(out_next),
-        _borrow(out_reward),
-        _borrow(out_done),
-        _borrow(cum_out),
+    init_states, init_cum, phi = _borrow(model[6]), _borrow(model[7]), _borrow(model[8])
+    model = (
+        _borrow(model[0]),
+        _borrow(model[1]),
+        _borrow(model[2]),
+        _borrow(model[3]),
+        _borrow(model[4]),
+        _borrow(model[5]),
+        init_states,
+        init_cum,
+        phi,
     )
-    n_out, det, init_states, init_cum, phi = (
-        _borrow(n_out),
-        _borrow(det),
-        _borrow(init_states),
-        _borrow(init_cum),
-        _borrow(phi),
+    theta, omega, actor_acc, critic_acc = _borrow(state[0]), _borrow(state[1]), _borrow(state[2]), _borrow(state[3])
+    visits, rollout_counts, last_path, rng = _borrow(state[4]), _borrow(state[5]), _borrow(state[6]), _borrow(state[7])
+    pi, cum, ps, pa, pr = _borrow(work[0]), _borrow(work[1]), _borrow(work[2]), _borrow(work[3]), _borrow(work[4])
+    touched, mark, h, g = _borrow(work[5]), _borrow(work[6]), _borrow(work[7]), _borrow(work[8])
+    saved_actor, saved_critic, all_k, level_cdf = (
+        _borrow(work[9]),
+        _borrow(work[10]),
+        _borrow(work[11]),
+        _borrow(level_cdf),
     )
-    theta, omega, actor_acc, critic_acc = _borrow(theta), _borrow(omega), _borrow(actor_acc), _borrow(critic_acc)
-    visits, rollout_counts, last_path, rng = _borrow(visits), _borrow(rollout_counts), _borrow(last_path), _borrow(rng)
-    pi, cum, ps, pa, pr = _borrow(pi), _borrow(cum), _borrow(ps), _borrow(pa), _borrow(pr)
-    touched, mark, h, g, th_new = _borrow(touched), _borrow(mark), _borrow(h), _borrow(g), _borrow(th_new)
-    om_new, all_k, level_cdf = _borrow(om_new), _borrow(all_k), _borrow(level_cdf)
+    path, terms = (ps, pa, pr), (g, h, touched, mark)
+    # the critic as k rows of one coordinate, so that `_update` serves both
+    omega2, critic_acc2, g2 = omega.reshape(-1, 1), critic_acc.reshape(-1, 1), g.reshape(-1, 1)
     is_mac, jm, vanilla_n = ints[_MAC] != 0, ints[_JM], ints[_VANILLA_N]
     theory, adagrad, tabular = ints[_THEORY] != 0, ints[_ADAGRAD] != 0, ints[_TABULAR] != 0
     draw_start, restart, ep_len = ints[_DRAW_START] != 0, ints[_RESTART] != 0, ints[_EP_LEN]
@@ -380,12 +336,11 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     eta, h_sq_sum, reward_sum = fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM]
     cur, t, samples, ep = ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP]
     path_len = ks[_PATH_LEN]
+    fused = ep_len == 0
 
     for s in range(theta.shape[0]):  # θ may have been changed between calls: refresh the cache
         _refresh_row(theta, pi, cum, s)
-    sq = 0.0
-    for j in range(omega.shape[0]):
-        sq += omega[j] * omega[j]
+    sq = _squared_norm(omega)
     since_renorm = 0
     status = 0
     done = 0
@@ -393,84 +348,65 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     while samples < max_samples and done < max_iters:
         done += 1
         r0, r1, r2, r3 = rng[0], rng[1], rng[2], rng[3]  # where this iteration's uniforms begin
+        # lines 3-8: the rollout and its terms f, g, h
         s, ep_new = _start(rng, init_states, init_cum, cur, ep, draw_start, restart, ep_len)
         N = _level(rng, level_cdf, jm) if is_mac else vanilla_n
-        n, ep_new = _rollout(
-            rng, cum, det, n_out, cum_out, out_next, out_reward, out_done, s, N, ep_new, ep_len, ps, pa, pr
-        )
-        cut = n < N
+        frozen = (eta, omega, phi, pi, tabular, theory)  # what line 8 reads (touched rows ascending for "theory")
+        n, ep_new, f, n_t = _rollout(rng, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
+        if not fused:
+            f, n_t = _terms(n, n < N, is_mac, frozen, path, terms)
         N = n
-        f, n_t = _terms(N, cut, is_mac, tabular, eta, omega, phi, pi, ps, pa, pr, g, h, touched, mark)
+        rows = touched[:n_t]
+        crit = rows if tabular else all_k  # the critic coordinates that change
+        every = crit.shape[0] == omega.shape[0]  # all of them (then ‖ω'‖² is always computed exactly)
 
-        # step sizes
-        hs = 0.0
-        for q in range(n_t):
-            si = touched[q]
-            for b in range(theta.shape[1]):
-                hs += h[si, b] * h[si, b]
-        new_h_sq = h_sq_sum + hs
+        # step sizes (the "theory" actor step is normalised by Σ_k<=t ‖h_k‖², kept only there)
+        new_h_sq = h_sq_sum
         if theory:
+            hs = 0.0
+            for si in rows:
+                for b in range(theta.shape[1]):
+                    hs += h[si, b] * h[si, b]
+            new_h_sq = h_sq_sum + hs
             gamma = lr_reward * (1.0 + t) ** (-nu)
             beta = lr_critic * (1.0 + t) ** (-nu)
             alpha = lr_actor * (1.0 + t) ** (-sigma) / math.sqrt(new_h_sq) if new_h_sq > 0.0 else 0.0
         else:
             gamma, beta, alpha = lr_reward, lr_critic, lr_actor
 
-        # line 9: candidates, then the projection and the checks; a rejected iteration changes nothing
+        # line 9 in place: η, θ (the touched rows), ω (its changing coordinates), then the projection;
+        # a rejected iteration (non-finite, or above EXPLODE) is undone and stops the run
         eta_new = eta + gamma * f
-        crit_idx, n_c = (touched, n_t) if tabular else (all_k, all_k.shape[0])
-        finite = _candidates(
-            n_t,
-            touched,
-            crit_idx,
-            n_c,
-            theta,
-            actor_acc,
-            h,
-            alpha,
-            omega,
-            critic_acc,
-            g,
-            beta,
-            eps,
-            adagrad,
-            th_new,
-            om_new,
-        )
-        if not (finite and math.isfinite(eta_new)):
-            status = 1
-            break
-        big, project, exact, scale, sq_new = _verdict(
-            eta_new, n_t, th_new, omega, crit_idx, n_c, om_new, sq, radius, since_renorm >= _RENORM_EVERY
-        )
-        if big:
-            status = 2
-            break
-        _commit(
-            n_t,
-            touched,
-            crit_idx,
-            n_c,
-            theta,
-            actor_acc,
-            h,
-            th_new,
-            pi,
-            cum,
-            mark,
-            omega,
-            critic_acc,
-            g,
-            om_new,
-            adagrad,
-            project,
-            scale,
-        )
-        eta = eta_new
-        if project or (exact and n_c < omega.shape[0]):
-            sq = 0.0
+        fin_a, big_a, _ = _update(theta, actor_acc, h, rows, alpha, eps, adagrad, saved_actor)
+        fin_c, big_c, dsq = _update(omega2, critic_acc2, g2, crit, beta, eps, adagrad, saved_critic)
+        for si in rows:
+            mark[si] = False
+            _refresh_row(theta, pi, cum, si)
+        finite = fin_a and fin_c and math.isfinite(eta_new)
+        project, scale, exact, sq_new = False, 1.0, False, sq + dsq
+        big = False
+        if finite:
+            project, scale, exact, sq_new = _projection(omega, sq_new, radius, every or since_renorm >= _RENORM_EVERY)
+        if project:  # every coordinate is scaled: check the scaled values
             for j in range(omega.shape[0]):
-                sq += omega[j] * omega[j]
+                v = omega[j] * scale
+                big = big or not math.isfinite(v) or abs(v) > EXPLODE
+        else:
+            big = big_c > EXPLODE
+        big = big or big_a > EXPLODE or abs(eta_new) > EXPLODE
+        if not finite or big:
+            status = 1 if not finite else 2
+            _undo(theta, actor_acc, rows, saved_actor)
+            _undo(omega2, critic_acc2, crit, saved_critic)
+            for si in rows:
+                _refresh_row(theta, pi, cum, si)
+            break
+        if project:
+            for j in range(omega.shape[0]):
+                omega[j] = omega[j] * scale
+        eta = eta_new
+        if project or (exact and not every):
+            sq = _squared_norm(omega)
             since_renorm = 0
         else:
             sq = sq_new
@@ -490,12 +426,8 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             last_path[i] = ps[i]
         path_len = N + 1
 
-    if status != 0:  # the rejected iteration leaves the stream where it began, and no scratch behind
+    if status != 0:  # the rejected iteration leaves the stream where it began
         rng[0], rng[1], rng[2], rng[3] = r0, r1, r2, r3
-        for q in range(touched.shape[0]):
-            mark[touched[q]] = False
-        h[:] = 0.0
-        g[:] = 0.0
     fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM] = eta, h_sq_sum, reward_sum
     ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP], ks[_PATH_LEN], ks[_STATUS] = cur, t, samples, ep, path_len, status
 
@@ -540,8 +472,8 @@ def workspace(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> tuple:
         np.zeros(n_s, dtype=np.bool_),  # which rows are in `touched`
         np.zeros((n_s, n_a)),  # h: only touched rows are ever non-zero
         np.zeros(k),  # g
-        np.empty((n_max, n_a)),  # θ' on the touched rows
-        np.empty(max(n_max, k)),  # ω' on the critic coordinates that change
+        np.empty((2, n_max, n_a)),  # θ and its AdaGrad sums on the touched rows, before the update
+        np.empty((2, max(n_max, k), 1)),  # ω and its AdaGrad sums on the changing coordinates, before
         np.arange(k, dtype=np.int64),  # every critic coordinate (dense features)
     )
     return model, ints, floats, level_cdf, work

@@ -56,7 +56,7 @@ def policy_row(theta_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """π_θ(·|s) and its cumulative sums, from the logits θ[s] (math.exp and left-to-right sums, as the kernel)."""
     m = max(theta_s)
     e = np.array([math.exp(x - m) for x in theta_s])
-    pi = e / np.cumsum(e)[-1]
+    pi = e * (1.0 / np.cumsum(e)[-1])  # one division, then products (as the kernel)
     return pi, np.cumsum(pi)
 
 
@@ -157,8 +157,8 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
         grad_log_pi[a[i]] += 1.0
         h[s[i]] += (w[i] * delta) * grad_log_pi  # h_i = δ_i ∇ log π
 
-    # step sizes γ_t, β_t, α_t
-    h_sq_sum = state.h_sq_sum + squared_norm(h)
+    # step sizes γ_t, β_t, α_t (the "theory" actor step is normalised by Σ_k<=t ‖h_k‖², kept only there)
+    h_sq_sum = state.h_sq_sum + squared_norm(h) if cfg.schedule == "theory" else state.h_sq_sum
     gamma, beta, alpha = step_sizes(cfg, t, h_sq_sum)
 
     # line 9: the updates (docs/design.md §4.5: signs and the actor's step fixed)

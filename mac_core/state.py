@@ -85,7 +85,7 @@ class LearnerState:
     samples: int = 0
     """Environment samples (steps) processed."""
     h_sq_sum: float = 0.0
-    """Σ_k ‖h_k‖² over the iterations done (the "theory" actor step size)."""
+    """Σ_k ‖h_k‖² over the iterations done, which the "theory" actor step size needs (0 under "constant")."""
     reward_sum: float = 0.0
     """Total reward received (running mean reward = reward_sum / samples)."""
     last_path_len: int = 0

@@ -64,7 +64,7 @@ def test_one_mac_iteration_by_hand_with_two_actions():
     assert st.eta == pytest.approx(0.55, abs=1e-15)
     np.testing.assert_allclose(st.omega, [0.32, -0.04], rtol=0, atol=1e-15)
     np.testing.assert_allclose(st.theta, [[-0.03, 0.03], [-0.005, 0.005]], rtol=0, atol=1e-15)
-    assert st.h_sq_sum == pytest.approx(0.3**2 * 2 + 0.05**2 * 2, abs=1e-15)
+    assert st.h_sq_sum == 0.0  # Σ‖h‖² is kept only for the 'theory' schedule
     assert st.visits.tolist() == [2, 2] and st.reward_sum == 2.0
 
 

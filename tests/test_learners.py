@@ -126,7 +126,7 @@ def test_one_vanilla_step_by_hand():
     np.testing.assert_allclose(st.theta, [[-0.05, 0.05], [0.0, 0.0]])  # θ + α δ (e_1 - π)
     assert st.last_path[: st.last_path_len].tolist() == [0, 1]
     assert st.visits.tolist() == [1, 0] and st.rollout_counts[1] == 1 and st.reward_sum == 1.0
-    assert st.h_sq_sum == pytest.approx(0.5)
+    assert st.h_sq_sum == 0.0  # Σ‖h‖² is kept only for the 'theory' schedule
 
 
 def _cycle():
