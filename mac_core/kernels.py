@@ -71,8 +71,9 @@ _CUR, _T, _SAMPLES, _PATH_LEN, _EP, _STATUS = range(6)
 
 @njit(cache=True, nogil=True, inline="always")
 def _uniform(rng):
-    """The next uniform in [0, 1) of the stream `rng` (4 uint64 words, updated): xoshiro256+."""
-    s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
+    """(the next uniform in [0, 1), the stream's next state) of the stream `rng` (a tuple of 4 uint64 words,
+    kept in registers: an array would be reloaded after every store): xoshiro256+."""
+    s0, s1, s2, s3 = rng
     result = s0 + s3
     t = s1 << np.uint64(17)
     s2 ^= s0
@@ -81,8 +82,7 @@ def _uniform(rng):
     s0 ^= s3
     s2 ^= t
     s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-    rng[0], rng[1], rng[2], rng[3] = s0, s1, s2, s3
-    return np.float64(result >> np.uint64(11)) * _TO_UNIT
+    return np.float64(result >> np.uint64(11)) * _TO_UNIT, (s0, s1, s2, s3)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -110,27 +110,27 @@ def _refresh_row(theta, pi, cum, s):
 
 @njit(cache=True, nogil=True, inline="always")
 def _start(rng, init_states, init_cum, cur, ep, draw_start, restart, ep_len):
-    """Line 4 (first half): (s^1_t, episode samples so far); a draw from the initial law on "restart" or
-    after an episode's time-out (the uniform is taken whenever the config may restart)."""
+    """Line 4 (first half): (s^1_t, episode samples so far, stream); a draw from the initial law on "restart"
+    or after an episode's time-out (the uniform is taken whenever the config may restart)."""
     if not draw_start:
-        return cur, ep
-    ui = _uniform(rng)
+        return cur, ep, rng
+    ui, rng = _uniform(rng)
     if restart or ep >= ep_len:
         q = 0
         for z in range(init_states.shape[0] - 1):
             q += ui >= init_cum[z]
-        return init_states[q], 0
-    return cur, ep
+        return init_states[q], 0, rng
+    return cur, ep, rng
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _level(rng, level_cdf, jm):
-    """Line 3: the rollout length N = 2^J (or 1 above T_max), J = 1 + #{j : u >= P(J <= j)}."""
-    u = _uniform(rng)
+    """Line 3: (the rollout length N = 2^J (or 1 above T_max), stream), J = 1 + #{j : u >= P(J <= j)}."""
+    u, rng = _uniform(rng)
     J = 1
     for j in range(level_cdf.shape[0]):
         J += u >= level_cdf[j]
-    return (1 << J) if J <= jm else 1
+    return ((1 << J) if J <= jm else 1), rng
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -189,7 +189,8 @@ def _add_sample(w, si, ai, ri, s2, frozen, terms, n_t):
 
 @njit(cache=True, nogil=True, inline="always")
 def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, terms):
-    """Lines 4-7: up to N steps from s into path = (ps, pa, pr); returns (n, episode samples, f, touched rows).
+    """Lines 4-7: up to N steps from s into path = (ps, pa, pr); returns (n, episode samples, f, touched rows,
+    stream).
     With episodes the rollout is cut where its episode ends (the goal, a trap, or the time-out). `fused`
     (no episodes, so the weights are known before the rollout): line 8's terms are added as the samples
     come, while the next step's lookups are under way; otherwise `_terms` adds them afterwards."""
@@ -198,8 +199,8 @@ def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, ter
     n_a = cum.shape[1]
     f, n_t = 0.0, 0
     for i in range(N):
-        ua = _uniform(rng)
-        uo = _uniform(rng)
+        ua, rng = _uniform(rng)
+        uo, rng = _uniform(rng)
         a = 0
         for b in range(n_a - 1):
             a += ua >= cum[s, b]
@@ -220,10 +221,10 @@ def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, ter
             end = out_done[s, a, o]
             if end or ep >= ep_len:
                 ps[i + 1] = s2
-                return i + 1, 0 if end else ep, f, n_t
+                return i + 1, 0 if end else ep, f, n_t, rng
         s = s2
     ps[N] = s
-    return N, ep, f, n_t
+    return N, ep, f, n_t, rng
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -344,15 +345,16 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     since_renorm = 0
     status = 0
     done = 0
-    r0, r1, r2, r3 = rng[0], rng[1], rng[2], rng[3]
+    stream = (rng[0], rng[1], rng[2], rng[3])  # the random stream, in registers
     while samples < max_samples and done < max_iters:
         done += 1
-        r0, r1, r2, r3 = rng[0], rng[1], rng[2], rng[3]  # where this iteration's uniforms begin
-        # lines 3-8: the rollout and its terms f, g, h
-        s, ep_new = _start(rng, init_states, init_cum, cur, ep, draw_start, restart, ep_len)
-        N = _level(rng, level_cdf, jm) if is_mac else vanilla_n
+        # lines 3-8: the rollout and its terms f, g, h (`u` is the stream as it goes)
+        s, ep_new, u = _start(stream, init_states, init_cum, cur, ep, draw_start, restart, ep_len)
+        N = vanilla_n
+        if is_mac:
+            N, u = _level(u, level_cdf, jm)
         frozen = (eta, omega, phi, pi, tabular, theory)  # what line 8 reads (touched rows ascending for "theory")
-        n, ep_new, f, n_t = _rollout(rng, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
+        n, ep_new, f, n_t, u = _rollout(u, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
         if not fused:
             f, n_t = _terms(n, n < N, is_mac, frozen, path, terms)
         N = n
@@ -412,6 +414,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             sq = sq_new
             since_renorm += 1
         h_sq_sum = new_h_sq
+        stream = u
 
         # bookkeeping: the next rollout starts where this one ended
         cur = ps[N]
@@ -426,8 +429,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             last_path[i] = ps[i]
         path_len = N + 1
 
-    if status != 0:  # the rejected iteration leaves the stream where it began
-        rng[0], rng[1], rng[2], rng[3] = r0, r1, r2, r3
+    rng[0], rng[1], rng[2], rng[3] = stream  # a rejected iteration leaves it where the iteration began
     fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM] = eta, h_sq_sum, reward_sum
     ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP], ks[_PATH_LEN], ks[_STATUS] = cur, t, samples, ep, path_len, status
 

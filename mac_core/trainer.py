@@ -9,6 +9,7 @@ learner state), so how a run is chunked never changes what it does and a saved r
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -18,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import exact, learners
 from .config import LearnerConfig, TrainConfig
@@ -118,6 +119,12 @@ def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
     return config.learner(method)
 
 
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries of this process, found once (finding them scans the loaded libraries, ~1 ms)."""
+    return ThreadpoolController()
+
+
 class Trainer:
     """K seeds of one or both methods on one MDP, advanced in chunks; thread-safe to read while advancing."""
 
@@ -183,7 +190,7 @@ class Trainer:
         todo = [r for r in self.runs if not self.run_done(r)]
         workers = workers or min(len(todo), os.cpu_count() or 1)
         # runs are spread over the cores; multi-threaded BLAS inside the exact metrics would fight them
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas().limit(limits=1, user_api="blas"):
             if workers <= 1 or len(todo) <= 1:
                 for r in todo:
                     self._advance_run(r, r.state.samples + n_samples, should_stop)
