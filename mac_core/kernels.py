@@ -249,35 +249,36 @@ def _step(x, acc, grad, lr, eps, adagrad):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _update(x, acc, grad, idx, lr, eps, adagrad, saved):
-    """Line 9 on the coordinates idx[:n] of x (θ flattened to rows, or ω), in place: x ← step(x, grad), the
-    AdaGrad sums take grad², grad is reset, the old values are kept in `saved` (to undo a rejected step).
-    One code for the actor (rows of A coordinates) and the critic (A = 1). Returns (all finite, max |x'|,
-    Σ (x'² - x²))."""
-    n, width = idx.shape[0], x.shape[1]
-    finite, big, dsq = True, 0.0, 0.0
-    for q in range(n):
-        i = idx[q]
-        for b in range(width):
-            old, a, gr = x[i, b], acc[i, b], grad[i, b]
-            v = _step(old, a, gr, lr, eps, adagrad)
-            saved[0, q, b], saved[1, q, b] = old, a
-            x[i, b] = v
-            if adagrad:
-                acc[i, b] = a + gr * gr
-            grad[i, b] = 0.0
-            finite = finite and math.isfinite(v)
-            big = max(big, abs(v))
-            dsq += v * v - old * old
+def _update(x, acc, grad, i, q, lr, eps, adagrad, saved, finite, big, dsq):
+    """Line 9 on row i of x (a row of θ, or one coordinate of ω seen as a row of width 1), in place:
+    x ← step(x, grad), the AdaGrad sums take grad², grad is reset; the old values go to saved[:, q] (to undo
+    a rejected step). One code for the actor and the critic. Returns (finite, big, dsq) updated: all finite
+    so far, max |x'|, Σ (x'² - x²)."""
+    for b in range(x.shape[1]):
+        old, gr = x[i, b], grad[i, b]
+        saved[0, q, b] = old
+        if adagrad:
+            a = acc[i, b]
+            saved[1, q, b] = a
+            v = _step(old, a, gr, lr, eps, True)
+            acc[i, b] = a + gr * gr
+        else:
+            v = _step(old, 0.0, gr, lr, eps, False)
+        x[i, b] = v
+        grad[i, b] = 0.0
+        finite &= math.isfinite(v)
+        big = max(big, abs(v))
+        dsq += v * v - old * old
     return finite, big, dsq
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _undo(x, acc, idx, saved):
-    """Undo `_update` on the coordinates idx[:n] (x and the AdaGrad sums take their saved values)."""
-    for q in range(idx.shape[0]):
-        for b in range(x.shape[1]):
-            x[idx[q], b], acc[idx[q], b] = saved[0, q, b], saved[1, q, b]
+def _undo(x, acc, i, q, saved, adagrad):
+    """Undo `_update` of row i (x and the AdaGrad sums take their saved values)."""
+    for b in range(x.shape[1]):
+        x[i, b] = saved[0, q, b]
+        if adagrad:
+            acc[i, b] = saved[1, q, b]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -379,11 +380,21 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         # line 9 in place: η, θ (the touched rows), ω (its changing coordinates), then the projection;
         # a rejected iteration (non-finite, or above EXPLODE) is undone and stops the run
         eta_new = eta + gamma * f
-        fin_a, big_a, _ = _update(theta, actor_acc, h, rows, alpha, eps, adagrad, saved_actor)
-        fin_c, big_c, dsq = _update(omega2, critic_acc2, g2, crit, beta, eps, adagrad, saved_critic)
-        for si in rows:
-            mark[si] = False
+        fin_a, big_a, fin_c, big_c, dsq = True, 0.0, True, 0.0, 0.0
+        for q in range(n_t):  # θ's touched rows (and with one-hot features, their ω coordinates)
+            si = touched[q]
+            fin_a, big_a, _ = _update(theta, actor_acc, h, si, q, alpha, eps, adagrad, saved_actor, fin_a, big_a, 0.0)
             _refresh_row(theta, pi, cum, si)
+            mark[si] = False
+            if tabular:
+                fin_c, big_c, dsq = _update(
+                    omega2, critic_acc2, g2, si, q, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq
+                )
+        if not tabular:  # every coordinate of ω changes
+            for j in range(omega.shape[0]):
+                fin_c, big_c, dsq = _update(
+                    omega2, critic_acc2, g2, j, j, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq
+                )
         finite = fin_a and fin_c and math.isfinite(eta_new)
         project, scale, exact, sq_new = False, 1.0, False, sq + dsq
         big = False
@@ -398,10 +409,11 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         big = big or big_a > EXPLODE or abs(eta_new) > EXPLODE
         if not finite or big:
             status = 1 if not finite else 2
-            _undo(theta, actor_acc, rows, saved_actor)
-            _undo(omega2, critic_acc2, crit, saved_critic)
-            for si in rows:
-                _refresh_row(theta, pi, cum, si)
+            for q in range(n_t):
+                _undo(theta, actor_acc, touched[q], q, saved_actor, adagrad)
+                _refresh_row(theta, pi, cum, touched[q])
+            for q in range(crit.shape[0]):
+                _undo(omega2, critic_acc2, crit[q], q, saved_critic, adagrad)
             break
         if project:
             for j in range(omega.shape[0]):
