@@ -44,17 +44,22 @@ def _time_reference(mdp, cfg, phi, samples):
     return st.samples / (time.perf_counter() - t0)
 
 
-def _time_fast(mdp, cfg, phi, samples):
-    """(samples per wall second, per CPU second) of the kernel alone (uniforms drawn inline)."""
+def _time_fast(mdp, cfg, phi, samples, rounds=3):
+    """(samples per wall second, per CPU second) of the kernel alone (uniforms drawn inline), best of
+    `rounds` runs from a fresh state."""
     from . import kernels as K
     from .state import init_state
 
     work = K.workspace(mdp, cfg, phi)
     K.run_fast(mdp, cfg, phi, init_state(mdp, cfg, phi), 100, 10**12, work)  # compiled / loaded
-    st = init_state(mdp, cfg, phi)
-    w0, c0 = time.perf_counter(), time.thread_time()
-    K.run_fast(mdp, cfg, phi, st, samples, 10**12, work)
-    return st.samples / (time.perf_counter() - w0), st.samples / (time.thread_time() - c0)
+    wall, cpu = 0.0, 0.0
+    for _ in range(rounds):
+        st = init_state(mdp, cfg, phi)
+        w0, c0 = time.perf_counter(), time.thread_time()
+        K.run_fast(mdp, cfg, phi, st, samples, 10**12, work)
+        wall = max(wall, st.samples / (time.perf_counter() - w0))
+        cpu = max(cpu, st.samples / (time.thread_time() - c0))
+    return wall, cpu
 
 
 def load_legacy(commit: str = LEGACY_COMMIT):
@@ -158,7 +163,7 @@ def _best_of(fn, k=3):
 
 
 def run(
-    samples: int = 20_000_000,
+    samples: int = 5_000_000,
     reference_samples: int = 100_000,
     compile_: bool = True,
     train_budget: int = 10_000_000,
@@ -323,7 +328,7 @@ def _python_rate(work, seconds: float = 1.0) -> float:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m mac_core bench", description=__doc__.splitlines()[0])
-    p.add_argument("--samples", type=int, default=20_000_000, help="samples per fast run (default 20M)")
+    p.add_argument("--samples", type=int, default=5_000_000, help="samples per fast run, best of 3 (default 5M)")
     p.add_argument("--reference-samples", type=int, default=100_000, help="samples per reference run (default 100k)")
     p.add_argument("--no-compile", action="store_true", help="skip the numba compile / start-up measurement")
     p.add_argument(

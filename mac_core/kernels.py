@@ -5,18 +5,25 @@ both from the same state and asserts identical θ, ω, η, counters and stream. 
 code: only the settings (`config.py`), the state (`state.py`) and the model (`mdp.py`) it reads.
 
 The loop of `_kernel` calls one small compiled helper per line of Algorithm 1: `_start` (line 4's first
-state), `_level` (line 3), `_rollout` (lines 4-7), `_terms` (line 8), `_candidates` and `_verdict`
-(line 9, the projection and the divergence checks), `_commit`. What makes it fast (docs/design.md §8):
-- uniforms are drawn inline (`_uniform`: xoshiro256+, the generator of `xoshiro.py`; its state lives in
-  `LearnerState.rng`), so nothing is pre-drawn and a call may run any number of iterations;
+state), `_level` (line 3), `_rollout` (lines 4-7, and line 8 as the samples come), `_terms` (line 8
+after a rollout cut by its episode), `_update` (line 9, one code for the actor's rows and the critic's
+coordinates), `_projection`; `_undo` takes back a rejected step. What makes it fast (docs/design.md §8):
+- uniforms are drawn inline (`_uniform`: xoshiro256+, the generator of `xoshiro.py`; its state is a tuple
+  in registers during the call and lives in `LearnerState.rng` between calls), so nothing is pre-drawn
+  and a call may run any number of iterations;
 - each state's softmax row and its cumulative sums are cached; after an update only touched rows are
-  recomputed; the action is chosen branch-free, a = Σ_b [u >= c_b]; outcomes are looked up directly where
-  a cell is deterministic (one outcome), inverted from the cumulative outcome row otherwise;
+  recomputed (one reciprocal per row; no exp for the largest logit, whose exp(0) is 1); the action is
+  chosen branch-free, a = Σ_b [u >= c_b]; outcomes are looked up directly where a cell is deterministic
+  (one outcome), inverted from the cumulative outcome row otherwise;
 - the level is one comparison per level with precomputed thresholds (no powers in the loop);
 - the MLMC combination is a per-sample weight (0 for the first sample, -1 for the rest of the first half,
-  +1 for the second half; 1/N for vanilla), applied in one pass;
-- one-hot ("tabular") features take a sparse path: V(s) = ω[s], g and h touch only visited rows; the
-  critic step (`_step`, SGD or AdaGrad) is the same code for the actor and both kinds of critic;
+  +1 for the second half; 1/N for vanilla); without episodes the weights are known before the rollout, so
+  each sample's terms are added while the next step's lookups are under way; a sample of weight 0 adds
+  exactly nothing and is skipped (its row is not touched);
+- line 9 is done in place in one pass over the touched rows (the old values kept, to undo the rare
+  rejected step), instead of candidates, checks and a commit;
+- one-hot ("tabular") features take a sparse path: V(s) = ω[s], g and h touch only visited rows;
+- Σ‖h‖² is summed (over rows kept ascending, the reference's order) only under the "theory" schedule;
 - ‖ω‖² for the projection is kept incrementally and recomputed exactly near the boundary (so the decision
   and the scale factor are the reference's) and every `_RENORM_EVERY` iterations;
 - scratch arrays and tables are made once per run (`workspace`) and reused by every call.
