@@ -458,7 +458,9 @@ def workspace(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> tuple:
     tables, the settings as arrays, and scratch space."""
     cum_out, n_out = outcome_tables(mdp)
     init_states, init_cum = initial_tables(mdp)
-    phi = np.ascontiguousarray(phi, dtype=np.float64)
+    k = phi.shape[1]
+    # the kernel reads Φ only for other features (one-hot: V(s) = ω[s]; no S×S copy)
+    phi = np.zeros((1, 1)) if cfg.features == "tabular" else np.ascontiguousarray(phi, dtype=np.float64)
     model = (mdp.out_next, mdp.out_reward, mdp.out_done, cum_out, n_out, n_out == 1, init_states, init_cum, phi)
     jm = int(cfg.t_max).bit_length() - 1
     paper = cfg.mlmc_variant == "paper"
@@ -481,7 +483,7 @@ def workspace(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> tuple:
         dtype=np.int64,
     )
     floats = np.array([*cfg.step_sizes, cfg.critic_radius, cfg.nu, cfg.sigma, cfg.adagrad_eps], dtype=np.float64)
-    n_s, n_a, k = mdp.n_states, mdp.n_actions, phi.shape[1]
+    n_s, n_a = mdp.n_states, mdp.n_actions
     n_max = max_rollout_length(cfg)
     work = (
         np.empty((n_s, n_a)),  # π, cached

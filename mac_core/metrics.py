@@ -32,6 +32,7 @@ from numba import njit
 
 from . import exact
 from .mdp import TabularMDP
+from .state import is_one_hot
 
 MIX_FAST_MAX_STATES = 400
 """Above this many reachable states τ_mix is left to `exact.mixing_time` (float32 products)."""
@@ -500,7 +501,7 @@ class Recorder:
 
     def __init__(self, mdp: TabularMDP, phi: np.ndarray):
         self.mdp = mdp
-        self.phi = np.ascontiguousarray(phi, dtype=np.float64)
+        self.phi = phi  # as given (exact.py's fallback reads it)
         reach = np.flatnonzero(mdp.reachable)
         remap = np.full(mdp.n_states, -1, dtype=np.int64)
         remap[reach] = np.arange(len(reach))
@@ -511,7 +512,9 @@ class Recorder:
         self.nxt = np.ascontiguousarray(nxt)
         self.R = np.ascontiguousarray(mdp.R[reach])
         n_s = mdp.n_states
-        self.tabular = self.phi.shape == (n_s, n_s) and _is_identity(self.phi)
+        self.tabular = phi.shape == (n_s, n_s) and is_one_hot(phi)
+        # the compiled record reads Φ only for other features (one-hot: Φω is ω; no S×S copy)
+        self._phi = np.zeros((1, 1)) if self.tabular else np.ascontiguousarray(phi, dtype=np.float64)
         self.ptr, self.idx, self.slot = _pattern(self.prob, self.nxt)
         self.rank = _fill_reducing_rank(self.ptr, self.idx)
         self.lu = _lu_layout(self.ptr, self.idx, self.rank)
@@ -529,7 +532,7 @@ class Recorder:
 
     def _fast(self, theta, omega, with_tau, cap):
         status, J, g, crit, data, d = _record(
-            theta, omega, self.reach, self.prob, self.nxt, self.R, self.tabular, self.phi,
+            theta, omega, self.reach, self.prob, self.nxt, self.R, self.tabular, self._phi,
             self.ptr, self.idx, self.slot, self.rank, *self.lu,
         )  # fmt: skip
         if status:
@@ -558,12 +561,6 @@ class Recorder:
             t = exact.mixing_time(self.mdp, pi, cap=cap)
             tau = math.inf if t is None else float(t)
         return float(diag.J), float(diag.grad_norm), float(crit), tau
-
-
-def _is_identity(phi: np.ndarray) -> bool:
-    """Is Φ the one-hot (tabular) feature map? Then Φω is ω itself (no S×S product per record)."""
-    n = phi.shape[0]
-    return bool(np.all(np.diagonal(phi) == 1.0) and np.count_nonzero(phi) == n)
 
 
 def _fill_reducing_rank(ptr, idx) -> np.ndarray:
