@@ -103,6 +103,20 @@ def test_features():
         S.features(bare, "coords")
 
 
+@pytest.mark.parametrize("n", [1, 2, 7, 3600])
+def test_one_hot_features_are_the_identity_in_2n_numbers(n):
+    phi = S.one_hot(n)
+    assert phi.shape == (n, n) and not phi.flags.writeable
+    assert phi.strides == (-8, 8)  # row s + 1 starts one number before row s: 2n - 1 numbers in all
+    rows = [0, n // 2, n - 1]
+    for s in rows:  # each row is e_s (the whole matrix only where it is small)
+        np.testing.assert_array_equal(phi[s], np.eye(n)[s] if n < 100 else np.eye(1, n, s)[0])
+    assert S.is_one_hot(phi) and S.is_one_hot(np.eye(n))
+    assert not S.is_one_hot(np.ones((n, 3)))
+    if n > 1:
+        assert not S.is_one_hot(np.eye(n)[::-1]) and not S.is_one_hot(2 * np.eye(n))
+
+
 # -- hand-worked iterations ----------------------------------------------------------------------------------
 def _two_state():
     """Two states, two actions; action 0 stays, action 1 moves to the other state. Reward 1 for leaving state 0."""
