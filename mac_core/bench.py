@@ -276,7 +276,7 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
         else:
             line += " | dense not run (its P[S, A, S'] alone is 518 MB)"
         if S <= metrics.TAU_MAX_STATES:
-            t_tau = _best_of(lambda rec=rec, th=theta, om=omega: rec(th, om, True, 10_000), 1) - t_new
+            t_tau = _best_of(lambda rec=rec, th=theta, om=omega: rec(th, om, True, 10_000), 2) - t_new
             line += f" | τ_mix +{t_tau * 1e3:7.1f} ms"
         else:
             line += f" | τ_mix not computed (> {metrics.TAU_MAX_STATES} states)"

@@ -698,6 +698,7 @@ def dense_record_metrics(mdp, theta, phi, omega) -> tuple[float, float, float] |
     """(J, ‖∇J‖, critic error) by the old dense path (None where it cannot solve); for `bench` and tests."""
     reach = np.flatnonzero(mdp.reachable)
     try:
+        phi = np.ascontiguousarray(phi, dtype=np.float64)  # as it was: one-hot features held as np.eye
         ok, J, g, crit, _, _ = _dense_metrics(mdp.P, mdp.R, reach, theta, phi, omega)
     except Exception:  # numba's solve raises on a singular matrix
         return None
