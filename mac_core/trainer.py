@@ -89,7 +89,7 @@ def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple
     """(record points, τ_mix points) per run: as configured up to `FULL_RECORDS_UP_TO` states; beyond,
     records scale down by (900/S)^1.5 (to at least 40) and τ_mix points by (200/S)² (to at least 5).
 
-    A sparse record costs about S^1.3 (`python -m mac_core bench`: ~1 ms at 900 states, 5-15 ms at 3,600) and
+    A sparse record costs about S^1.3 (`python -m mac_core bench`: ~0.4 ms at 900 states, 3-5 ms at 3,600) and
     would otherwise outlast the training itself on big grids; τ_mix still takes dense matrix powers (S³),
     so it keeps the old, steeper scaling, and above `metrics.TAU_MAX_STATES` it is not computed."""
     if n_states > TAU_MAX_STATES:
