@@ -93,9 +93,8 @@ def _uniform(rng):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _refresh_row(theta, pi, cum, s):
-    """pi[s], cum[s] from theta[s]: the floating-point order of `learners.policy_row`."""
-    n_a = theta.shape[1]
+def _refresh_row(theta, pi, cum, s, n_a):
+    """pi[s], cum[s] from theta[s] (n_a actions): the floating-point order of `learners.policy_row`."""
     m = theta[s, 0]
     for b in range(1, n_a):
         if theta[s, b] > m:
@@ -172,7 +171,7 @@ def _add_sample(w, si, ai, ri, s2, frozen, terms, n_t):
     the touched rows (kept ascending if `ordered`: the order of `learners.squared_norm`, which the "theory"
     schedule's Σ‖h‖² needs). Returns (w (r_i - η), n_t).
     A sample with w = 0 is never passed here: it would add exactly nothing (δ is finite)."""
-    eta, omega, phi, pi, tabular, ordered = frozen
+    eta, omega, phi, pi, tabular, ordered, n_a = frozen
     g, h, touched, mark = terms
     delta = ri - eta + _value(phi, omega, s2, tabular) - _value(phi, omega, si, tabular)
     cw = w * delta
@@ -181,7 +180,7 @@ def _add_sample(w, si, ai, ri, s2, frozen, terms, n_t):
     else:
         for j in range(g.shape[0]):
             g[j] += cw * phi[si, j]
-    for b in range(h.shape[1]):
+    for b in range(n_a):
         h[si, b] += cw * ((1.0 if b == ai else 0.0) - pi[si, b])
     if not mark[si]:
         mark[si] = True
@@ -203,7 +202,7 @@ def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, ter
     come, while the next step's lookups are under way; otherwise `_terms` adds them afterwards."""
     out_next, out_reward, out_done, cum_out, n_out, det = model[:6]
     ps, pa, pr = path
-    n_a = cum.shape[1]
+    n_a = frozen[-1]
     f, n_t = 0.0, 0
     for i in range(N):
         ua, rng = _uniform(rng)
@@ -256,12 +255,12 @@ def _step(x, acc, grad, lr, eps, adagrad):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _update(x, acc, grad, i, q, lr, eps, adagrad, saved, finite, big, dsq):
+def _update(x, acc, grad, i, q, lr, eps, adagrad, saved, finite, big, dsq, width):
     """Line 9 on row i of x (a row of θ, or one coordinate of ω seen as a row of width 1), in place:
     x ← step(x, grad), the AdaGrad sums take grad², grad is reset; the old values go to saved[:, q] (to undo
     a rejected step). One code for the actor and the critic. Returns (finite, big, dsq) updated: all finite
-    so far, max |x'|, Σ (x'² - x²)."""
-    for b in range(x.shape[1]):
+    so far, max |x'|, Σ (x'² - x²). `width` is x's row length (a compile-time constant: the loop unrolls)."""
+    for b in range(width):
         old, gr = x[i, b], grad[i, b]
         saved[0, q, b] = old
         if adagrad:
@@ -282,7 +281,7 @@ def _update(x, acc, grad, i, q, lr, eps, adagrad, saved, finite, big, dsq):
 @njit(cache=True, nogil=True, inline="always")
 def _undo(x, acc, i, q, saved, adagrad):
     """Undo `_update` of row i (x and the AdaGrad sums take their saved values)."""
-    for b in range(x.shape[1]):
+    for b in range(x.shape[1]):  # (rare: no need to unroll)
         x[i, b] = saved[0, q, b]
         if adagrad:
             acc[i, b] = saved[1, q, b]
@@ -310,8 +309,11 @@ def _projection(omega, sq, radius, exact):
 
 
 @njit(cache=True, nogil=True)
-def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters):
-    """Iterations of Algorithm 1 until the budget or a divergence; the state is updated in place."""
+def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters, actions):
+    """Iterations of Algorithm 1 until the budget or a divergence; the state is updated in place. `actions`
+    is a tuple of n_a zeros: its length is part of its type, so n_a is compiled in (one specialisation per
+    value, 5 for every grid) and the per-action loops unroll (~10% faster)."""
+    n_a = len(actions)
     init_states, init_cum, phi = _borrow(model[6]), _borrow(model[7]), _borrow(model[8])
     model = (
         _borrow(model[0]),
@@ -348,7 +350,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     fused = ep_len == 0
 
     for s in range(theta.shape[0]):  # θ may have been changed between calls: refresh the cache
-        _refresh_row(theta, pi, cum, s)
+        _refresh_row(theta, pi, cum, s, n_a)
     sq = _squared_norm(omega)
     since_renorm = 0
     status = 0
@@ -361,7 +363,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         N = vanilla_n
         if is_mac:
             N, u = _level(u, level_cdf, jm)
-        frozen = (eta, omega, phi, pi, tabular, theory)  # what line 8 reads (touched rows ascending for "theory")
+        frozen = (eta, omega, phi, pi, tabular, theory, n_a)  # what line 8 reads (rows ascending for "theory")
         n, ep_new, f, n_t, u = _rollout(u, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
         if not fused:
             f, n_t = _terms(n, n < N, is_mac, frozen, path, terms)
@@ -390,17 +392,19 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         fin_a, big_a, fin_c, big_c, dsq = True, 0.0, True, 0.0, 0.0
         for q in range(n_t):  # θ's touched rows (and with one-hot features, their ω coordinates)
             si = touched[q]
-            fin_a, big_a, _ = _update(theta, actor_acc, h, si, q, alpha, eps, adagrad, saved_actor, fin_a, big_a, 0.0)
-            _refresh_row(theta, pi, cum, si)
+            fin_a, big_a, _ = _update(
+                theta, actor_acc, h, si, q, alpha, eps, adagrad, saved_actor, fin_a, big_a, 0.0, n_a
+            )
+            _refresh_row(theta, pi, cum, si, n_a)
             mark[si] = False
             if tabular:
                 fin_c, big_c, dsq = _update(
-                    omega2, critic_acc2, g2, si, q, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq
+                    omega2, critic_acc2, g2, si, q, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq, 1
                 )
         if not tabular:  # every coordinate of ω changes
             for j in range(omega.shape[0]):
                 fin_c, big_c, dsq = _update(
-                    omega2, critic_acc2, g2, j, j, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq
+                    omega2, critic_acc2, g2, j, j, beta, eps, adagrad, saved_critic, fin_c, big_c, dsq, 1
                 )
         finite = fin_a and fin_c and math.isfinite(eta_new)
         project, scale, exact, sq_new = False, 1.0, False, sq + dsq
@@ -418,7 +422,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             status = 1 if not finite else 2
             for q in range(n_t):
                 _undo(theta, actor_acc, touched[q], q, saved_actor, adagrad)
-                _refresh_row(theta, pi, cum, touched[q])
+                _refresh_row(theta, pi, cum, touched[q], n_a)
             for q in range(crit.shape[0]):
                 _undo(omega2, critic_acc2, crit[q], q, saved_critic, adagrad)
             break
@@ -530,7 +534,9 @@ def run_fast(
     fs = np.array([state.eta, state.h_sq_sum, state.reward_sum], dtype=np.float64)
     ks = np.array([state.state, state.t, state.samples, state.last_path_len, state.episode_samples, 0], dtype=np.int64)
     t0 = state.t
-    _kernel(model, ints, floats, level_cdf, arrays, fs, ks, scratch, int(max_samples), int(max_iters))
+    _kernel(
+        model, ints, floats, level_cdf, arrays, fs, ks, scratch, int(max_samples), int(max_iters), (0,) * mdp.n_actions
+    )
     state.eta, state.h_sq_sum, state.reward_sum = (float(x) for x in fs)
     state.state, state.t, state.samples, state.last_path_len, state.episode_samples, state.status = (int(x) for x in ks)
     return state.t - t0
