@@ -301,11 +301,12 @@ def _projection(omega, sq, radius, exact):
     """Π onto ‖ω‖ <= R: (project?, scale, ‖ω‖² computed exactly?, ‖ω‖²). `sq` is kept incrementally; near R
     (or if `exact`) it is recomputed, so the decision and the factor are the reference's."""
     exact = exact or sq > _NEAR * radius * radius
-    if exact:
-        sq = _squared_norm(omega)
+    if not exact:
+        return False, 1.0, False, sq
+    sq = _squared_norm(omega)
     norm = math.sqrt(sq)
-    project = exact and norm > radius
-    return project, (radius / norm if project else 1.0), exact, sq
+    project = norm > radius
+    return project, (radius / norm if project else 1.0), True, sq
 
 
 @njit(cache=True, nogil=True)
