@@ -26,6 +26,8 @@ coordinates), `_projection`; `_undo` takes back a rejected step. What makes it f
 - Σ‖h‖² is summed (over rows kept ascending, the reference's order) only under the "theory" schedule;
 - ‖ω‖² for the projection is kept incrementally and recomputed exactly near the boundary (so the decision
   and the scale factor are the reference's) and every `_RENORM_EVERY` iterations;
+- the number of actions is compiled in (`_kernel`'s last argument is a tuple of that length), so the
+  per-action loops unroll;
 - scratch arrays and tables are made once per run (`workspace`) and reused by every call.
 The kernel releases the GIL (`nogil=True`), so runs in threads use both cores.
 """
