@@ -271,13 +271,18 @@ with right:
     tr = tu.trainer()
     if tr is not None:
         d1, d2, d3 = st.columns(3)
-        # the CSV is made when the button is clicked, so it holds every point recorded so far
-        d1.download_button("Download results (CSV)", lambda tr=tr: tr.results().csv_text(), "mac_lab_results.csv", "text/csv",
+        csv, report_file = tu.download_data(
+            tr,
+            lambda tr=tr: tr.results().csv_text(),
+            lambda tr=tr: report.report_html(tr.results(), f"MAC Lab: {tr.spec.name or 'custom grid'}"),
+        )
+        # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
+        d1.download_button("Download results (CSV)", csv, "mac_lab_results.csv", "text/csv", on_click="ignore",
                            help="Every recorded point of every run.", key="dl_csv")  # fmt: skip
         d2.download_button("Download config (JSON)", tr.config.to_json(), "mac_lab_config.json", "application/json",
-                           help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip
+                           on_click="ignore", help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
-        d3.download_button("Download report", lambda tr=tr: report.report_html(tr.results(), f"MAC Lab: {tr.spec.name or 'custom grid'}"),
-                           "mac_lab_report.html", "text/html", key="download_report",
+        d3.download_button("Download report", report_file, "mac_lab_report.html", "text/html", key="download_report",
+                           on_click="ignore",
                            help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
                            "charts, the config and the `python -m mac_core train` command that reruns it.")  # fmt: skip

@@ -65,6 +65,30 @@ def test_train_advances_and_pause_stops(app_path):
     _stop(at)
 
 
+def _downloads(at) -> dict:
+    """Each download button's key -> (a file sent with the page, made at the click, reruns the page)."""
+    return {d.key: (bool(d.proto.url), d.proto.HasField("deferred_file_id"), not d.proto.ignore_rerun)
+            for d in at.download_button}  # fmt: skip
+
+
+def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
+    """Paused, the files go with the page (a click-time file can be collected before the browser fetches it
+    when many sessions are live: a lost click); while training, they are made at the click. No download
+    reruns the page."""
+    at = _open(app_path)
+    at.number_input(key="budget").set_value(50_000_000).run()
+    _button(at, "train_step").click().run()
+    assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
+    _button(at, "train_start").click().run()
+    assert at.session_state["worker"].running
+    made_at_click = (False, True, False)
+    assert _downloads(at) == {"dl_csv": made_at_click, "dl_config": (True, False, False),
+                              "download_report": made_at_click}  # fmt: skip
+    _button(at, "train_pause").click().run()
+    assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
+    _stop(at)
+
+
 def test_changes_during_a_run_apply_on_reset(app_path):
     at = _open(app_path)
     _button(at, "train_step").click().run()

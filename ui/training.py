@@ -332,6 +332,21 @@ def cached(name: str, key, build):
     return hit[1]
 
 
+def download_data(tr: Trainer, *builds):
+    """What each download button serves (`builds` make the files' contents): while `tr` trains, the builds
+    themselves, run when a button is clicked, so a file holds every point recorded by then; paused or
+    finished, the contents, made once per new sample count and kept with the page.
+
+    Why both: Streamlit keeps a file made at a click unreferenced until the browser fetches it, and every
+    script run of any session collects such files, so with many live pages a click-time download can vanish
+    first (a 404: the click is lost, silently). A file sent with the page stays until the page's next run.
+    Made at every run while training, the files would cost every redraw of the page (the report ~0.4 s)."""
+    if is_running():
+        return builds
+    key = (records_version(tr), tr.samples())
+    return tuple(cached(f"download{i}", key, build) for i, build in enumerate(builds))
+
+
 def records_version(tr: Trainer) -> tuple:
     """Changes whenever a run records a point (or the trainer is replaced)."""
     return (id(tr), sum(len(r.records["samples"]) for r in tr.runs))

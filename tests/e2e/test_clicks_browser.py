@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 import time
 import urllib.parse
 
@@ -183,19 +182,14 @@ def test_a_browser_closed_mid_run_stops_its_training(browser, page, app_url):
     click(page, "train_reset")
 
 
-def _csv(page) -> str:
-    # a download button's click reruns the page: wait for the last one's rerun, or this click can be lost
+def _download(page, key: str) -> str:
+    """The file behind download button `key` of a paused page. The page's run after Pause must have ended
+    first: only then do its buttons serve the paused run's files, sent with the page (while training they
+    are made at the click, which a busy server can lose; see `ui.training.download_data`)."""
     wait_idle(page, timeout=60)
-    with page.expect_download(timeout=90_000) as dl:
-        click(page, "dl_csv")
+    with page.expect_download(timeout=60_000) as dl:
+        click(page, key)
     return dl.value.path().read_text()
-
-
-def _config(page) -> TrainConfig:
-    wait_idle(page, timeout=60)
-    with page.expect_download(timeout=90_000) as dl:
-        click(page, "dl_config")
-    return TrainConfig.from_json(dl.value.path().read_text())
 
 
 def _rows(text: str) -> list[dict]:
@@ -203,11 +197,6 @@ def _rows(text: str) -> list[dict]:
     return [{k: v for k, v in row.items() if k != "wall_time"} for row in csv.DictReader(io.StringIO(text))]
 
 
-@pytest.mark.skipif(
-    os.environ.get("CI", "").lower() == "true",
-    reason="flaky inside a whole CI run (twice the Train page's download buttons were not found after Pause, while "
-    "the test passes alone and passed in one whole run): to be fixed; run it with `python -m pytest -k isolation`",
-)
 def test_two_sessions_train_different_experiments_at_once_in_isolation(browser, page, app_url, artifacts):
     a_cfg = TrainConfig(map="paper-6x6", method="mac", t_max=8, lr_actor=0.01, seeds=(0, 1), budget=200_000_000)
     b_cfg = TrainConfig(map="two-rooms", method="vanilla", lr_critic=0.02, seeds=(0,), budget=200_000_000)
@@ -233,9 +222,10 @@ def test_two_sessions_train_different_experiments_at_once_in_isolation(browser, 
         assert_no_exception(pg)
         pg.screenshot(path=str(artifacts / f"isolation-{key}.png"))
     for key, cfg in (("a", a_cfg), ("b", b_cfg)):
-        ran = _config(pages[key])  # what the session ran: this experiment, on this grid
+        # what the session ran: this experiment, on this grid
+        ran = TrainConfig.from_json(_download(pages[key], "dl_config"))
         assert ran.grid_spec() == cfg.grid_spec() and ran.replace(map=cfg.map) == cfg
-        rows = _rows(_csv(pages[key]))
+        rows = _rows(_download(pages[key], "dl_csv"))
         assert {r["method"] for r in rows} == set(cfg.methods)
         assert {int(r["seed"]) for r in rows} == set(cfg.seeds)
         assert len(rows) >= 4 * len(cfg.seeds)
