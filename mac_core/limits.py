@@ -15,7 +15,7 @@ them: Streamlit warns about every option it does not know.)
 | `MACLAB_MAX_RECORD_POINTS` | record points per run | `config.MAX_RECORD_POINTS` |
 | `MACLAB_MAX_UPLOAD_KB` | size of an uploaded map or grid, kB | 200 (ceiling 1000: Streamlit's own `server.maxUploadSize` is 1 MB) |
 | `MACLAB_MAX_TRAININGS` | trainings at once on this server (a session over it is told to wait) | 32 (ceiling 1000) |
-| `MAC_LAB_TRAINING_SLOTS` | of those, how many advance at any moment (the others take turns) | the cores less one, at least 1 |
+| `MACLAB_TRAINING_SLOTS` | of those, how many advance at any moment (the others take turns) | the cores less one, at least 1 |
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ class Limits:
     trainings: int = 32
     """Most trainings at once on this server; a session over it is told to wait (MACLAB_MAX_TRAININGS)."""
     slots: int = 0
-    """How many of them advance at any moment, the others taking turns (MAC_LAB_TRAINING_SLOTS; 0 = the cores less one)."""
+    """How many of them advance at any moment, the others taking turns (MACLAB_TRAINING_SLOTS; 0 = the cores less one)."""
 
     def __post_init__(self):
         if self.slots == 0:
@@ -138,7 +138,7 @@ class Limits:
 
 
 ENV = {f.name: "MACLAB_MAX_" + f.name.upper() for f in fields(Limits)}
-ENV["slots"] = "MAC_LAB_TRAINING_SLOTS"
+ENV["slots"] = "MACLAB_TRAINING_SLOTS"
 """The environment variable of each cap."""
 BOUNDS = {
     "grid_side": (10, MAX_SIZE),

@@ -25,6 +25,12 @@ def test_defaults_are_the_ceilings():
     )
     assert lim.upload_kb == 200 and lim.trainings >= 1
     assert set(ENV) == {f.name for f in dataclasses.fields(Limits)}
+    assert all(var.startswith("MACLAB_") for var in ENV.values()), ENV  # one naming scheme for a host
+
+
+def test_the_training_slots_variable():
+    assert Limits.from_env({"MACLAB_TRAINING_SLOTS": "3"}).slots == 3
+    assert Limits.from_env({}).slots == Limits().slots >= 1  # the cores less one, at least 1
 
 
 def test_a_host_lowers_caps_with_environment_variables(caplog):

@@ -301,7 +301,7 @@ SLOTS_ENV = ENV["slots"]
 @st.cache_resource(show_spinner=False)
 def training_slots() -> TrainingSlots:
     """The server's turns on the cores, one object per server process shared by every session: at most
-    $MAC_LAB_TRAINING_SLOTS trainings advance at any moment (default: the cores less one, at least 1);
+    $MACLAB_TRAINING_SLOTS trainings advance at any moment (default: the cores less one, at least 1);
     the others wait their turn, a fraction of a second, so every session's run still moves."""
     return TrainingSlots(Limits.from_env().slots)
 

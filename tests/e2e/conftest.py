@@ -84,7 +84,7 @@ def app_url():
         ],
         cwd=ROOT,
         # one training at a time, whatever the machine's cores: tests see trainings take turns (the label says so)
-        env={**os.environ, "MAC_LAB_TRAINING_SLOTS": "1"},
+        env={**os.environ, "MACLAB_TRAINING_SLOTS": "1"},
         stdout=log,
         stderr=subprocess.STDOUT,
     )

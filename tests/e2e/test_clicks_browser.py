@@ -3,7 +3,7 @@
 Train twice fast, Reset during Train, Step during Train, leaving the page mid-run and coming back, two tabs of
 one app, a browser closed mid-run; two browser contexts training different experiments at once, each run's
 numbers equal to a headless `mac_core.train` of the same config. The server gives one training slot
-(MAC_LAB_TRAINING_SLOTS=1, see conftest.py), so the progress label says when trainings take turns: that is
+(MACLAB_TRAINING_SLOTS=1, see conftest.py), so the progress label says when trainings take turns: that is
 how a test sees a training that should have stopped and did not.
 """
 
