@@ -1,8 +1,9 @@
 """Real-browser fixtures: a `streamlit run app.py` server and a headless Debian Chromium page.
 
 Fixtures: `app_url` (session: the server's base URL), `browser` (session), `page` (a fresh page per test),
-`artifacts` (the directory for screenshots). Helpers live in `st_browser.py` (`wait_idle`, `goto_page`,
-`assert_no_exception`); import them with `from st_browser import ...` (this folder is on sys.path).
+`artifacts` (the directory for screenshots); a failing test leaves a screenshot of its page there. The app and
+Chromium are started by `st_browser.py`, which also has the page helpers (`wait_idle`, `goto_page`,
+`assert_no_exception`, ...); import them with `from st_browser import ...` (this folder is on sys.path).
 
 Tests using them are marked `browser`. Locally they skip with the reason when chromium or playwright is
 missing; with CI=true that is a failure instead.
@@ -12,27 +13,9 @@ from __future__ import annotations
 
 import os
 import pathlib
-import shutil
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
 
 import pytest
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "artifacts"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from st_browser import ARTIFACTS, chromium_path, launch, serve
 
 
 def pytest_collection_modifyitems(items):
@@ -48,70 +31,12 @@ def _unavailable(reason: str):
     pytest.skip(reason)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="session")
 def app_url():
-    """Start the app on a free port, wait for /_stcore/health, yield its URL, stop it.
-
-    numba's cache is filled first (in a subprocess): on a fresh machine the app's own background compile
-    would otherwise hold the server's GIL for ~15 s in the middle of the first tests."""
-    subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
-    port = _free_port()
-    ARTIFACTS.mkdir(exist_ok=True)
-    log = open(ARTIFACTS / "streamlit.log", "w")  # noqa: SIM115 - closed when the server stops
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "streamlit",
-            "run",
-            "app.py",
-            "--server.address",
-            "127.0.0.1",
-            "--server.port",
-            str(port),
-            "--server.headless",
-            "true",
-            "--browser.gatherUsageStats",
-            "false",
-            "--server.fileWatcherType",
-            "none",
-        ],
-        cwd=ROOT,
-        # one training at a time, whatever the machine's cores: tests see trainings take turns (the label says so)
-        env={**os.environ, "MACLAB_TRAINING_SLOTS": "1"},
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    try:
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"streamlit exited with code {proc.returncode}; see artifacts/streamlit.log")
-            try:
-                with urllib.request.urlopen(url + "/_stcore/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("streamlit did not become healthy within 60 s; see artifacts/streamlit.log")
-            time.sleep(0.3)
+    """The app on a free port (`st_browser.serve`, numba's cache filled first), for the whole session."""
+    # one training at a time, whatever the machine's cores: tests see trainings take turns (the label says so)
+    with serve(env={"MACLAB_TRAINING_SLOTS": "1"}) as (url, _):
         yield url
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
 
 
 @pytest.fixture(scope="session")
@@ -120,13 +45,26 @@ def browser():
         from playwright.sync_api import sync_playwright
     except ImportError:
         _unavailable("playwright is not installed (pip install playwright)")
-    chromium = shutil.which("chromium")
-    if chromium is None:
+    if chromium_path() is None:
         _unavailable("chromium is not on PATH (apt-get install -y chromium)")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+        b = launch(p)
         yield b
         b.close()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failing browser test leaves a screenshot of its page: artifacts/failed-<test>.png."""
+    report = yield
+    pg = item.funcargs.get("page") if report.when == "call" and report.failed else None
+    if pg is not None:
+        try:
+            ARTIFACTS.mkdir(exist_ok=True)
+            pg.screenshot(path=str(ARTIFACTS / f"failed-{item.name}.png"), timeout=10_000)
+        except Exception as e:  # the page may be gone; the failure itself is what matters
+            report.sections.append(("screenshot", f"no screenshot: {e}"))
+    return report
 
 
 @pytest.fixture

@@ -2,7 +2,8 @@
 
     python tests/e2e/measure.py [--port N] [--seconds 10]
 
-It starts `streamlit run app.py` the way the browser tests' conftest does, then prints
+It starts `streamlit run app.py` as the browser tests do (`st_browser.serve`, without filling numba's cache
+first), then prints
 - cold start: server start to /_stcore/health, and to the first rendered page;
 - time to first render of the Train page (sidebar click, and a direct load of /train);
 - while the default config trains (both methods × 5 seeds on paper-10x10) for about `--seconds`:
@@ -20,30 +21,19 @@ from __future__ import annotations
 if __name__ == "__main__":
     import argparse
     import pathlib
-    import shutil
-    import socket
-    import subprocess
     import sys
     import time
-    import urllib.request
 
     from playwright.sync_api import sync_playwright
 
     HERE = pathlib.Path(__file__).resolve().parent
-    ROOT = HERE.parents[1]
     sys.path.insert(0, str(HERE))
-    from conftest import CHROMIUM_ARGS  # noqa: E402
-    from st_browser import wait_idle  # noqa: E402
+    from st_browser import chromium_path, launch, serve, wait_idle  # noqa: E402
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=0, help="port for the app (default: a free one)")
     ap.add_argument("--seconds", type=float, default=10.0, help="how long to watch the default config train")
     args = ap.parse_args()
-
-    def free_port() -> int:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            return s.getsockname()[1]
 
     def rss_mb(pid: int) -> float:
         for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -87,10 +77,7 @@ if __name__ == "__main__":
     def button(page, key):
         return page.locator(f".st-key-{key} button").first
 
-    port = args.port or free_port()
-    url = f"http://127.0.0.1:{port}"
-    chromium = shutil.which("chromium")
-    if chromium is None:
+    if chromium_path() is None:
         sys.exit("chromium is not on PATH (apt-get install -y chromium)")
     out: list[tuple[str, str]] = []
 
@@ -99,7 +86,7 @@ if __name__ == "__main__":
         print(f"{name:<58} {value}", flush=True)
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+        browser = launch(pw)
         contexts = []
 
         def new_page():
@@ -111,155 +98,130 @@ if __name__ == "__main__":
 
         page = new_page()
         page.goto("about:blank")
-        log = open(ROOT / "artifacts" / "measure-streamlit.log", "w") if (ROOT / "artifacts").is_dir() else None
         t_start = time.monotonic()
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "streamlit", "run", "app.py", "--server.address", "127.0.0.1",
-             "--server.port", str(port), "--server.headless", "true", "--browser.gatherUsageStats", "false",
-             "--server.fileWatcherType", "none"],
-            cwd=ROOT, stdout=log or subprocess.DEVNULL, stderr=subprocess.STDOUT,
-        )  # fmt: skip
-        try:
-            while True:
-                if proc.poll() is not None:
-                    sys.exit(f"streamlit exited with code {proc.returncode}")
-                try:
-                    with urllib.request.urlopen(url + "/_stcore/health", timeout=2) as r:
-                        if r.status == 200:
-                            break
-                except OSError:
-                    pass
-                if time.monotonic() - t_start > 90:
-                    sys.exit("streamlit did not become healthy within 90 s")
-                time.sleep(0.05)
-            t_health = time.monotonic()
-            rss0 = rss_mb(proc.pid)
-            page.goto(url)
-            page.locator("h1", has_text="MAC Lab").wait_for()
-            t_first = time.monotonic()
-            report("cold start: server start -> /_stcore/health", f"{t_health - t_start:.2f} s")
-            report("cold start: server start -> first rendered page (Home h1)", f"{t_first - t_start:.2f} s")
-            wait_idle(page)
-            rss_home = rss_mb(proc.pid)
-
-            # the Train page: by the sidebar, then loaded directly in a new session
-            t0 = time.monotonic()
-            page.locator('[data-testid="stSidebarNav"] a', has_text="Train & compare").first.click()
-            button(page, "train_start").wait_for()
-            page.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
-            report("Train page first render (sidebar click -> Train button)", f"{time.monotonic() - t0:.2f} s")
-            wait_idle(page)
-            probe = new_page()
-            t0 = time.monotonic()
-            probe.goto(url + "/train")
-            button(probe, "train_start").wait_for()
-            probe.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
-            report("Train page first render (direct load of /train)", f"{time.monotonic() - t0:.2f} s")
-            probe.context.close()
-            contexts.remove(probe.context)
-
-            # train the default config and watch
-            page.evaluate(RECORDER)
-            t_click = page.evaluate(CLICK, ".st-key-train_start button")
-            page.locator(PROGRESS_LABEL).wait_for()
-            first_number = page.evaluate(READ)["progress"]
-            t_seen = next((t for t, p in first_number if as_int(p) is not None), None)
-            page.wait_for_function(
-                """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
-                           return e && +e.textContent.replace(/,/g, '') > 0; }""",
-                timeout=120_000,
-            )
-            t_moving = page.evaluate("() => performance.now()")
-            report("Train click -> progress shown", f"{(t_seen - t_click) / 1000:.2f} s")
-            report("Train click -> first samples counted", f"{(t_moving - t_click) / 1000:.2f} s")
-            # watch for args.seconds (or until the training finishes)
-            deadline = time.monotonic() + args.seconds
-            rss_train = []
-            finished = False
-            while time.monotonic() < deadline:
-                time.sleep(0.5)
-                rss_train.append(rss_mb(proc.pid))
-                if "finished" in page.locator(PROGRESS_LABEL).inner_text():
-                    finished = True
-                    break
-            rec = page.evaluate(READ)
-            prog = [(t, as_int(p)) for t, p in rec["progress"] if t >= t_moving and as_int(p) is not None]
-            chart = [t for t, _ in rec["chart"] if t >= t_moving]
-            window = (rec["now"] - t_moving) / 1000
-            report("watched (s)" + (" — the training finished first" if finished else ""), f"{window:.1f} s")
-            report("main chart redraws per second", f"{max(0, len(chart) - 1) / window:.2f} /s")
-            report("progress number changes per second", f"{max(0, len(prog) - 1) / window:.2f} /s")
-            ticks = rec["ticks"] / ((rec["now"] - rec["t0"]) / 1000)
-            report("page main-thread responsiveness (10 ms timer ticks/s, 100 = idle)", f"{ticks:.0f} /s")
-            if len(prog) >= 2:
-                (ta, na), (tb, nb) = prog[0], prog[-1]
-                report(
-                    "training samples/s in total (10 runs, from the number)", f"{(nb - na) / ((tb - ta) / 1000):,.0f}"
-                )
-            report("server RSS before any session", f"{rss0:.0f} MB")
-            report("server RSS with one session on Home (idle)", f"{rss_home:.0f} MB")
-            report("server RSS with one session training (max while watching)", f"{max(rss_train):.0f} MB")
-
-            # Pause latency, on a training that is surely still running: a budget 50× the default
-            page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")
-            page.goto(url + "/train?budget=200000000")
-            button(page, "train_start").wait_for()
-            wait_idle(page)
-            button(page, "train_start").click()
-            page.wait_for_function(
-                """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
-                           return e && +e.textContent.replace(/,/g, '') > 0; }""",
-                timeout=120_000,
-            )
-            time.sleep(3)
-            page.evaluate(RECORDER)
-            time.sleep(0.5)
-            t_pause = page.evaluate(CLICK, ".st-key-train_pause button")
-            page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
-            t_label = page.evaluate("() => performance.now()")
-            time.sleep(3)  # the number must then stay put
-            rec = page.evaluate(READ)
-            changes = [t for t, p in rec["progress"] if t >= t_pause]
-            last_change = max(changes) if changes else t_pause
-            quiet = (rec["now"] - last_change) / 1000
-            report("Pause latency: click -> last change of the number", f"{(last_change - t_pause) / 1000:.2f} s")
-            report("Pause latency: click -> 'paused' shown", f"{(t_label - t_pause) / 1000:.2f} s")
-            report("  (the number then stayed unchanged for)", f"{quiet:.1f} s")
-            wait_idle(page)
-            rss_paused = rss_mb(proc.pid)
-
-            # three sessions: this one (paused, keeping its runs) and two more on the Train page
-            others = [new_page() for _ in range(2)]
-            for pg in others:
-                pg.goto(url + "/train")
-                button(pg, "train_start").wait_for()
-                wait_idle(pg)
-            time.sleep(1)
-            rss3_open = rss_mb(proc.pid)
-            for pg in [page, *others]:
-                button(pg, "train_start").click()
-            time.sleep(6)
-            rss3_train = rss_mb(proc.pid)
-            report("server RSS, 1 session paused (runs kept)", f"{rss_paused:.0f} MB")
-            report("server RSS, 3 sessions open (1 with runs, 2 idle)", f"{rss3_open:.0f} MB")
-            report("server RSS, 3 sessions training", f"{rss3_train:.0f} MB")
-            report(
-                "memory per session (3 training − 1 training) / 2",
-                f"{(rss3_train - max(rss_train)) / 2:.0f} MB",
-            )
-            for pg in [page, *others]:
-                button(pg, "train_reset").click()
-            for pg in [page, *others]:
-                wait_idle(pg)
-        finally:
-            for ctx in contexts:
-                ctx.close()
-            browser.close()
-            proc.terminate()
+        with serve(log_name="measure-streamlit.log", warm=False, port=args.port or None) as (url, proc):
             try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            if log:
-                log.close()
+                t_health = time.monotonic()
+                rss0 = rss_mb(proc.pid)
+                page.goto(url)
+                page.locator("h1", has_text="MAC Lab").wait_for()
+                t_first = time.monotonic()
+                report("cold start: server start -> /_stcore/health", f"{t_health - t_start:.2f} s")
+                report("cold start: server start -> first rendered page (Home h1)", f"{t_first - t_start:.2f} s")
+                wait_idle(page)
+                rss_home = rss_mb(proc.pid)
+
+                # the Train page: by the sidebar, then loaded directly in a new session
+                t0 = time.monotonic()
+                page.locator('[data-testid="stSidebarNav"] a', has_text="Train & compare").first.click()
+                button(page, "train_start").wait_for()
+                page.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
+                report("Train page first render (sidebar click -> Train button)", f"{time.monotonic() - t0:.2f} s")
+                wait_idle(page)
+                probe = new_page()
+                t0 = time.monotonic()
+                probe.goto(url + "/train")
+                button(probe, "train_start").wait_for()
+                probe.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
+                report("Train page first render (direct load of /train)", f"{time.monotonic() - t0:.2f} s")
+                probe.context.close()
+                contexts.remove(probe.context)
+
+                # train the default config and watch
+                page.evaluate(RECORDER)
+                t_click = page.evaluate(CLICK, ".st-key-train_start button")
+                page.locator(PROGRESS_LABEL).wait_for()
+                first_number = page.evaluate(READ)["progress"]
+                t_seen = next((t for t, p in first_number if as_int(p) is not None), None)
+                page.wait_for_function(
+                    """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                               return e && +e.textContent.replace(/,/g, '') > 0; }""",
+                    timeout=120_000,
+                )
+                t_moving = page.evaluate("() => performance.now()")
+                report("Train click -> progress shown", f"{(t_seen - t_click) / 1000:.2f} s")
+                report("Train click -> first samples counted", f"{(t_moving - t_click) / 1000:.2f} s")
+                # watch for args.seconds (or until the training finishes)
+                deadline = time.monotonic() + args.seconds
+                rss_train = []
+                finished = False
+                while time.monotonic() < deadline:
+                    time.sleep(0.5)
+                    rss_train.append(rss_mb(proc.pid))
+                    if "finished" in page.locator(PROGRESS_LABEL).inner_text():
+                        finished = True
+                        break
+                rec = page.evaluate(READ)
+                prog = [(t, as_int(p)) for t, p in rec["progress"] if t >= t_moving and as_int(p) is not None]
+                chart = [t for t, _ in rec["chart"] if t >= t_moving]
+                window = (rec["now"] - t_moving) / 1000
+                report("watched (s)" + (" — the training finished first" if finished else ""), f"{window:.1f} s")
+                report("main chart redraws per second", f"{max(0, len(chart) - 1) / window:.2f} /s")
+                report("progress number changes per second", f"{max(0, len(prog) - 1) / window:.2f} /s")
+                ticks = rec["ticks"] / ((rec["now"] - rec["t0"]) / 1000)
+                report("page main-thread responsiveness (10 ms timer ticks/s, 100 = idle)", f"{ticks:.0f} /s")
+                if len(prog) >= 2:
+                    (ta, na), (tb, nb) = prog[0], prog[-1]
+                    report(
+                        "training samples/s in total (10 runs, from the number)",
+                        f"{(nb - na) / ((tb - ta) / 1000):,.0f}",
+                    )
+                report("server RSS before any session", f"{rss0:.0f} MB")
+                report("server RSS with one session on Home (idle)", f"{rss_home:.0f} MB")
+                report("server RSS with one session training (max while watching)", f"{max(rss_train):.0f} MB")
+
+                # Pause latency, on a training that is surely still running: a budget 50× the default
+                page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")
+                page.goto(url + "/train?budget=200000000")
+                button(page, "train_start").wait_for()
+                wait_idle(page)
+                button(page, "train_start").click()
+                page.wait_for_function(
+                    """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                               return e && +e.textContent.replace(/,/g, '') > 0; }""",
+                    timeout=120_000,
+                )
+                time.sleep(3)
+                page.evaluate(RECORDER)
+                time.sleep(0.5)
+                t_pause = page.evaluate(CLICK, ".st-key-train_pause button")
+                page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
+                t_label = page.evaluate("() => performance.now()")
+                time.sleep(3)  # the number must then stay put
+                rec = page.evaluate(READ)
+                changes = [t for t, p in rec["progress"] if t >= t_pause]
+                last_change = max(changes) if changes else t_pause
+                quiet = (rec["now"] - last_change) / 1000
+                report("Pause latency: click -> last change of the number", f"{(last_change - t_pause) / 1000:.2f} s")
+                report("Pause latency: click -> 'paused' shown", f"{(t_label - t_pause) / 1000:.2f} s")
+                report("  (the number then stayed unchanged for)", f"{quiet:.1f} s")
+                wait_idle(page)
+                rss_paused = rss_mb(proc.pid)
+
+                # three sessions: this one (paused, keeping its runs) and two more on the Train page
+                others = [new_page() for _ in range(2)]
+                for pg in others:
+                    pg.goto(url + "/train")
+                    button(pg, "train_start").wait_for()
+                    wait_idle(pg)
+                time.sleep(1)
+                rss3_open = rss_mb(proc.pid)
+                for pg in [page, *others]:
+                    button(pg, "train_start").click()
+                time.sleep(6)
+                rss3_train = rss_mb(proc.pid)
+                report("server RSS, 1 session paused (runs kept)", f"{rss_paused:.0f} MB")
+                report("server RSS, 3 sessions open (1 with runs, 2 idle)", f"{rss3_open:.0f} MB")
+                report("server RSS, 3 sessions training", f"{rss3_train:.0f} MB")
+                report(
+                    "memory per session (3 training − 1 training) / 2",
+                    f"{(rss3_train - max(rss_train)) / 2:.0f} MB",
+                )
+                for pg in [page, *others]:
+                    button(pg, "train_reset").click()
+                for pg in [page, *others]:
+                    wait_idle(pg)
+            finally:
+                for ctx in contexts:
+                    ctx.close()
+                browser.close()

@@ -1,8 +1,122 @@
-"""Helpers for driving a Streamlit app with Playwright (import: `from st_browser import wait_idle`)."""
+"""Starting the app and the browser, and driving the app with Playwright (import: `from st_browser import ...`).
+
+The browser tests' conftest, the load harness (`tests/load/harness.py`) and `measure.py` all start the app
+with `serve()` and Chromium with `launch()`; `in_thread` runs Playwright off a thread whose asyncio loop is
+taken (a whole pytest run: the browser tests' session-wide Playwright owns the main thread's loop).
+"""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import pathlib
+import shutil
+import socket
+import subprocess
+import sys
+import threading
 import time
+import urllib.request
+
+# -- starting the app and the browser ---------------------------------------------------------------
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "artifacts"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+"""Debian's Chromium, headless, asking nothing of any other host."""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool = True, port: int | None = None):
+    """`streamlit run app.py` on a loopback port (a free one unless `port`), its output in artifacts/`log_name`;
+    waits for /_stcore/health, yields (url, process), then stops it. `env` adds environment variables.
+
+    `warm` fills numba's cache first (in a subprocess): on a fresh machine the compile would otherwise
+    happen in the middle of the first tests (~15 s)."""
+    if warm:
+        subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
+    port = port or free_port()
+    ARTIFACTS.mkdir(exist_ok=True)
+    log = open(ARTIFACTS / log_name, "w")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "streamlit", "run", "app.py", "--server.address", "127.0.0.1",
+         "--server.port", str(port), "--server.headless", "true", "--browser.gatherUsageStats", "false",
+         "--server.fileWatcherType", "none"],
+        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
+    )  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"streamlit exited with code {proc.returncode}; see artifacts/{log_name}")
+            try:
+                with urllib.request.urlopen(url + "/_stcore/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"streamlit did not become healthy within 60 s; see artifacts/{log_name}")
+            time.sleep(0.05)
+        yield url, proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def chromium_path() -> str | None:
+    """Debian's chromium (Playwright's own browser download does not work here), or None."""
+    return shutil.which("chromium")
+
+
+def launch(playwright):
+    """Headless Debian Chromium through a started Playwright (`sync_playwright().start()` or its `with`)."""
+    chromium = chromium_path()
+    if chromium is None:
+        raise FileNotFoundError("chromium is not on PATH (apt-get install -y chromium)")
+    return playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+
+
+def in_thread(fn):
+    """fn() in a fresh thread: Playwright's sync API refuses to start where an asyncio loop already runs, as
+    it does in the main thread once the browser tests' session-wide Playwright is up (a whole pytest run)."""
+    out = {}
+
+    def target():
+        try:
+            out["value"] = fn()
+        except BaseException as e:  # re-raised in the caller's thread, with its traceback
+            out["error"] = e
+
+    t = threading.Thread(target=target, name="playwright")
+    t.start()
+    t.join()
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
+
+
+# -- driving a page -----------------------------------------------------------------------------------
 
 
 def wait_idle(page, timeout: float = 30.0, settle: float = 0.5) -> None:

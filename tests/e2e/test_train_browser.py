@@ -9,29 +9,25 @@ from __future__ import annotations
 import time
 
 import pytest
-from st_browser import assert_no_exception, goto_page, paint_cell, screenshot, wait_idle
+from st_browser import (
+    PROGRESS_NUMBER,
+    assert_no_exception,
+    button,
+    goto_page,
+    paint_cell,
+    poll,
+    samples,
+    screenshot,
+    steady,
+    wait_idle,
+)
 
 pytestmark = pytest.mark.browser
 
 # A small experiment (6×6, both methods, 2 seeds = 4 runs), with a budget large enough that the training
 # is still going when we pause it even on a fast machine (it runs at several million samples/s in total).
 SMALL = "map=paper-6x6&t_max=8&budget=200000000&seeds=2"
-PROGRESS = '.st-key-progress [data-testid="stMetricValue"]'
 CHART_LINES = ".st-key-chart_J path.js-line"
-
-
-def _button(page, key: str):
-    # with a tooltip Streamlit renders the button twice (one inside the tooltip target): take the first
-    return page.locator(f".st-key-{key} button").first
-
-
-def _samples(page) -> int:
-    """The 'samples per run' metric (an integer with separators), or -1 while it is not on the page."""
-    loc = page.locator(PROGRESS).first
-    if loc.count() == 0:
-        return -1
-    text = loc.inner_text().strip().replace(",", "")
-    return int(text) if text.isdigit() else -1
 
 
 def _chart_signature(page) -> str:
@@ -43,30 +39,6 @@ def _chart_signature(page) -> str:
     return f"{xrange}#{paths}"
 
 
-def _poll(predicate, timeout: float, what: str, interval: float = 0.25):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-
-
-def _steady(page, quiet: float = 2.0, timeout: float = 30.0) -> int:
-    """Wait until the progress number has not changed for `quiet` seconds; return it."""
-    deadline = time.monotonic() + timeout
-    last, since = _samples(page), time.monotonic()
-    while time.monotonic() < deadline:
-        time.sleep(0.25)
-        now = _samples(page)
-        if now != last:
-            last, since = now, time.monotonic()
-        elif time.monotonic() - since >= quiet:
-            return now
-    raise AssertionError(f"the progress number kept changing for {timeout:.0f} s (last {last})")
-
-
 def test_train_pause_step_reset(page, app_url, artifacts):
     page.goto(f"{app_url}/train?{SMALL}")
     wait_idle(page, timeout=60)
@@ -76,41 +48,41 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     assert_no_exception(page)
 
     # Train: the number appears and grows, the chart redraws
-    _button(page, "train_start").click()
-    page.locator(PROGRESS).first.wait_for(timeout=60_000)  # the first Train may compile or load the kernels
+    button(page, "train_start").click()
+    page.locator(PROGRESS_NUMBER).first.wait_for(timeout=60_000)  # the first Train may compile or load the kernels
     page.locator(CHART_LINES).first.wait_for(timeout=30_000)
-    first = _poll(lambda: _samples(page) if _samples(page) > 0 else None, 60, "samples to be processed")
+    first = poll(lambda: samples(page) if samples(page) > 0 else None, 60, "samples to be processed")
     chart0 = _chart_signature(page)
-    second = _poll(lambda: (s := _samples(page)) > first and s, 30, f"the progress number to grow past {first}")
-    _poll(lambda: _chart_signature(page) != chart0, 30, "the main chart to redraw")
-    third = _poll(lambda: (s := _samples(page)) > second and s, 30, f"the progress number to grow past {second}")
+    second = poll(lambda: (s := samples(page)) > first and s, 30, f"the progress number to grow past {first}")
+    poll(lambda: _chart_signature(page) != chart0, 30, "the main chart to redraw")
+    third = poll(lambda: (s := samples(page)) > second and s, 30, f"the progress number to grow past {second}")
     assert first < second < third
     assert "running" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
     screenshot(page, artifacts / "train-running.png")
 
     # Pause: the number stops
-    _button(page, "train_pause").click()
+    button(page, "train_pause").click()
     wait_idle(page, timeout=30)
-    paused = _steady(page)
+    paused = steady(page)
     assert paused >= third
     time.sleep(1.0)
-    assert _samples(page) == paused, "the progress number changed after Pause"
+    assert samples(page) == paused, "the progress number changed after Pause"
     assert "paused" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
     assert_no_exception(page)
 
     # Step: one iteration of each of the 4 runs adds a handful of samples (each rollout ≤ a few × T_max)
-    _button(page, "train_step").click()
-    _poll(lambda: _samples(page) != paused, 30, "Step to change the progress number")
+    button(page, "train_step").click()
+    poll(lambda: samples(page) != paused, 30, "Step to change the progress number")
     wait_idle(page)
-    stepped = _steady(page, quiet=1.0)
+    stepped = steady(page, quiet=1.0)
     assert 0 < stepped - paused <= 1_000, (paused, stepped)
     assert_no_exception(page)
     page.screenshot(path=str(artifacts / "train-paused-stepped.png"))
 
     # Reset: the runs are dropped, the page asks for Train again
-    _button(page, "train_reset").click()
+    button(page, "train_reset").click()
     wait_idle(page)
-    _poll(lambda: page.locator(PROGRESS).count() == 0, 30, "the progress metrics to disappear after Reset")
+    poll(lambda: page.locator(PROGRESS_NUMBER).count() == 0, 30, "the progress metrics to disappear after Reset")
     info = page.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").first
     info.wait_for(timeout=30_000)
     assert_no_exception(page)

@@ -20,25 +20,14 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
-import shutil
-import socket
-import subprocess
 import sys
-import threading
 import time
 import urllib.request
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
+# the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
+from st_browser import ROOT, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
+
 QUERY = "map=paper-10x10&method=both&budget=1000000000"
 """The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
 TICK = os.sysconf("SC_CLK_TCK")
@@ -63,12 +52,6 @@ RECORDER = """() => {
 }"""
 READ = "() => ({now: performance.now(), num: window.__rec.num, label: window.__rec.label})"
 CLICK = "(sel) => { const t = performance.now(); document.querySelector(sel).click(); return t; }"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def proc_status(pid: int) -> dict[str, int]:
@@ -111,45 +94,6 @@ def descendants(root: int) -> list[int]:
     return out
 
 
-@contextlib.contextmanager
-def serve(env: dict | None = None):
-    """`streamlit run app.py` on a free loopback port; yields (url, process)."""
-    subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
-    port = free_port()
-    (ROOT / "artifacts").mkdir(exist_ok=True)
-    log = open(ROOT / "artifacts" / "load-streamlit.log", "w")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "streamlit", "run", "app.py", "--server.address", "127.0.0.1",
-         "--server.port", str(port), "--server.headless", "true", "--browser.gatherUsageStats", "false",
-         "--server.fileWatcherType", "none"],
-        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
-    )  # fmt: skip
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"streamlit exited with code {proc.returncode}; see artifacts/load-streamlit.log")
-            try:
-                with urllib.request.urlopen(url + "/_stcore/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("streamlit did not become healthy within 60 s")
-            time.sleep(0.2)
-        yield url, proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
-
-
 def fetch_static(url: str) -> None:
     with urllib.request.urlopen(url + "/", timeout=10) as r:
         r.read()
@@ -158,35 +102,6 @@ def fetch_static(url: str) -> None:
 def _number(text) -> int | None:
     text = (text or "").replace(",", "").strip()
     return int(text) if text.isdigit() else None
-
-
-def _wait(predicate, timeout: float, what: str, interval: float = 0.2):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-
-
-def in_thread(fn):
-    """fn() in a fresh thread: Playwright's sync API refuses to start where an asyncio loop already runs, as
-    it does in the main thread once the browser tests' session-wide Playwright is up (a whole pytest run)."""
-    out = {}
-
-    def target():
-        try:
-            out["value"] = fn()
-        except BaseException as e:  # re-raised in the caller's thread, with its traceback
-            out["error"] = e
-
-    t = threading.Thread(target=target, name="load-test-playwright")
-    t.start()
-    t.join()
-    if "error" in out:
-        raise out["error"]
-    return out.get("value")
 
 
 def percentile(values, q: float) -> float:
@@ -243,7 +158,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
         rec = pages[i].evaluate(READ)
         return next((t for t, n in rec["num"] if (_number(n) or 0) > 0 and t >= t_train[i]), None)
 
-    train_seen = [_wait(lambda i=i: first_samples(i), 120, f"session {i} to train") for i in range(sessions)]
+    train_seen = [poll(lambda i=i: first_samples(i), 120, f"session {i} to train") for i in range(sessions)]
     out["train_effect"] = [(seen - t) / 1000 for seen, t in zip(train_seen, t_train, strict=True)]
 
     rss, threads = [], []
@@ -276,7 +191,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
         rec = pages[i].evaluate(READ)
         return next((t for t, lb in rec["label"] if t >= t_pause[i] and lb and "paused" in lb), None)
 
-    label_seen = [_wait(lambda i=i: paused_at(i), 120, f"session {i} to pause") for i in range(sessions)]
+    label_seen = [poll(lambda i=i: paused_at(i), 120, f"session {i} to pause") for i in range(sessions)]
     time.sleep(2.0)  # the number must then stay put
     pause_effect = []
     for i, pg in enumerate(pages):
@@ -303,7 +218,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
         return proc_status(proc.pid)["Threads"] <= out["threads_idle"]
 
     with contextlib.suppress(AssertionError):
-        _wait(back_to_idle, 45, "threads back to idle", interval=1.0)
+        poll(back_to_idle, 45, "threads back to idle", interval=1.0)
     out["threads_back_s"] = time.monotonic() - t_close
     out["threads_after"] = proc_status(proc.pid)["Threads"]
     return out
@@ -340,8 +255,8 @@ if __name__ == "__main__":
     ap.add_argument("--sessions", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
     args = ap.parse_args()
-    with sync_playwright() as pw, serve() as (url, proc):
-        browser = pw.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS, headless=True)
+    with sync_playwright() as pw, serve(log_name="load-streamlit.log") as (url, proc):
+        browser = launch(pw)
         try:
             print(summary(run_load(browser, url, proc, args.sessions, args.seconds)), flush=True)
         finally:

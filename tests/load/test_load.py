@@ -15,18 +15,18 @@ import os
 import shutil
 
 import pytest
-from harness import CHROMIUM_ARGS, in_thread, percentile, run_load, serve, summary
+from harness import in_thread, launch, percentile, run_load, serve, summary
 
 pytestmark = [pytest.mark.browser, pytest.mark.load]
 
 
-def _load(chromium: str, k: int) -> dict:
+def _load(k: int) -> dict:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+        browser = launch(p)
         try:
-            with serve() as (url, proc):
+            with serve(log_name="load-streamlit.log") as (url, proc):
                 return run_load(browser, url, proc, k, float(os.environ.get("LOAD_SECONDS", "8")))
         finally:
             browser.close()
@@ -34,15 +34,14 @@ def _load(chromium: str, k: int) -> dict:
 
 def test_sessions_training_at_once_stay_responsive():
     pytest.importorskip("playwright")
-    chromium = shutil.which("chromium")
-    if chromium is None:
+    if shutil.which("chromium") is None:
         if os.environ.get("CI", "").lower() == "true":
             pytest.fail("the load test is required in CI: chromium is not on PATH")
         pytest.skip("chromium is not on PATH (apt-get install -y chromium)")
     k = int(os.environ.get("LOAD_SESSIONS", "3"))
     max_effect = float(os.environ.get("LOAD_MAX_EFFECT", "60"))
     max_freeze = float(os.environ.get("LOAD_MAX_FREEZE", "60"))
-    r = in_thread(lambda: _load(chromium, k))
+    r = in_thread(lambda: _load(k))
     print("\n" + summary(r))
     assert r["exceptions"] == 0 and r["frontend_errors"] == 0
     assert r["reconnects"] == 0, "a page's websocket dropped"

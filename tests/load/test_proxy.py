@@ -14,7 +14,7 @@ import time
 import urllib.request
 
 import pytest
-from harness import CHROMIUM_ARGS, ROOT, free_port, in_thread, serve
+from harness import ROOT, free_port, in_thread, launch, serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.load]
 SITE = ROOT / "docs" / "hosting" / "nginx-mac-lab.conf"
@@ -38,12 +38,12 @@ http {{
 """
 
 
-def _two_sessions(chromium: str, url: str) -> None:
+def _two_sessions(url: str) -> None:
     """Two browser sessions through the proxy, each training and pausing."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
+        browser = launch(pw)
         try:
             for _ in range(2):
                 page = browser.new_context().new_page()
@@ -64,10 +64,9 @@ def test_two_app_processes_behind_nginx(tmp_path):
     nginx = shutil.which("nginx", path=f"{os.environ.get('PATH', '')}:/usr/sbin")
     if nginx is None:
         pytest.skip("nginx is not installed (apt-get install nginx-light)")
-    chromium = shutil.which("chromium")
-    if chromium is None:
+    if shutil.which("chromium") is None:
         pytest.skip("chromium is not on PATH")
-    with serve() as (url_a, _), serve() as (url_b, _):
+    with serve(log_name="proxy-a-streamlit.log") as (url_a, _), serve(log_name="proxy-b-streamlit.log") as (url_b, _):
         backends = [int(u.rsplit(":", 1)[1]) for u in (url_a, url_b)]
         listen = free_port()
         conf = tmp_path / "nginx.conf"
@@ -86,7 +85,7 @@ def test_two_app_processes_behind_nginx(tmp_path):
                     if time.monotonic() > deadline:
                         raise
                     time.sleep(0.2)
-            in_thread(lambda: _two_sessions(chromium, url))
+            in_thread(lambda: _two_sessions(url))
         finally:
             proxy.terminate()
             proxy.wait(timeout=10)
