@@ -2,10 +2,11 @@
 
 import streamlit as st
 
-from ui import projector, style
+from ui import projector, state, style
 from ui.lessons import sidebar as lesson_sidebar
 
 st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
+state.warm_up_kernels()  # once per server: the compiled training code ready before the first Train
 
 pages = [
     st.Page("app_pages/home.py", title="Home", icon=":material/home:", default=True),

@@ -3,9 +3,7 @@
 import streamlit as st
 
 from ui import lessons
-from ui.state import warm_up_kernels
 
-warm_up_kernels()  # compiles the training code in the background while this page is read
 st.title("MAC Lab")
 st.markdown(
     """

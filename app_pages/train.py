@@ -18,7 +18,6 @@ LR_GRID = [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 
 T_MAX_GRID = [2**k for k in range(1, 11)]
 D = tu.DEFAULTS
 
-state.warm_up_kernels()
 st.title("Train & compare")
 
 # settings: from a shared link (first visit), a paper preset (theory page), or what this session set last

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pathlib
 import subprocess
 import sys
+import threading
 from dataclasses import replace
 
 import streamlit as st
@@ -31,16 +32,27 @@ def set_grid(spec: GridSpec) -> None:
 
 
 @st.cache_resource(show_spinner=False)
-def warm_up_kernels() -> subprocess.Popen:
-    """Once per server process: fill numba's on-disk cache in a separate process, so the first Train
-    loads the compiled code (0.4 s) instead of compiling it (≈ 14 s on a fresh machine), and the
-    compiling never holds this server's GIL."""
-    return subprocess.Popen(
-        [sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+def warm_up_kernels() -> threading.Thread:
+    """Once per server process, from its first page view (app.py calls this): a background thread makes the
+    compiled training code ready before the class's first Train. It fills numba's on-disk cache in a
+    separate process (compiling takes ≈ 14 s on a fresh machine and would hold this server's GIL), then
+    loads the cached code into this process (≈ 0.4 s), so the first Train neither compiles nor loads."""
+
+    def warm() -> None:
+        filled = subprocess.run(
+            [sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        if filled.returncode == 0:  # else the first Train compiles, as it would without this
+            from mac_core.trainer import warmup
+
+            warmup()
+
+    thread = threading.Thread(target=warm, name="mac-lab-warmup", daemon=True)
+    thread.start()
+    return thread
 
 
 def limits() -> Limits:
