@@ -1,6 +1,6 @@
 """K browser sessions training at once against one app server on loopback, measured from the pages.
 
-    python tests/load/harness.py --sessions 10 [--seconds 20]      # prints the figures (a benchmark)
+    python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5]   # prints the figures (a benchmark)
 
 `tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
 
@@ -110,8 +110,11 @@ def percentile(values, q: float) -> float:
     return v[min(len(v) - 1, max(0, int(-(-q * len(v) // 1)) - 1))]
 
 
-def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
-    """Drive `sessions` sessions through Train, a watch of `seconds`, Pause, Reset and close; the figures."""
+def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nice: int = 0) -> dict:
+    """Drive `sessions` sessions through Train, a watch of `seconds`, Pause, Reset and close; the figures.
+
+    `browser_nice` > 0 runs Chromium's processes at that niceness: the server first on the cores, as when a
+    class's browsers run on the students' machines."""
     out: dict = {"sessions": sessions}
 
     def new_page(ctx):
@@ -151,6 +154,10 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float) -> dict:
     out["rss_open_mb"] = proc_status(proc.pid)["VmRSS"] / 1024
 
     chromium = [p for p in descendants(os.getpid()) if p != proc.pid and p not in descendants(proc.pid)]
+    out["browser_nice"] = browser_nice
+    for pid in chromium if browser_nice else []:
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, pid, browser_nice)
     cpu0 = (cpu_seconds([proc.pid]), cpu_seconds(chromium), time.monotonic())
     t_train = [pg.evaluate(CLICK, ".st-key-train_start button") for pg in pages]
 
@@ -239,7 +246,8 @@ def summary(r: dict) -> str:
             f"training max {r['rss_train_mb']:.0f} MB",
             f"{'server threads':<28} idle {r['threads_idle']}, training max {r['threads_train']}, after close "
             f"{r['threads_after']} ({r['threads_back_s']:.1f} s)",
-            f"{'CPU (cores) while training':<28} server {r['cpu_server']:.2f}, Chromium {r['cpu_browser']:.2f}",
+            f"{'CPU (cores) while training':<28} server {r['cpu_server']:.2f}, Chromium {r['cpu_browser']:.2f}"
+            + (f" (Chromium at nice {r['browser_nice']})" if r.get("browser_nice") else ""),
             f"{'errors':<28} exceptions {r['exceptions']}, 'Bad delta path index' {r['frontend_errors']}, "
             f"websocket reconnects {r['reconnects']}",
         ]
@@ -254,10 +262,12 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sessions", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
+    ap.add_argument("--browser-nice", type=int, default=0,
+                    help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere")  # fmt: skip
     args = ap.parse_args()
     with sync_playwright() as pw, serve(log_name="load-streamlit.log") as (url, proc):
         browser = launch(pw)
         try:
-            print(summary(run_load(browser, url, proc, args.sessions, args.seconds)), flush=True)
+            print(summary(run_load(browser, url, proc, args.sessions, args.seconds, args.browser_nice)), flush=True)
         finally:
             browser.close()
