@@ -180,14 +180,25 @@ def canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
 
 
 def paint_cell(page, row: int, col: int, char: str = "#") -> None:
-    """Click cell (row, col) of the builder's grid and wait until the map text shows `char` there."""
-    x, y = canvas_cell_xy(page, row, col)
-    page.mouse.click(x, y)
-    page.wait_for_function(
-        "(a) => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[a[0]][a[1]] === a[2]",
-        arg=[row, col, char],
-        timeout=30_000,
+    """Click cell (row, col) of the builder's grid and wait until the map text shows `char` there. On a
+    loaded machine plotly may not listen yet when the canvas first appears, so a click that changed nothing
+    within 10 s is repeated (at most 3 clicks; painting is idempotent and a painted cell is never re-clicked)."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    painted = (
+        "(a) => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[a[0]][a[1]] === a[2]"
     )
+    for attempt in range(3):
+        if attempt and page.evaluate(painted, [row, col, char]):
+            break
+        x, y = canvas_cell_xy(page, row, col)
+        page.mouse.click(x, y)
+        try:
+            page.wait_for_function(painted, arg=[row, col, char], timeout=10_000)
+            break
+        except PlaywrightTimeout:
+            if attempt == 2:
+                raise
     wait_idle(page)
 
 
