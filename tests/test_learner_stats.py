@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from small_mdps import two_state
 
 from mac_core import estimators as E
 from mac_core import exact
@@ -18,15 +19,6 @@ from mac_core import state as S
 from mac_core.config import LearnerConfig
 from mac_core.grid import GridSpec
 from mac_core.mdp import TabularMDP
-
-
-def _two_state():
-    """Two states, two actions; action 0 stays, action 1 moves to the other state. Reward 1 for leaving state 0."""
-    P = np.zeros((2, 2, 2))
-    P[0, 0, 0] = P[1, 0, 1] = 1.0
-    P[0, 1, 1] = P[1, 1, 0] = 1.0
-    R = np.array([[0.0, 1.0], [0.0, 0.0]])
-    return TabularMDP(P, R, [1.0, 0.0])
 
 
 def _noisy_two_state():
@@ -51,7 +43,7 @@ def test_one_mac_iteration_by_hand_with_two_actions():
                                           state 0 gets 0.6·(-½, ½) = (-0.3, 0.3)
     With γ = 0.5, β = 0.2, α = 0.1: η' = 0.1 + 0.5·0.9 = 0.55, ω' = (0.32, -0.04), θ' = 0.1 h.
     """
-    mdp = _two_state()
+    mdp = two_state()
     cfg = LearnerConfig(t_max=4, mlmc_variant="paper", lr_actor=0.1, lr_critic=0.2, lr_reward=0.5)
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from small_mdps import two_state
 
 from mac_core import estimators as E
 from mac_core import learners as L
@@ -118,17 +119,8 @@ def test_one_hot_features_are_the_identity_in_2n_numbers(n):
 
 
 # -- hand-worked iterations ----------------------------------------------------------------------------------
-def _two_state():
-    """Two states, two actions; action 0 stays, action 1 moves to the other state. Reward 1 for leaving state 0."""
-    P = np.zeros((2, 2, 2))
-    P[0, 0, 0] = P[1, 0, 1] = 1.0
-    P[0, 1, 1] = P[1, 1, 0] = 1.0
-    R = np.array([[0.0, 1.0], [0.0, 0.0]])
-    return TabularMDP(P, R, [1.0, 0.0])
-
-
 def test_one_vanilla_step_by_hand():
-    mdp = _two_state()
+    mdp = two_state()
     cfg = LearnerConfig(method="vanilla", vanilla_rollout=1, lr_actor=0.1, lr_critic=0.2, lr_reward=0.3)
     phi = S.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
