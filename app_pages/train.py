@@ -5,7 +5,18 @@ import math
 import streamlit as st
 
 from mac_core import exact, figures, gridviz, report, verdict
-from mac_core.config import PROTOCOLS, TrainConfig, protocol_of
+from mac_core.config import (
+    FEATURES,
+    MAX_EPISODE,
+    METHODS,
+    OPTIMIZERS,
+    PROTOCOLS,
+    ROLLOUT_STARTS,
+    SCHEDULES,
+    VARIANTS,
+    TrainConfig,
+    protocol_of,
+)
 from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.trainer import record_schedule
 from ui import projector as P
@@ -39,7 +50,7 @@ with left:
     )
     st.radio(
         "Methods",
-        ["both", "mac", "vanilla"],
+        ["both", *METHODS],
         key="method",
         horizontal=True,
         help=H("method"),
@@ -55,7 +66,7 @@ with left:
         "each method's step size yourself, e.g. from the Findings page).",
     )
     st.select_slider("T_max", T_MAX_GRID, key="t_max", help=H("t_max"))
-    st.selectbox("MLMC variant", ["paper", "reference-code"], key="mlmc_variant", help=H("mlmc_variant"))
+    st.selectbox("MLMC variant", VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
     auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
     mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
     st.number_input("Vanilla rollout N (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
@@ -66,29 +77,20 @@ with left:
     st.select_slider("Reward-tracker step size γ", LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
     st.select_slider("Vanilla's step size (all three)", [0.0, *LR_GRID], key="lr_vanilla", help=H("lr_vanilla"),
                      format_func=lambda x: "same as MAC" if x == 0 else f"{x:g}")  # fmt: skip
-    st.selectbox("Step-size schedule", ["constant", "theory"], key="schedule", help=H("schedule"))
-    st.selectbox("Optimiser", ["sgd", "adagrad", "adagrad-mac"], key="optimizer", help=H("optimizer"))
-    st.selectbox("Critic features", ["tabular", "coords"], key="features", help=H("features"))
-    st.radio("Rollouts start", ["continue", "restart"], key="rollout_start", horizontal=True, help=H("rollout_start"),
+    st.selectbox("Step-size schedule", SCHEDULES, key="schedule", help=H("schedule"))
+    st.selectbox("Optimiser", OPTIMIZERS, key="optimizer", help=H("optimizer"))
+    st.selectbox("Critic features", FEATURES, key="features", help=H("features"))
+    st.radio("Rollouts start", ROLLOUT_STARTS, key="rollout_start", horizontal=True, help=H("rollout_start"),
              format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
-    st.number_input("Episode length (0 = none)", 0, 1_000_000, step=50, key="episode_length", help=H("episode_length"))
-    st.number_input("Seeds", 1, limits.seeds, key="seeds", help=H("seeds") + limits.note("seeds"))
     st.number_input(
-        "Sample budget per run",
-        1_000,
-        limits.budget,
-        step=100_000,
-        key="budget",
-        help=H("budget") + limits.note("budget"),
+        "Episode length (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
     )
-    st.number_input(
-        "Record points",
-        20,
-        limits.record_points,
-        step=50,
-        key="record_points",
-        help=H("record_points") + limits.note("record_points"),
-    )
+    for label, low, key, step in (
+        ("Seeds", 1, "seeds", 1),
+        ("Sample budget per run", 1_000, "budget", 100_000),
+        ("Record points", 20, "record_points", 50),
+    ):  # capped by the host (limits), which the help text says
+        st.number_input(label, low, getattr(limits, key), step=step, key=key, help=H(key) + limits.note(key))
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, taus = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
