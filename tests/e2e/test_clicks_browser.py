@@ -229,9 +229,17 @@ def test_two_sessions_train_different_experiments_at_once_in_isolation(browser, 
         assert {r["method"] for r in rows} == set(cfg.methods)
         assert {int(r["seed"]) for r in rows} == set(cfg.seeds)
         assert len(rows) >= 4 * len(cfg.seeds)
-        # the same experiment alone, headless, to the last recorded point: the same numbers, point for point
-        # (records fall at fixed sample counts, and how a run is chunked never changes what it does)
+        # the same experiment alone, headless, past the last recorded point: the same numbers, point for point
+        # (records fall at fixed sample counts, and how a run is chunked never changes what it does). Pause
+        # stops each run where it is, so the runs of one session can end at different points: each run is
+        # compared up to its own last record.
         solo = Trainer(ran)
         solo.advance(max(int(r["samples"]) for r in rows))
-        assert rows == _rows(solo.results().csv_text()), f"session {key}'s numbers differ from a solo run"
+        last = {}
+        for r in rows:
+            last[r["method"], r["seed"]] = max(last.get((r["method"], r["seed"]), 0), int(r["samples"]))
+        solo_rows = [
+            r for r in _rows(solo.results().csv_text()) if int(r["samples"]) <= last.get((r["method"], r["seed"]), -1)
+        ]
+        assert rows == solo_rows, f"session {key}'s numbers differ from a solo run"
     other.context.close()
