@@ -28,7 +28,10 @@ coordinates), `_projection`; `_undo` takes back a rejected step. What makes it f
   and the scale factor are the reference's) and every `_RENORM_EVERY` iterations;
 - the number of actions is compiled in (`_kernel`'s last argument is a tuple of that length), so the
   per-action loops unroll;
-- scratch arrays and tables are made once per run (`workspace`) and reused by every call.
+- scratch arrays and tables are made once per run (`workspace`) and reused by every call;
+- one call runs past any number of record points, copying the state at each (`stops`, `snapshots`), so a
+  Trainer calls it once per chunk, not once per record (each call refreshes the cache and unpacks ~30
+  arrays, and in a busy server each return to Python waits for the GIL).
 The kernel releases the GIL (`nogil=True`), so runs in threads use both cores.
 """
 
@@ -312,10 +315,15 @@ def _projection(omega, sq, radius, exact):
 
 
 @njit(cache=True, nogil=True)
-def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters, actions):
+def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters, stops, snaps, actions):
     """Iterations of Algorithm 1 until the budget or a divergence; the state is updated in place. `actions`
     is a tuple of n_a zeros: its length is part of its type, so n_a is compiled in (one specialisation per
-    value, 5 for every grid) and the per-action loops unroll (~10% faster)."""
+    value, 5 for every grid) and the per-action loops unroll (~10% faster).
+
+    `stops` (ascending sample counts) asks for snapshots: at the end of the first iteration whose samples
+    reach stops[j], the state (θ, ω, η, reward sum, samples, t) is copied into slot j of `snaps`; the
+    stops it passed at once are marked skipped (samples -1, as the caller leaves every slot it is given).
+    So one call can run past many record points and the records are made after it, from the copies."""
     n_a = len(actions)
     init_states, init_cum, phi = _borrow(model[6]), _borrow(model[7]), _borrow(model[8])
     model = (
@@ -351,6 +359,13 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     cur, t, samples, ep = ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP]
     path_len = ks[_PATH_LEN]
     fused = ep_len == 0
+    snap_theta, snap_omega, snap_fs, snap_ks = (
+        _borrow(snaps[0]),
+        _borrow(snaps[1]),
+        _borrow(snaps[2]),
+        _borrow(snaps[3]),
+    )
+    nxt, n_stops = 0, stops.shape[0]
 
     for s in range(theta.shape[0]):  # θ may have been changed between calls: refresh the cache
         _refresh_row(theta, pi, cum, s, n_a)
@@ -454,6 +469,14 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         for i in range(N + 1):
             last_path[i] = ps[i]
         path_len = N + 1
+        if nxt < n_stops and samples >= stops[nxt]:  # a record point: a copy of the state for it
+            snap_theta[nxt] = theta
+            snap_omega[nxt] = omega
+            snap_fs[nxt, 0], snap_fs[nxt, 1] = eta, reward_sum
+            snap_ks[nxt, 0], snap_ks[nxt, 1] = samples, t
+            nxt += 1
+            while nxt < n_stops and stops[nxt] <= samples:
+                nxt += 1
 
     rng[0], rng[1], rng[2], rng[3] = stream  # a rejected iteration leaves it where the iteration began
     fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM] = eta, h_sq_sum, reward_sum
@@ -517,10 +540,18 @@ def run_fast(
     max_samples: int,
     max_iters: int,
     work: tuple | None = None,
+    stops: np.ndarray | None = None,
+    snaps: tuple | None = None,
+    checked: bool = False,
 ) -> int:
     """`learners.run`, compiled: same contract (uniforms from `state.rng`), same results. Mutates `state`;
-    returns the number of iterations done. `work` (optional) is `workspace(mdp, cfg, phi)`, reused."""
-    check_shapes(mdp, cfg, phi, state)
+    returns the number of iterations done. `work` (optional) is `workspace(mdp, cfg, phi)`, reused.
+
+    `stops` and `snaps` (optional, `snapshots(...)`): copies of the state at the first iteration end at or
+    past each stop, as `_kernel` says; slot j's samples stay -1 for a stop passed at once with an earlier
+    one or not reached. `checked`: the caller has checked the shapes of this state before (a Trainer)."""
+    if not checked:
+        check_shapes(mdp, cfg, phi, state)
     if state.status != 0 or state.samples >= max_samples or max_iters <= 0:
         return 0
     model, ints, floats, level_cdf, scratch = workspace(mdp, cfg, phi) if work is None else work
@@ -537,12 +568,28 @@ def run_fast(
     fs = np.array([state.eta, state.h_sq_sum, state.reward_sum], dtype=np.float64)
     ks = np.array([state.state, state.t, state.samples, state.last_path_len, state.episode_samples, 0], dtype=np.int64)
     t0 = state.t
+    if stops is None:
+        stops, snaps = np.empty(0, dtype=np.int64), snapshots(0, state)
+    else:
+        snaps[3][: stops.size, 0] = -1
     _kernel(
-        model, ints, floats, level_cdf, arrays, fs, ks, scratch, int(max_samples), int(max_iters), (0,) * mdp.n_actions
-    )
+        model, ints, floats, level_cdf, arrays, fs, ks, scratch, int(max_samples), int(max_iters), stops, snaps,
+        (0,) * mdp.n_actions,
+    )  # fmt: skip
     state.eta, state.h_sq_sum, state.reward_sum = (float(x) for x in fs)
     state.state, state.t, state.samples, state.last_path_len, state.episode_samples, state.status = (int(x) for x in ks)
     return state.t - t0
+
+
+def snapshots(n: int, state: LearnerState) -> tuple:
+    """Room for `n` copies of a run's state, for `run_fast(..., stops, snaps)`: θ, ω, (η, reward sum) and
+    (samples, t) per slot."""
+    return (
+        np.empty((n, *state.theta.shape)),
+        np.empty((n, *state.omega.shape)),
+        np.empty((n, 2)),
+        np.full((n, 2), -1, dtype=np.int64),
+    )
 
 
 def warmup() -> None:

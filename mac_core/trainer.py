@@ -17,17 +17,18 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from . import exact, learners
 from .config import LearnerConfig, TrainConfig
-from .kernels import run_fast, workspace
+from .kernels import run_fast, snapshots, workspace
 from .learners import draw_initial
 from .mdp import TabularMDP, initial_tables, outcome_tables
 from .metrics import TAU_MAX_STATES, Recorder
-from .state import EXPLODE, LearnerState, features, init_state
+from .state import EXPLODE, LearnerState, check_shapes, features, init_state
 from .xoshiro import Xoshiro256Plus
 
 FORMAT = "mac-lab-trainer/2"
@@ -66,6 +67,33 @@ PARTS = {
 """What `learners.diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
 
 
+SNAPSHOT_BYTES = 4 << 20
+"""Room per run for copies of its state at record points (`kernels.snapshots`): all of a 10×10 run's 500
+record points fit; a 60×60 run makes its records every 58 points."""
+
+
+class Point(NamedTuple):
+    """A run's state at a record point: what a record reads."""
+
+    theta: np.ndarray
+    omega: np.ndarray
+    eta: float
+    reward_sum: float
+    samples: int
+    t: int
+    wall: float
+
+    @classmethod
+    def of(cls, run: Run) -> Point:
+        st = run.state
+        return cls(st.theta, st.omega, float(st.eta), st.reward_sum, st.samples, st.t, run.wall)
+
+    @classmethod
+    def copy(cls, snaps: tuple, j: int, wall: float) -> Point:
+        theta, omega, fs, ks = snaps
+        return cls(theta[j], omega[j], float(fs[j, 0]), float(fs[j, 1]), int(ks[j, 0]), int(ks[j, 1]), wall)
+
+
 @dataclass
 class Run:
     """One learner with its randomness and its recorded metrics."""
@@ -75,6 +103,8 @@ class Run:
     cfg: LearnerConfig
     state: LearnerState
     work: tuple
+    snaps: tuple
+    """Room for copies of the state at record points (`kernels.snapshots`)."""
     next_record: int = 0
     stop_reason: str = ""
     collapsed_at: int = 0
@@ -149,7 +179,7 @@ class Trainer:
         self.lock = threading.Lock()
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
         # every run starts from θ = 0, ω = 0, η = 0: the first record is the same for all, computed once
-        self._record(self.runs[0], force_tau=True)
+        self._record(self.runs[0], Point.of(self.runs[0]), 0, force_tau=True)
         for run in self.runs:
             run.records = {k: list(v) for k, v in self.runs[0].records.items()}
             run.next_record = 1
@@ -160,7 +190,9 @@ class Trainer:
         state = init_state(self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, method_key(method)]))
         # the first uniform of the stream draws the start state
         state.state = draw_initial(initial_tables(self.mdp), Xoshiro256Plus(state.rng).random())
-        return Run(method, seed, cfg, state, workspace(self.mdp, cfg, self.phi))
+        check_shapes(self.mdp, cfg, self.phi, state)  # once: the kernel calls skip it
+        room = max(1, min(self.record_points + 1, SNAPSHOT_BYTES // (8 * (state.theta.size + state.omega.size))))
+        return Run(method, seed, cfg, state, workspace(self.mdp, cfg, self.phi), snapshots(room, state))
 
     # -- progress ------------------------------------------------------------------------------
     @property
@@ -205,7 +237,7 @@ class Trainer:
                 continue
             self._kernel(run, self.budget, 1)
             if self._check(run):
-                self._record(run, force_tau=False)
+                self._record(run, Point.of(run), run.next_record, force_tau=False)
                 while self._threshold(run.next_record) <= run.state.samples:
                     run.next_record += 1
 
@@ -213,22 +245,35 @@ class Trainer:
         return round(i * self.budget / self.record_points)
 
     def _advance_run(self, run: Run, target: int, should_stop) -> None:
+        """Advance `run` to `target` samples in as few kernel calls as its snapshot room allows (one, on small
+        grids): the kernel copies the state at each record point it passes, and the records are made from
+        the copies after the call. One call per chunk keeps the GIL, which a record needs, out of the loop."""
         target = min(target, self.budget)
+        room = run.snaps[0].shape[0]
         while run.state.samples < target and not run.stop_reason:
             if should_stop is not None and should_stop():
                 return
-            stop_at = min(target, self._threshold(run.next_record))
-            self._kernel(run, stop_at, 1 << 62)
+            first = run.next_record
+            stops = [self._threshold(i) for i in range(first, min(first + room, self.record_points + 1))]
+            stops = [x for x in stops if x <= target]
+            stop_at = min(target, stops[-1]) if stops else target
+            s0, w0 = run.state.samples, run.wall
+            self._kernel(run, stop_at, 1 << 62, np.asarray(stops, dtype=np.int64))
+            k = run.snaps[3]
+            for j in range(len(stops)):
+                if k[j, 0] >= 0:  # a record point reached (-1: passed at once with the one before, or not reached)
+                    # the wall time at the copy, in proportion to the samples of this call
+                    wall = w0 + (run.wall - w0) * (k[j, 0] - s0) / max(run.state.samples - s0, 1)
+                    self._record(run, Point.copy(run.snaps, j, wall), first + j, force_tau=False)
+            while self._threshold(run.next_record) <= run.state.samples:
+                run.next_record += 1
             if not self._check(run):
                 return
-            if run.state.samples >= self._threshold(run.next_record):
-                self._record(run, force_tau=False)
-                while self._threshold(run.next_record) <= run.state.samples:
-                    run.next_record += 1
 
-    def _kernel(self, run: Run, max_samples: int, max_iters: int) -> None:
+    def _kernel(self, run: Run, max_samples: int, max_iters: int, stops: np.ndarray | None = None) -> None:
         t0 = time.perf_counter()
-        run_fast(self.mdp, run.cfg, self.phi, run.state, max_samples, max_iters, run.work)
+        snaps = run.snaps if stops is not None else None
+        run_fast(self.mdp, run.cfg, self.phi, run.state, max_samples, max_iters, run.work, stops, snaps, checked=True)
         run.wall += time.perf_counter() - t0
 
     def _check(self, run: Run) -> bool:
@@ -260,30 +305,30 @@ class Trainer:
             f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
         )
 
-    def _record(self, run: Run, force_tau: bool) -> None:
-        st = run.state
+    def _record(self, run: Run, at: Point, index: int, force_tau: bool) -> None:
+        """Record the exact metrics of the run's state `at` record point `index` (τ_mix on its own schedule)."""
         rec = run.records
         every = max(1, self.record_points // self.tau_points) if self.tau_points else 0
-        with_tau = force_tau or bool(every and run.next_record % every == 0)
-        J, grad_norm, crit, tau = self.recorder(st.theta, st.omega, with_tau, TAU_CAP)
+        with_tau = force_tau or bool(every and index % every == 0)
+        J, grad_norm, crit, tau = self.recorder(at.theta, at.omega, with_tau, TAU_CAP)
         if tau is None:
             tau = rec["tau_mix"][-1]
         row = {
-            "samples": st.samples,
-            "iterations": st.t,
+            "samples": at.samples,
+            "iterations": at.t,
             "J": J,
             "grad_norm": grad_norm,
-            "eta": float(st.eta),
-            "mean_reward": st.reward_sum / st.samples if st.samples else 0.0,
+            "eta": at.eta,
+            "mean_reward": at.reward_sum / at.samples if at.samples else 0.0,
             "critic_error": crit,
             "tau_mix": tau,
-            "wall_time": run.wall,
+            "wall_time": at.wall,
             "collapsed": 0.0,
         }
         if self.j_star > 0 and rec["J"]:
             ratio = J / self.j_star
             if not run.collapsed_at and collapse_rule(ratio, run.peak_ratio, J, rec["J"][0]):
-                run.collapsed_at = st.samples
+                run.collapsed_at = at.samples
             run.peak_ratio = max(run.peak_ratio, ratio)
             row["collapsed"] = float(bool(run.collapsed_at))
         if not all(math.isfinite(v) or (k == "tau_mix" and not v < math.inf) for k, v in row.items()):
@@ -292,7 +337,7 @@ class Trainer:
                     k for k, v in row.items() if not (math.isfinite(v) or (k == "tau_mix" and not v < math.inf))
                 )
                 run.stop_reason = (
-                    f"the exact metrics diverged at sample {st.samples:,}: {bad} of the policy reached there is not "
+                    f"the exact metrics diverged at sample {at.samples:,}: {bad} of the policy reached there is not "
                     "finite. The run stopped there with its last good records; smaller step sizes keep it bounded"
                 )
             return
@@ -371,6 +416,7 @@ class Trainer:
             if (run.method, run.seed) != (saved["method"], saved["seed"]):
                 raise ValueError("saved runs do not match the saved config")
             run.state = LearnerState.from_dict(saved["state"])
+            check_shapes(self.mdp, run.cfg, self.phi, run.state)  # the kernel calls trust the shapes
             run.next_record = saved["next_record"]
             run.stop_reason = saved["stop_reason"]
             run.collapsed_at = int(saved.get("collapsed_at", 0))

@@ -100,6 +100,38 @@ def test_fast_in_chunks_equals_reference_and_respects_the_budget():
     assert K.run_fast(mdp, cfg, phi, st, 10**9, 0) == 0 and K.run_fast(mdp, cfg, phi, st, 400, 10) == 0
 
 
+@pytest.mark.parametrize("cfg", [CONFIGS[0], CONFIGS[1], CONFIGS[14]], ids=_label)
+def test_snapshots_are_the_states_a_run_stopped_at_each_point_would_have(cfg):
+    """One call with `stops` copies, at each stop, the state that a call ending at that stop leaves; stops
+    passed at once with the one before (here 1005 and 1006 by a rollout of more than one sample) stay -1."""
+    mdp = TabularMDP.from_grid(MIXED)
+    phi = S.features(mdp, cfg.features)
+    stops = np.array([1, 300, 1000, 1005, 1006, 2500, 2501, 4000], dtype=np.int64)
+    one = S.init_state(mdp, cfg, phi, seed=21)
+    snaps = K.snapshots(stops.size + 2, one)
+    snaps[3][:] = 99  # slots past the stops are left as they are
+    K.run_fast(mdp, cfg, phi, one, 3000, 10**9, None, stops, snaps)
+    by_stops = S.init_state(mdp, cfg, phi, seed=21)
+    theta, omega, fs, ks = snaps
+    reached = 0
+    for j, stop in enumerate(stops):
+        if stop <= by_stops.samples:
+            assert ks[j, 0] == -1, j  # passed with an earlier stop
+            continue
+        if stop > one.samples:
+            assert ks[j, 0] == -1, j  # not reached in this call (it ended at the first iteration past 3000)
+            continue
+        K.run_fast(mdp, cfg, phi, by_stops, stop, 10**9)
+        reached += 1
+        assert (ks[j, 0], ks[j, 1]) == (by_stops.samples, by_stops.t), j
+        np.testing.assert_array_equal(theta[j], by_stops.theta)
+        np.testing.assert_array_equal(omega[j], by_stops.omega)
+        assert (fs[j, 0], fs[j, 1]) == (by_stops.eta, by_stops.reward_sum)
+    assert reached >= 4 and (ks[stops.size :] == 99).all() and ks[-3, 0] == -1
+    K.run_fast(mdp, cfg, phi, by_stops, 3000, 10**9)
+    _assert_same(one, by_stops)  # the copies change nothing about the run
+
+
 def test_the_compiled_stream_is_the_readable_one():
     """xoshiro256+ drawn inline by the kernel equals `xoshiro.py` (one uniform per draw: here a vanilla
     learner with N = 1 on a one-state, one-action MDP takes exactly 2 per iteration)."""
