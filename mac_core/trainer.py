@@ -219,7 +219,8 @@ class Trainer:
     # -- advancing -----------------------------------------------------------------------------
     def advance(self, n_samples: int, should_stop=None, workers: int | None = None) -> None:
         """Move every unfinished run `n_samples` further (not past the budget), recording on the way."""
-        todo = [r for r in self.runs if not self.run_done(r)]
+        # the runs furthest behind first: a caller that stops early (`should_stop`) keeps them level
+        todo = sorted((r for r in self.runs if not self.run_done(r)), key=lambda r: r.state.samples)
         workers = workers or min(len(todo), os.cpu_count() or 1)
         # runs are spread over the cores; multi-threaded BLAS inside the exact metrics would fight them
         with _blas().limit(limits=1, user_api="blas"):
@@ -639,16 +640,23 @@ class Worker:
                 if self.slots is not None and not self.slots.take(self._stop):
                     break
                 crowded = self.slots is not None and self.slots.trainings > self.slots.slots
+                turn = self.chunk_seconds / 2 if crowded else self.chunk_seconds  # shorter turns when sharing
                 try:
-                    t0 = time.perf_counter()
-                    tr.advance(chunk, should_stop=self._stop.is_set, workers=self.threads)
+                    t0, before = time.perf_counter(), tr.samples()
+                    # a turn ends on time even when the cores turn slower than the last turn measured: the
+                    # runs furthest behind go first, and the turn's time is checked between kernel calls
+                    deadline = t0 + turn
+                    tr.advance(
+                        chunk,
+                        should_stop=lambda deadline=deadline: self._stop.is_set() or time.perf_counter() > deadline,
+                        workers=self.threads,
+                    )
                     dt = time.perf_counter() - t0
                 finally:
                     if self.slots is not None:
                         self.slots.give_back()
                 active = max(1, sum(not tr.run_done(r) for r in tr.runs))
-                rate = chunk * active / max(dt, 1e-3)
-                turn = self.chunk_seconds / 2 if crowded else self.chunk_seconds  # shorter turns when sharing
+                rate = (tr.samples() - before) / max(dt, 1e-3)
                 chunk = int(min(max(rate * turn / active, 1_000), 50_000_000))
         except Exception as e:  # a worker must never die silently: the page shows this
             self.error = f"{type(e).__name__}: {e}"

@@ -61,6 +61,18 @@ def test_same_seed_same_run_and_chunking_does_not_matter():
     _assert_same(a, b)
 
 
+def test_an_advance_stopped_early_moves_the_runs_furthest_behind_first():
+    """A Worker's turn ends on time (`should_stop`), perhaps before every run has moved; the next turn starts
+    with the runs that did not, so the runs stay level (and the page's "samples per run", their minimum, moves)."""
+    tr = Trainer(TrainConfig(map="paper-6x6", seeds=(0, 1, 2), method="mac", budget=100_000))
+    for turn in range(1, 7):
+        calls = iter(range(10**6))
+        tr.advance(1_000, should_stop=lambda calls=calls: next(calls) >= 1, workers=1)  # one kernel call a turn
+        moved = sorted(r.state.samples > 0 for r in tr.runs)
+        assert sum(moved) == min(turn, 3)
+    assert all(2_000 <= r.state.samples < 2_100 for r in tr.runs)  # six turns: each run twice
+
+
 def test_save_load_resume_is_bit_for_bit():
     a = Trainer(SMALL)
     a.advance(SMALL.budget)

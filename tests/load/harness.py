@@ -51,7 +51,16 @@ RECORDER = """() => {
     window.__rec = rec;
 }"""
 READ = "() => ({now: performance.now(), num: window.__rec.num, label: window.__rec.label})"
-CLICK = "(sel) => { const t = performance.now(); document.querySelector(sel).click(); return t; }"
+CLICK = """(sel) => { const el = document.querySelector(sel); if (!el) return null;
+    const t = performance.now(); el.click(); return t; }"""
+"""Click `sel` now and return the page's time of the click, or null while the page (mid-redraw) lacks it."""
+
+
+def click_at(pg, selector: str) -> float:
+    """Click `selector` as soon as the page shows it; the page's time of the click (a session whose page is
+    redrawing when its turn comes has the button back within moments; Playwright's own click would wait too,
+    but would not say when it clicked)."""
+    return poll(lambda: pg.evaluate(CLICK, selector), 60, f"{selector} to click", interval=0.05)
 
 
 def proc_status(pid: int) -> dict[str, int]:
@@ -159,7 +168,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
         with contextlib.suppress(OSError):
             os.setpriority(os.PRIO_PROCESS, pid, browser_nice)
     cpu0 = (cpu_seconds([proc.pid]), cpu_seconds(chromium), time.monotonic())
-    t_train = [pg.evaluate(CLICK, ".st-key-train_start button") for pg in pages]
+    t_train = [click_at(pg, ".st-key-train_start button") for pg in pages]
 
     def first_samples(i):
         rec = pages[i].evaluate(READ)
@@ -192,7 +201,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     out["cpu_server"] = (cpu1[0] - cpu0[0]) / wall
     out["cpu_browser"] = (cpu1[1] - cpu0[1]) / wall
 
-    t_pause = [pg.evaluate(CLICK, ".st-key-train_pause button") for pg in pages]
+    t_pause = [click_at(pg, ".st-key-train_pause button") for pg in pages]
 
     def paused_at(i):
         rec = pages[i].evaluate(READ)
@@ -212,7 +221,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     out["frontend_errors"] = sum(pg.get_by_text("Bad delta path index").count() for pg in pages)
     out["reconnects"] = sum(pg.__dict__["_ws"] - 1 for pg in pages)
     for pg in pages:
-        pg.evaluate(CLICK, ".st-key-train_reset button")
+        click_at(pg, ".st-key-train_reset button")
     for pg in pages:
         pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
     for c in contexts:
