@@ -185,9 +185,9 @@ def paint_cell(page, row: int, col: int, char: str = "#") -> None:
     within 10 s is repeated (at most 3 clicks; painting is idempotent and a painted cell is never re-clicked)."""
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-    painted = (
-        "(a) => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[a[0]][a[1]] === a[2]"
-    )
+    # (the map box is briefly absent while the page redraws: not painted yet, rather than an error)
+    painted = """(a) => { const t = document.querySelector('[data-testid="stTextArea"] textarea');
+        return !!t && (t.value.split('\\n')[a[0]] || '')[a[1]] === a[2]; }"""
     for attempt in range(3):
         if attempt and page.evaluate(painted, [row, col, char]):
             break

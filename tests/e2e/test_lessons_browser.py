@@ -35,7 +35,7 @@ def _click(page, key: str) -> None:
 def _wait_metric(page, label: str, value: str) -> None:
     page.wait_for_function(
         """([label, value]) => [...document.querySelectorAll('[data-testid="stMetric"]')].some(
-               m => m.innerText.includes(label) && m.querySelector('[data-testid="stMetricValue"]').innerText.trim() === value)""",
+               m => m.innerText.includes(label) && m.querySelector('[data-testid="stMetricValue"]')?.innerText.trim() === value)""",
         arg=[label, value],
         timeout=30_000,
     )

@@ -37,7 +37,7 @@ def test_click_paints_a_cell(page, app_url, artifacts):
     x, y = canvas_cell_xy(page, 5.3, 6.3)
     page.mouse.click(x, y)
     page.wait_for_function(
-        "() => document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[5][6] === 'S'",
+        "() => (document.querySelector('[data-testid=\"stTextArea\"] textarea')?.value.split('\\n')[5] || '')[6] === 'S'",
         timeout=15_000,
     )
     wait_idle(page)
