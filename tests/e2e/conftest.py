@@ -55,10 +55,14 @@ def browser():
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_makereport(item, call):
-    """A failing browser test leaves a screenshot of its page: artifacts/failed-<test>.png."""
+    """A failing browser test leaves a screenshot of its page (artifacts/failed-<test>.png) and reports the
+    page's uncaught exceptions and console errors."""
     report = yield
     pg = item.funcargs.get("page") if report.when == "call" and report.failed else None
     if pg is not None:
+        errors = pg.__dict__.get("_errors", [])
+        if errors:  # e.g. why a page went white (a frontend exception)
+            report.sections.append(("page errors", "\n".join(errors[-20:])))
         try:
             ARTIFACTS.mkdir(exist_ok=True)
             pg.screenshot(path=str(ARTIFACTS / f"failed-{item.name}.png"), timeout=10_000)
@@ -72,6 +76,12 @@ def page(browser):
     context = browser.new_context(viewport={"width": 1400, "height": 1000}, device_scale_factor=1)
     pg = context.new_page()
     pg.set_default_timeout(30_000)
+    # the page's uncaught exceptions and console errors, shown with a failure (not the 404s of absent assets)
+    errors = pg.__dict__["_errors"] = []
+    pg.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
+    pg.on(
+        "console", lambda m: errors.append(f"console: {m.text}") if m.type == "error" and "404" not in m.text else None
+    )
     yield pg
     context.close()
 
