@@ -67,9 +67,9 @@ PARTS = {
 """What `learners.diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
 
 
-SNAPSHOT_BYTES = 4 << 20
-"""Room per run for copies of its state at record points (`kernels.snapshots`): all of a 10×10 run's 500
-record points fit; a 60×60 run makes its records every 58 points."""
+SNAPSHOT_BYTES = 1 << 20
+"""Room per run for copies of its state at record points (`kernels.snapshots`): 218 points of a 10×10 run
+per kernel call, 6 of a 60×60 one (whose records are fewer anyway, `record_schedule`)."""
 
 
 class Point(NamedTuple):
@@ -266,6 +266,8 @@ class Trainer:
                     # the wall time at the copy, in proportion to the samples of this call
                     wall = w0 + (run.wall - w0) * (k[j, 0] - s0) / max(run.state.samples - s0, 1)
                     self._record(run, Point.copy(run.snaps, j, wall), first + j, force_tau=False)
+                    if run.stop_reason:  # the metrics there were not finite: no records after it
+                        break
             while self._threshold(run.next_record) <= run.state.samples:
                 run.next_record += 1
             if not self._check(run):

@@ -127,3 +127,5 @@ def test_non_finite_exact_metrics_stop_the_run_naming_them():
         run.stop_reason.startswith("the exact metrics diverged at sample ") and ": J of the policy" in run.stop_reason
     )
     assert len(run.records["J"]) == 1 and _finite_table(tr)  # only the first, good record
+    # named at the first record point that failed (500 samples, one rollout past it), not a later one
+    assert 500 <= int(re.search(r"at sample ([\d,]+)", run.stop_reason)[1].replace(",", "")) < 1_000
