@@ -28,7 +28,7 @@ if __name__ == "__main__":
 
     HERE = pathlib.Path(__file__).resolve().parent
     sys.path.insert(0, str(HERE))
-    from st_browser import chromium_path, launch, serve, wait_idle  # noqa: E402
+    from st_browser import chromium_path, click_at, launch, serve, wait_idle  # noqa: E402
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=0, help="port for the app (default: a free one)")
@@ -67,7 +67,6 @@ if __name__ == "__main__":
     }"""
     READ = """() => ({now: performance.now(), progress: window.__rec.progress, chart: window.__rec.chart,
                       ticks: window.__rec.ticks, t0: window.__rec.t0})"""
-    CLICK = """(sel) => { const t = performance.now(); document.querySelector(sel).click(); return t; }"""
     PROGRESS_LABEL = '.st-key-progress [data-testid="stProgress"]'
 
     def as_int(text):
@@ -129,7 +128,7 @@ if __name__ == "__main__":
 
                 # train the default config and watch
                 page.evaluate(RECORDER)
-                t_click = page.evaluate(CLICK, ".st-key-train_start button")
+                t_click = click_at(page, ".st-key-train_start button")
                 page.locator(PROGRESS_LABEL).wait_for()
                 first_number = page.evaluate(READ)["progress"]
                 t_seen = next((t for t, p in first_number if as_int(p) is not None), None)
@@ -184,7 +183,7 @@ if __name__ == "__main__":
                 time.sleep(3)
                 page.evaluate(RECORDER)
                 time.sleep(0.5)
-                t_pause = page.evaluate(CLICK, ".st-key-train_pause button")
+                t_pause = click_at(page, ".st-key-train_pause button")
                 page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
                 t_label = page.evaluate("() => performance.now()")
                 time.sleep(3)  # the number must then stay put

@@ -218,6 +218,18 @@ def click(page, key: str) -> None:
     button(page, key).evaluate("b => b.click()")
 
 
+CLICK = """(sel) => { const el = document.querySelector(sel); if (!el) return null;
+    const t = performance.now(); el.click(); return t; }"""
+"""Click `sel` now and return the page's time of the click, or null while the page (mid-redraw) lacks it."""
+
+
+def click_at(page, selector: str) -> float:
+    """Click `selector` as soon as the page shows it; the page's time of the click (for click-to-effect
+    timings: a page redrawing when its turn comes has the button back within moments; Playwright's own
+    click would wait too, but would not say when it clicked)."""
+    return poll(lambda: page.evaluate(CLICK, selector), 60, f"{selector} to click", interval=0.05)
+
+
 def samples(page) -> int:
     """The Train page's progress number (samples), or -1 while it is not on the page."""
     loc = page.locator(PROGRESS_NUMBER).first

@@ -26,7 +26,7 @@ import urllib.request
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
 # the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
-from st_browser import ROOT, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
+from st_browser import ROOT, click_at, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
 
 QUERY = "map=paper-10x10&method=both&budget=1000000000"
 """The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
@@ -51,16 +51,6 @@ RECORDER = """() => {
     window.__rec = rec;
 }"""
 READ = "() => ({now: performance.now(), num: window.__rec.num, label: window.__rec.label})"
-CLICK = """(sel) => { const el = document.querySelector(sel); if (!el) return null;
-    const t = performance.now(); el.click(); return t; }"""
-"""Click `sel` now and return the page's time of the click, or null while the page (mid-redraw) lacks it."""
-
-
-def click_at(pg, selector: str) -> float:
-    """Click `selector` as soon as the page shows it; the page's time of the click (a session whose page is
-    redrawing when its turn comes has the button back within moments; Playwright's own click would wait too,
-    but would not say when it clicked)."""
-    return poll(lambda: pg.evaluate(CLICK, selector), 60, f"{selector} to click", interval=0.05)
 
 
 def proc_status(pid: int) -> dict[str, int]:
