@@ -255,9 +255,9 @@ class Trainer:
             if should_stop is not None and should_stop():
                 return
             first = run.next_record
-            stops = [self._threshold(i) for i in range(first, min(first + room, self.record_points + 1))]
-            stops = [x for x in stops if x <= target]
-            stop_at = min(target, stops[-1]) if stops else target
+            points = (self._threshold(i) for i in range(first, min(first + room, self.record_points + 1)))
+            stops = [x for x in points if x <= target]
+            stop_at = stops[-1] if stops else target
             s0, w0 = run.state.samples, run.wall
             self._kernel(run, stop_at, 1 << 62, np.asarray(stops, dtype=np.int64))
             k = run.snaps[3]
