@@ -173,12 +173,16 @@ with right:
     # while training, charts are static images of themselves (no hover layers): far cheaper to redraw
     live = {"staticPlot": True} if running else {}
 
-    # redraw periods stretch when many sessions train at once (each redraw costs the server and the browser)
-    slow = tu.redraw_factor()
+    # redraw periods stretch when many sessions train at once (each redraw costs the server and the browser):
+    # the progress readout to once a second at most, the charts in proportion to the trainings per slot
+    slow, charts = tu.redraw_factor(), tu.chart_factor()
+    # while training, a click's rerun reuses figures younger than half their period (the click's effect shows
+    # sooner, and the browser keeps the charts it has); paused or finished, every figure is fresh
+    fresh = lambda period: 0.5 * period if running else 0.0  # noqa: E731
 
     @st.fragment(run_every=min(1.0, 0.25 * slow) if running else None)
     def live_progress():
-        """Progress and the main chart, redrawn 4 times a second while training (down to once a second under load)."""
+        """Progress, redrawn 4 times a second while training (down to once a second under load)."""
         tr = tu.trainer()
         if tr is None:
             st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
@@ -205,38 +209,53 @@ with right:
             if r.collapsed_at:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.collapsed_at:,} samples: its "
                            "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it.")  # fmt: skip
+        if running and not now_running:
+            st.rerun()  # the worker finished: redraw the buttons and stop polling
+        if running and max(
+            abs(math.log(tu.redraw_factor() / slow)), abs(math.log(tu.chart_factor() / charts))
+        ) > math.log(2):
+            st.rerun()  # the server's load changed a lot: redraw at the matching pace
+
+    chart_period = min(10.0, 0.5 * charts)
+
+    @st.fragment(run_every=chart_period if running else None)
+    def live_chart():
+        """The verdict and the main chart, redrawn twice a second while training (less often under load)."""
+        tr = tu.trainer()
+        if tr is None:
+            return
         version = tu.records_version(tr)
-        table = tu.cached("table", version, tr.table)
+        table = tu.cached("table", version, tr.table, fresh(chart_period))
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
-        fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star))
+        fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star), fresh(chart_period))
         st.plotly_chart(P.styled(fig), width="stretch", key="chart_J", config=live)
-        if running and not now_running:
-            st.rerun()  # the worker finished: redraw the buttons and stop polling
-        if running and abs(math.log(tu.redraw_factor() / slow)) > math.log(2):
-            st.rerun()  # the server's load changed a lot: redraw at the matching pace
 
-    @st.fragment(run_every=min(8.0, 2.0 * slow) if running else None)
+    details_period = min(30.0, 2.0 * charts)
+
+    @st.fragment(run_every=details_period if running else None)
     def live_details():
-        """The other exact metrics, redrawn every 2 s (the browser redraws the main chart first)."""
+        """The other exact metrics, redrawn every 2 s (less often under load)."""
         tr = tu.trainer()
         if tr is None:
             return
         version = tu.records_version(tr)
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
         panel = lambda: figures.metrics_panel(tu.cached("table", version, tr.table), columns=columns)  # noqa: E731
-        fig = tu.cached(f"metrics{columns}", version, panel)
+        fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
         st.plotly_chart(P.styled(fig), width="stretch", key="chart_metrics", config=live)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
-        fig = tu.cached("rollouts", version, counts)
+        fig = tu.cached("rollouts", version, counts, fresh(details_period))
         st.plotly_chart(P.styled(fig), width="stretch", key="chart_rollouts", config=live)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
-    @st.fragment(run_every=(0.5 if throttled else min(10.0, 3.0 * slow)) if running else None)
+    grids_period = 0.5 if throttled else min(30.0, 3.0 * charts)
+
+    @st.fragment(run_every=grids_period if running else None)
     def grid_views():
         tr = tu.trainer()
         if tr is None:
@@ -261,11 +280,12 @@ with right:
                     tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path, path_name="last rollout"
                 )
 
-            key = (id(tr), view, seed, throttled, run.state.t)
-            fig = tu.cached(f"grid_{m}", key, build)
+            # one figure kept per view and seed shown: a new choice is drawn at once, not after the period
+            fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
             col.plotly_chart(P.styled(fig), width="stretch", key=f"grid_{m}", config=live)
 
     live_progress()
+    live_chart()
     live_details()
     grid_views()
 

@@ -253,3 +253,41 @@ def test_a_grid_with_no_positive_reward_shows_a_verdict_on_j(app_path):
     _button(at, "train_step").click().run()
     assert not at.exception, at.exception
     assert "Verdict at" in _markdown(at) and "MAC: J = " in _markdown(at)
+
+
+# -- redraws under load: figures reused for a while, charts slowed in proportion to the trainings -------------
+
+
+def test_a_cached_figure_is_rebuilt_when_its_data_moved_and_it_is_old_enough(monkeypatch):
+    from ui import training as tu
+
+    clock = [100.0]
+    monkeypatch.setattr(tu.st, "session_state", {})
+    monkeypatch.setattr(tu.time, "monotonic", lambda: clock[0])
+    builds = []
+
+    def build(tag):
+        builds.append(tag)
+        return tag
+
+    assert tu.cached("J", 1, lambda: build("v1"), min_age=2.0) == "v1"
+    assert tu.cached("J", 1, lambda: build("again")) == "v1"  # same data: never rebuilt
+    clock[0] += 1.0
+    assert tu.cached("J", 2, lambda: build("v2"), min_age=2.0) == "v1"  # moved, but the figure is 1 s old
+    assert tu.cached("J", 2, lambda: build("v2")) == "v2"  # no minimum age (paused): rebuilt at once
+    clock[0] += 2.0
+    assert tu.cached("J", 3, lambda: build("v3"), min_age=2.0) == "v3"  # 2 s old: rebuilt
+    assert builds == ["v1", "v2", "v3"]
+
+
+def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout_less(monkeypatch):
+    from mac_core.trainer import TrainingSlots
+    from ui import training as tu
+
+    slots = TrainingSlots(2)
+    monkeypatch.setattr(tu, "training_slots", lambda: slots)
+    seen = []
+    for n in (1, 2, 4, 10):
+        slots._users = set(range(n))
+        seen.append((n, tu.redraw_factor(), tu.chart_factor()))
+    assert seen == [(1, 1.0, 1.0), (2, 1.0, 1.0), (4, 1.0, 2.0), (10, 2.5, 5.0)]

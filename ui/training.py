@@ -7,6 +7,7 @@ resets, and by itself when the session has been disconnected for a few seconds (
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import fields, replace
 
 import streamlit as st
@@ -307,10 +308,19 @@ def training_slots() -> TrainingSlots:
 
 
 def redraw_factor() -> float:
-    """How much slower than alone the live charts redraw: 1 up to two trainings per slot, then in proportion
-    (every session's redraws cost the server's one Python interpreter, and the browser, time)."""
+    """How much slower than alone the progress readout redraws: 1 up to two trainings per slot, then in
+    proportion (every session's redraws cost the server's one Python interpreter, and the browser, time)."""
     slots = training_slots()
     return max(1.0, slots.trainings / (2 * slots.slots))
+
+
+def chart_factor() -> float:
+    """How much slower than alone the live charts redraw: 1 up to one training per slot, then in proportion,
+    so the server builds about as many figures a second however many sessions train (a figure costs the
+    server 30-250 ms of Python and the browser as much to draw; ten sessions redrawing at a lone
+    session's pace left the pages frozen for tens of seconds)."""
+    slots = training_slots()
+    return max(1.0, slots.trainings / slots.slots)
 
 
 def sharing_note() -> str:
@@ -322,13 +332,15 @@ def sharing_note() -> str:
     return f", {n} trainings taking turns on {slots.slots} core{'s' if slots.slots > 1 else ''}"
 
 
-def cached(name: str, key, build):
-    """The value `name` (a table, a figure) built by `build()`, rebuilt only when `key` changes: a live
-    chart whose data has not moved costs nothing to redraw. Kept per session, dropped on Reset."""
+def cached(name: str, key, build, min_age: float = 0.0):
+    """The value `name` (a table, a figure) built by `build()`, rebuilt only when `key` changes and the value
+    kept is at least `min_age` seconds old: a live chart whose data has not moved costs nothing to redraw,
+    and a page rerun by a click while training reuses its recent figures. Kept per session, dropped on Reset."""
     cache = st.session_state.setdefault("figure_cache", {})
     hit = cache.get(name)
-    if hit is None or hit[0] != key:
-        hit = cache[name] = (key, build())
+    now = time.monotonic()
+    if hit is None or (hit[0] != key and now - hit[2] >= min_age):
+        hit = cache[name] = (key, build(), now)
     return hit[1]
 
 

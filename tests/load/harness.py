@@ -26,7 +26,7 @@ import urllib.request
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
 # the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
-from st_browser import ROOT, click_at, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
+from st_browser import ARTIFACTS, ROOT, click_at, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
 
 QUERY = "map=paper-10x10&method=both&budget=1000000000"
 """The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
@@ -125,6 +125,13 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
             pg.__dict__["_ws"] += 1
 
         pg.on("websocket", on_ws)
+        # the page's uncaught exceptions and console errors (not the 404s of absent assets), for a failure
+        errors = pg.__dict__["_errors"] = []
+        pg.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
+        pg.on(
+            "console",
+            lambda m: errors.append(f"console: {m.text}") if m.type == "error" and "404" not in m.text else None,
+        )
         return pg
 
     # the idle reference: one session opens the page, steps once (the compiled kernels are now loaded, the
@@ -164,7 +171,17 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
         rec = pages[i].evaluate(READ)
         return next((t for t, n in rec["num"] if (_number(n) or 0) > 0 and t >= t_train[i]), None)
 
-    train_seen = [poll(lambda i=i: first_samples(i), 120, f"session {i} to train") for i in range(sessions)]
+    def watch(predicate, what, since, name):
+        """`predicate(i)` polled for each session; a session that times out is reported with what it shows."""
+        seen = []
+        for i in range(sessions):
+            try:
+                seen.append(poll(lambda i=i: predicate(i), 120, f"session {i} to {what}"))
+            except AssertionError as e:
+                raise AssertionError(f"{e}; {what_it_shows(pages[i], since[i], f'load-{name}-{i}.png')}") from None
+        return seen
+
+    train_seen = watch(first_samples, "train", t_train, "train")
     out["train_effect"] = [(seen - t) / 1000 for seen, t in zip(train_seen, t_train, strict=True)]
 
     rss, threads = [], []
@@ -190,6 +207,8 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     wall = cpu1[2] - cpu0[2]
     out["cpu_server"] = (cpu1[0] - cpu0[0]) / wall
     out["cpu_browser"] = (cpu1[1] - cpu0[1]) / wall
+    print(f"while training: {dict((k, out[k]) for k in ('train_effect', 'freeze', 'cpu_server', 'cpu_browser'))}",
+          file=sys.stderr, flush=True)  # fmt: skip
 
     t_pause = [click_at(pg, ".st-key-train_pause button") for pg in pages]
 
@@ -197,7 +216,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
         rec = pages[i].evaluate(READ)
         return next((t for t, lb in rec["label"] if t >= t_pause[i] and lb and "paused" in lb), None)
 
-    label_seen = [poll(lambda i=i: paused_at(i), 120, f"session {i} to pause") for i in range(sessions)]
+    label_seen = watch(paused_at, "pause", t_pause, "pause")
     time.sleep(2.0)  # the number must then stay put
     pause_effect = []
     for i, pg in enumerate(pages):
@@ -228,6 +247,20 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     out["threads_back_s"] = time.monotonic() - t_close
     out["threads_after"] = proc_status(proc.pid)["Threads"]
     return out
+
+
+def what_it_shows(page, since: float, screenshot: str) -> str:
+    """For a failure: the page's progress labels and numbers since `since` (page time), its uncaught errors
+    (a lost websocket shows here as "Cannot send rerun backMessage when disconnected") and a screenshot."""
+    rec = page.evaluate(READ)
+    labels = [(round((t - since) / 1000, 1), lb) for t, lb in rec["label"] if t >= since - 2000]
+    nums = [(round((t - since) / 1000, 1), n) for t, n in rec["num"] if t >= since - 2000]
+    page.screenshot(path=str(ARTIFACTS / screenshot), full_page=True)
+    errors = page.__dict__.get("_errors", [])
+    return (
+        f"labels since the click (s, text): {labels[-6:]}; numbers: {nums[:3]} ... {nums[-3:]}; "
+        f"errors: {errors[:5]}; see artifacts/{screenshot}"
+    )
 
 
 def summary(r: dict) -> str:
