@@ -210,7 +210,19 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     print(f"while training: {dict((k, out[k]) for k in ('train_effect', 'freeze', 'cpu_server', 'cpu_browser'))}",
           file=sys.stderr, flush=True)  # fmt: skip
 
-    t_pause = [click_at(pg, ".st-key-train_pause button") for pg in pages]
+    def click_all(selector, since, name):
+        """Click `selector` in every page (each as soon as it shows it); a page that never does is reported."""
+        at = []
+        for i, pg in enumerate(pages):
+            try:
+                at.append(click_at(pg, selector))
+            except AssertionError as e:
+                raise AssertionError(
+                    f"session {i}: {e}; {what_it_shows(pg, since[i], f'load-{name}-{i}.png')}"
+                ) from None
+        return at
+
+    t_pause = click_all(".st-key-train_pause button", t_train, "pause-click")
 
     def paused_at(i):
         rec = pages[i].evaluate(READ)
