@@ -286,8 +286,10 @@ def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout
 
     slots = TrainingSlots(2)
     monkeypatch.setattr(tu, "training_slots", lambda: slots)
-    seen = []
+    seen, workers = [], []
     for n in (1, 2, 4, 10):
-        slots._users = set(range(n))
+        while len(workers) < n:
+            workers.append(object())
+            slots.join(workers[-1])
         seen.append((n, tu.redraw_factor(), tu.chart_factor()))
     assert seen == [(1, 1.0, 1.0), (2, 1.0, 1.0), (4, 1.0, 2.0), (10, 2.5, 5.0)]

@@ -317,8 +317,7 @@ def redraw_factor() -> float:
 def chart_factor() -> float:
     """How much slower than alone the live charts redraw: 1 up to one training per slot, then in proportion,
     so the server builds about as many figures a second however many sessions train (a figure costs the
-    server 30-250 ms of Python and the browser as much to draw; ten sessions redrawing at a lone
-    session's pace left the pages frozen for tens of seconds)."""
+    server 30-250 ms of Python, and the browser about as much to draw)."""
     slots = training_slots()
     return max(1.0, slots.trainings / slots.slots)
 
