@@ -15,7 +15,7 @@ import os
 import pathlib
 
 import pytest
-from st_browser import ARTIFACTS, chromium_path, launch, serve
+from st_browser import ARTIFACTS, chromium_path, launch, record_errors, serve
 
 
 def pytest_collection_modifyitems(items):
@@ -76,12 +76,7 @@ def page(browser):
     context = browser.new_context(viewport={"width": 1400, "height": 1000}, device_scale_factor=1)
     pg = context.new_page()
     pg.set_default_timeout(30_000)
-    # the page's uncaught exceptions and console errors, shown with a failure (not the 404s of absent assets)
-    errors = pg.__dict__["_errors"] = []
-    pg.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
-    pg.on(
-        "console", lambda m: errors.append(f"console: {m.text}") if m.type == "error" and "404" not in m.text else None
-    )
+    record_errors(pg)  # shown with a failure
     yield pg
     context.close()
 

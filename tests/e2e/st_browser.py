@@ -218,6 +218,17 @@ def click(page, key: str) -> None:
     button(page, key).evaluate("b => b.click()")
 
 
+def record_errors(page) -> list[str]:
+    """Collect `page`'s uncaught exceptions and console errors (not the 404s of absent assets) in a list kept
+    as `page.__dict__["_errors"]`, for a failure's report (e.g. why a page went white, or a lost websocket)."""
+    errors = page.__dict__["_errors"] = []
+    page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
+    page.on(
+        "console", lambda m: errors.append(f"console: {m.text}") if m.type == "error" and "404" not in m.text else None
+    )
+    return errors
+
+
 CLICK = """(sel) => { const el = document.querySelector(sel); if (!el) return null;
     const t = performance.now(); el.click(); return t; }"""
 """Click `sel` now and return the page's time of the click, or null while the page (mid-redraw) lacks it."""

@@ -26,7 +26,7 @@ import urllib.request
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
 # the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
-from st_browser import ARTIFACTS, ROOT, click_at, free_port, in_thread, launch, poll, serve  # noqa: E402, F401
+from st_browser import ARTIFACTS, ROOT, click_at, free_port, in_thread, launch, poll, record_errors, serve  # noqa: E402, F401
 
 QUERY = "map=paper-10x10&method=both&budget=1000000000"
 """The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
@@ -125,13 +125,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
             pg.__dict__["_ws"] += 1
 
         pg.on("websocket", on_ws)
-        # the page's uncaught exceptions and console errors (not the 404s of absent assets), for a failure
-        errors = pg.__dict__["_errors"] = []
-        pg.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
-        pg.on(
-            "console",
-            lambda m: errors.append(f"console: {m.text}") if m.type == "error" and "404" not in m.text else None,
-        )
+        record_errors(pg)  # reported with a session that times out
         return pg
 
     # the idle reference: one session opens the page, steps once (the compiled kernels are now loaded, the
@@ -171,15 +165,20 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
         rec = pages[i].evaluate(READ)
         return next((t for t, n in rec["num"] if (_number(n) or 0) > 0 and t >= t_train[i]), None)
 
-    def watch(predicate, what, since, name):
-        """`predicate(i)` polled for each session; a session that times out is reported with what it shows."""
-        seen = []
+    def each(step, since, name):
+        """`step(i)` for every session in turn; a session whose step times out is reported with what it shows."""
+        results = []
         for i in range(sessions):
             try:
-                seen.append(poll(lambda i=i: predicate(i), 120, f"session {i} to {what}"))
+                results.append(step(i))
             except AssertionError as e:
-                raise AssertionError(f"{e}; {what_it_shows(pages[i], since[i], f'load-{name}-{i}.png')}") from None
-        return seen
+                raise AssertionError(
+                    f"session {i}: {e}; {what_it_shows(pages[i], since[i], f'load-{name}-{i}.png')}"
+                ) from None
+        return results
+
+    def watch(predicate, what, since, name):
+        return each(lambda i: poll(lambda: predicate(i), 120, f"session {i} to {what}"), since, name)
 
     train_seen = watch(first_samples, "train", t_train, "train")
     out["train_effect"] = [(seen - t) / 1000 for seen, t in zip(train_seen, t_train, strict=True)]
@@ -210,19 +209,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     print(f"while training: {dict((k, out[k]) for k in ('train_effect', 'freeze', 'cpu_server', 'cpu_browser'))}",
           file=sys.stderr, flush=True)  # fmt: skip
 
-    def click_all(selector, since, name):
-        """Click `selector` in every page (each as soon as it shows it); a page that never does is reported."""
-        at = []
-        for i, pg in enumerate(pages):
-            try:
-                at.append(click_at(pg, selector))
-            except AssertionError as e:
-                raise AssertionError(
-                    f"session {i}: {e}; {what_it_shows(pg, since[i], f'load-{name}-{i}.png')}"
-                ) from None
-        return at
-
-    t_pause = click_all(".st-key-train_pause button", t_train, "pause-click")
+    t_pause = each(lambda i: click_at(pages[i], ".st-key-train_pause button"), t_train, "pause-click")
 
     def paused_at(i):
         rec = pages[i].evaluate(READ)
