@@ -93,6 +93,14 @@ def descendants(root: int) -> list[int]:
     return out
 
 
+def renice(pid: int, nice: int) -> None:
+    """Every thread of process `pid` at niceness `nice` (setpriority on a pid sets its main thread only; a
+    thread started later takes its starter's niceness)."""
+    for task in pathlib.Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError, ValueError):
+            os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+
+
 def fetch_static(url: str) -> None:
     with urllib.request.urlopen(url + "/", timeout=10) as r:
         r.read()
@@ -156,8 +164,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     chromium = [p for p in descendants(os.getpid()) if p != proc.pid and p not in descendants(proc.pid)]
     out["browser_nice"] = browser_nice
     for pid in chromium if browser_nice else []:
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, pid, browser_nice)
+        renice(pid, browser_nice)
     cpu0 = (cpu_seconds([proc.pid]), cpu_seconds(chromium), time.monotonic())
     t_train = [click_at(pg, ".st-key-train_start button") for pg in pages]
 
