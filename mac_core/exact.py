@@ -8,7 +8,6 @@ mixing time. Linear systems are solved directly, never iterated, except J* (rela
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -274,11 +273,9 @@ def _bias(prob, nxt, R, pol):
     r = R[rows, pol]
     M = (sp.eye(n, format="csr") - P_pol).tolil()
     M[:, 0] = 1.0  # h[0] = 0, so column 0 carries the unknown gain g instead
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", spla.MatrixRankWarning)
-            x = spla.spsolve(M.tocsc(), r)
-    except (spla.MatrixRankWarning, RuntimeError):
+    try:  # (an LU that says "singular", not spsolve's warning: the warning filters are shared by all threads)
+        x = spla.splu(M.tocsc()).solve(r)
+    except RuntimeError:
         return None
     g = x[0]
     h = x.copy()

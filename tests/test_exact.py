@@ -412,3 +412,39 @@ def test_optimal_average_reward_raises_with_a_certified_bracket_when_it_runs_out
     with pytest.raises(exact.NotConverged, match="did not converge in 3 relative value iterations") as e:
         exact.optimal_average_reward(mdp, max_iter=3)
     assert e.value.gap > 0 and abs(e.value.J - J_star) <= e.value.gap / 2 + 1e-15
+
+
+def test_the_bias_solve_touches_no_warning_filter_so_threads_do_not_leak_warnings(monkeypatch):
+    """`_bias` meets singular systems (a multichain greedy policy) in J* computations, and sessions compute
+    J* in threads at once. Warning filters are process-wide: a solve that turned the singular-matrix warning
+    into an error inside `catch_warnings` lost that filter whenever another thread left its own
+    `catch_warnings`, and the warning reached the server's log (seen with 10 sessions pressing Train; a test
+    with racing threads caught it in 2 runs of 3). So: a singular system gives None, with every warning
+    shown (none is) and no filter set to "error"."""
+    import warnings
+
+    mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
+    idx = np.flatnonzero(mdp.reachable)  # the tables as `optimal_average_reward` passes them
+    remap = np.full(mdp.n_states, -1)
+    remap[idx] = np.arange(len(idx))
+    prob, nxt = mdp.out_prob[idx], remap[mdp.out_next[idx]]
+    nxt[prob == 0] = 0
+    stay = np.zeros(len(idx), dtype=np.int64)  # every state stays: each one its own closed class
+    errors, shown, simplefilter = [], [], warnings.simplefilter
+
+    def spy(action, *args, **kwargs):  # (SciPy's own code may set filters; none may turn warnings into errors)
+        if action == "error":
+            errors.append(args)
+        return simplefilter(action, *args, **kwargs)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        monkeypatch.setattr(warnings, "showwarning", lambda *a, **k: shown.append(a[0]))
+        monkeypatch.setattr(warnings, "simplefilter", spy)
+        h = exact._bias(prob, nxt, mdp.R[idx], stay)
+        monkeypatch.undo()
+    assert h is None and shown == [] and errors == []
+    # a regular system still solves: the optimal policy's bias satisfies its equation
+    J, pol = exact.optimal_average_reward(mdp)
+    h = exact._bias(prob, nxt, mdp.R[idx], pol[idx].argmax(axis=1))
+    assert h is not None and h[0] == 0.0
