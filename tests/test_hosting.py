@@ -14,6 +14,7 @@ def test_streamlit_config_hosting_defaults():
     cfg = tomllib.loads((ROOT / ".streamlit" / "config.toml").read_text())
     assert cfg["browser"]["gatherUsageStats"] is False
     assert cfg["client"]["toolbarMode"] in ("viewer", "minimal")
+    assert cfg["client"]["allowedOrigins"] == []  # no embedding page may send the app commands
     assert cfg["theme"]["base"] == "light" and cfg["theme"]["primaryColor"].startswith("#")
 
 
