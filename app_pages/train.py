@@ -224,8 +224,7 @@ with right:
         tr = tu.trainer()
         if tr is None:
             return
-        version = tu.records_version(tr)
-        table = tu.cached("table", version, tr.table, fresh(chart_period))
+        version, table = tu.records_table(tr, fresh(chart_period))
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
@@ -245,7 +244,7 @@ with right:
             return
         version = tu.records_version(tr)
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
-        panel = lambda: figures.metrics_panel(tu.cached("table", version, tr.table), columns=columns)  # noqa: E731
+        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns)  # noqa: E731
         fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
         st.plotly_chart(P.styled(fig), width="stretch", key="chart_metrics", config=live)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731

@@ -293,3 +293,24 @@ def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout
             slots.join(workers[-1])
         seen.append((n, tu.redraw_factor(), tu.chart_factor()))
     assert seen == [(1, 1.0, 1.0), (2, 1.0, 1.0), (4, 1.0, 2.0), (10, 2.5, 5.0)]
+
+
+def test_a_table_kept_past_new_records_says_which_records_it_holds(monkeypatch):
+    """The main chart is keyed by the table's version: a table kept young (min_age) while new records came
+    must not lend its figure the newer version, or the paused page would keep that figure as fresh."""
+    from types import SimpleNamespace
+
+    from ui import training as tu
+
+    clock = [100.0]
+    monkeypatch.setattr(tu.st, "session_state", {})
+    monkeypatch.setattr(tu.time, "monotonic", lambda: clock[0])
+    run = SimpleNamespace(records={"samples": [1]})
+    tr = SimpleNamespace(runs=[run], table=lambda: {"points": len(run.records["samples"])})
+    v1, t1 = tu.records_table(tr)
+    run.records["samples"].append(2)  # a new record
+    clock[0] += 0.1
+    v, t = tu.records_table(tr, min_age=0.25)  # kept: 0.1 s old
+    assert (v, t) == (v1, t1) and v != tu.records_version(tr)
+    v2, t2 = tu.records_table(tr)  # paused: no minimum age, rebuilt for the records as they are
+    assert v2 == tu.records_version(tr) and t2 == {"points": 2}

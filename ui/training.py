@@ -363,6 +363,14 @@ def records_version(tr: Trainer) -> tuple:
     return (id(tr), sum(len(r.records["samples"]) for r in tr.runs))
 
 
+def records_table(tr: Trainer, min_age: float = 0.0) -> tuple[tuple, dict]:
+    """(the records version the table was built at, the trainer's table), kept as `cached` keeps values. A
+    figure drawn from it is keyed by that version: with a `min_age` the table may be older than the records,
+    and a figure keyed by the newer version would then be taken for fresh after the run paused."""
+    version = records_version(tr)
+    return cached("table", version, lambda: (version, tr.table()), min_age)
+
+
 def _session_alive():
     """A callable telling whether this browser session is still connected (None outside a server)."""
     from streamlit.runtime import Runtime
