@@ -103,6 +103,7 @@ def train_comparison(budget: int = 10_000_000, rounds: int = 3, out=print) -> di
     paper-10x10, T_max 16, constant-step SGD, one seed, exact metrics recorded 500 times (τ_mix 40)."""
     from . import trainer as new
     from .config import TrainConfig
+    from .libm import numba_binding
 
     legacy = load_legacy()
     res = {}
@@ -116,8 +117,9 @@ def train_comparison(budget: int = 10_000_000, rounds: int = 3, out=print) -> di
     )
     for method in ("mac", "vanilla"):
         fields = dict(map="paper-10x10", method=method, t_max=16, seeds=(0,), budget=budget)
-        for mod, cls in ((legacy, LegacyConfig), (new, TrainConfig)):  # compile / load outside the timing
-            mod.train(cls(**{**fields, "budget": 1_000}))
+        with numba_binding():  # the old code as it ran: its compiled code loads with numba's C math binding
+            legacy.train(LegacyConfig(**{**fields, "budget": 1_000}))  # (and compiles outside the timing)
+        new.train(TrainConfig(**{**fields, "budget": 1_000}))
         best = {"old": (0.0, 0.0), "new": (0.0, 0.0)}
         for _ in range(rounds):
             for name, mod, cls in (("old", legacy, LegacyConfig), ("new", new, TrainConfig)):

@@ -26,6 +26,8 @@ coordinates), `_projection`; `_undo` takes back a rejected step. What makes it f
 - Σ‖h‖² is summed (over rows kept ascending, the reference's order) only under the "theory" schedule;
 - ‖ω‖² for the projection is kept incrementally and recomputed exactly near the boundary (so the decision
   and the scale factor are the reference's) and every `_RENORM_EVERY` iterations;
+- indices read from arrays (states, a rollout's length) are marked non-negative (`_index`), so indexing
+  with them skips numba's negative-index wraparound (~7%);
 - the number of actions is compiled in (`_kernel`'s last argument is a tuple of that length), so the
   per-action loops unroll;
 - scratch arrays and tables are made once per run (`workspace`) and reused by every call;
@@ -40,12 +42,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
 from .config import LearnerConfig
+from .libm import bind_c_math
 from .mdp import TabularMDP, initial_tables, outcome_tables
 from .state import EXPLODE, LearnerState, check_shapes, draws_start, max_rollout_length
+
+bind_c_math()  # before any compiled code is loaded
 
 
 @intrinsic
@@ -66,6 +72,19 @@ def _borrow(typingctx, arr):
         return dst._getvalue()
 
     return arr(arr), codegen
+
+
+@intrinsic
+def _index(typingctx, i):
+    """i, which the caller knows is >= 0 (a state, an action, a row): told to LLVM (`llvm.assume`), so that
+    indexing with it skips numba's negative-index wraparound."""
+
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.assume", fnty=ir.FunctionType(ir.VoidType(), [ir.IntType(1)]))
+        builder.call(fn, [builder.icmp_signed(">=", args[0], ir.Constant(args[0].type, 0))])
+        return args[0]
+
+    return i(i), codegen
 
 
 _RENORM_EVERY = 1024
@@ -130,7 +149,7 @@ def _start(rng, init_states, init_cum, cur, ep, draw_start, restart, ep_len):
         q = 0
         for z in range(init_states.shape[0] - 1):
             q += ui >= init_cum[z]
-        return init_states[q], 0, rng
+        return _index(init_states[q]), 0, rng
     return cur, ep, rng
 
 
@@ -209,18 +228,21 @@ def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, ter
     ps, pa, pr = path
     n_a = frozen[-1]
     f, n_t = 0.0, 0
+    s = _index(s)
     for i in range(N):
         ua, rng = _uniform(rng)
         uo, rng = _uniform(rng)
         a = 0
         for b in range(n_a - 1):
             a += ua >= cum[s, b]
+        a = _index(a)
         o = 0
         if not det[s, a]:
             for q in range(n_out[s, a] - 1):
                 o += uo >= cum_out[s, a, q]
+        o = _index(o)
         r = out_reward[s, a, o]
-        s2 = out_next[s, a, o]
+        s2 = _index(out_next[s, a, o])
         ps[i], pa[i], pr[i] = s, a, r
         if fused:
             w = _weight(i, N, is_mac, False)
@@ -246,7 +268,7 @@ def _terms(N, cut, is_mac, frozen, path, terms):
     for i in range(N):
         w = _weight(i, N, is_mac, cut)
         if w != 0.0:
-            df, n_t = _add_sample(w, ps[i], pa[i], pr[i], ps[i + 1], frozen, terms, n_t)
+            df, n_t = _add_sample(w, _index(ps[i]), pa[i], pr[i], _index(ps[i + 1]), frozen, terms, n_t)
             f += df
     return f, n_t
 
@@ -381,11 +403,12 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         N = vanilla_n
         if is_mac:
             N, u = _level(u, level_cdf, jm)
+        N = _index(N)
         frozen = (eta, omega, phi, pi, tabular, theory, n_a)  # what line 8 reads (rows ascending for "theory")
         n, ep_new, f, n_t, u = _rollout(u, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
         if not fused:
             f, n_t = _terms(n, n < N, is_mac, frozen, path, terms)
-        N = n
+        N = _index(n)
         rows = touched[:n_t]
         crit = rows if tabular else all_k  # the critic coordinates that change
         every = crit.shape[0] == omega.shape[0]  # all of them (then ‖ω'‖² is always computed exactly)
@@ -409,7 +432,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         eta_new = eta + gamma * f
         fin_a, big_a, fin_c, big_c, dsq = True, 0.0, True, 0.0, 0.0
         for q in range(n_t):  # θ's touched rows (and with one-hot features, their ω coordinates)
-            si = touched[q]
+            si = _index(touched[q])
             fin_a, big_a, _ = _update(
                 theta, actor_acc, h, si, q, alpha, eps, adagrad, saved_actor, fin_a, big_a, 0.0, n_a
             )
@@ -463,7 +486,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         t += 1
         samples += N
         for i in range(N):
-            visits[ps[i]] += 1
+            visits[_index(ps[i])] += 1
             reward_sum += pr[i]
         rollout_counts[N] += 1
         for i in range(N + 1):

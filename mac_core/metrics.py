@@ -31,8 +31,11 @@ import numpy as np
 from numba import njit
 
 from . import exact
+from .libm import bind_c_math
 from .mdp import TabularMDP
 from .state import is_one_hot
+
+bind_c_math()  # before any compiled code is loaded
 
 MIX_FAST_MAX_STATES = 400
 """Above this many reachable states τ_mix is left to `exact.mixing_time` (float32 products)."""

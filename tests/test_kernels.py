@@ -1,9 +1,11 @@
 """The compiled kernel equals the reference on the same uniforms; it learns; it stops cleanly on divergence."""
 
 import math
+import sys
 
 import numpy as np
 import pytest
+from numba import njit
 
 from mac_core import exact
 from mac_core import kernels as K
@@ -179,3 +181,44 @@ def test_learns_paper_6x6(method):
     assert st.status == 0
     assert j >= 0.9 * j_star, j / j_star
     assert 0.3 * j < st.mean_reward < j  # the all-time mean reward lags behind J(θ)
+
+
+@njit(cache=True)
+def _compiled_exp(x):
+    out = np.empty_like(x)
+    for i in range(x.size):
+        out[i] = math.exp(x[i])
+    return out
+
+
+def _py_exp(v):
+    try:
+        return math.exp(v)
+    except OverflowError:  # (where C's exp returns inf)
+        return math.inf
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="numba's own C math binding is kept off Linux")
+def test_compiled_exp_is_glibc_core_with_python_bits_and_the_old_binding_can_be_lent_back():
+    """The kernel's exp is bound by `libm.bind_c_math` (glibc's core, not numba's route through its helper
+    library to the compatibility wrapper), gives math.exp's bits, and `numba_binding` lends the old binding
+    back for a block (for timing old code) and restores ours."""
+    import llvmlite.binding as ll
+    from numba import _helperlib
+
+    from mac_core.libm import _libm_functions, numba_binding
+
+    ours = _libm_functions()["exp"]
+    assert _helperlib.c_helpers["exp"] != ours
+    assert ll.address_of_symbol("exp") == ours
+    with numba_binding():
+        assert ll.address_of_symbol("exp") == _helperlib.c_helpers["exp"]
+    assert ll.address_of_symbol("exp") == ours
+    # the softmax's arguments (<= 0), and the whole range with its overflow and underflow ends
+    x = np.concatenate([-np.random.default_rng(0).exponential(3.0, 200_000), np.linspace(-800, 800, 100_001)])
+    expected = np.array([_py_exp(v) for v in x])
+    assert _compiled_exp(x).tobytes() == expected.tobytes()
+    theta = np.array([[0.3, -1.7, 2.25, 0.0, -0.01]])
+    pi, cum = np.empty((1, 5)), np.empty((1, 5))
+    K._refresh_row(theta, pi, cum, 0, 5)
+    assert pi[0].tolist() == L.policy_row(theta[0])[0].tolist()
