@@ -76,8 +76,9 @@ def _borrow(typingctx, arr):
 
 @intrinsic
 def _index(typingctx, i):
-    """i, which the caller knows is >= 0 (a state, an action, a row): told to LLVM (`llvm.assume`), so that
-    indexing with it skips numba's negative-index wraparound."""
+    """i, which the caller knows is >= 0 (a state read from a table, a rollout's length): told to LLVM
+    (`llvm.assume`), so that indexing with it skips numba's negative-index wraparound (an action, a sum of
+    comparisons, needs no telling: LLVM sees it is >= 0)."""
 
     def codegen(context, builder, signature, args):
         fn = builder.module.declare_intrinsic("llvm.assume", fnty=ir.FunctionType(ir.VoidType(), [ir.IntType(1)]))
@@ -235,12 +236,10 @@ def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, ter
         a = 0
         for b in range(n_a - 1):
             a += ua >= cum[s, b]
-        a = _index(a)
         o = 0
         if not det[s, a]:
             for q in range(n_out[s, a] - 1):
                 o += uo >= cum_out[s, a, q]
-        o = _index(o)
         r = out_reward[s, a, o]
         s2 = _index(out_next[s, a, o])
         ps[i], pa[i], pr[i] = s, a, r
