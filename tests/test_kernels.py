@@ -206,9 +206,9 @@ def test_compiled_exp_is_glibc_core_with_python_bits_and_the_old_binding_can_be_
     import llvmlite.binding as ll
     from numba import _helperlib
 
-    from mac_core.libm import _libm_functions, numba_binding
+    from mac_core.libm import _exp_address, numba_binding
 
-    ours = _libm_functions()["exp"]
+    ours = _exp_address()
     assert _helperlib.c_helpers["exp"] != ours
     assert ll.address_of_symbol("exp") == ours
     with numba_binding():
