@@ -1,6 +1,6 @@
 """K browser sessions training at once against one app server on loopback, measured from the pages.
 
-    python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5]   # prints the figures (a benchmark)
+    python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5] [--server-trace]   # the figures
 
 `tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
 
@@ -12,7 +12,9 @@ presses Train, is watched, presses Pause, then Reset, then closes. Measured with
 - the longest freeze: the longest time the progress number stayed unchanged while training;
 - websocket (re)connections per page, exception boxes and frontend errors ("Bad delta path index");
 - samples/s in total (sum over sessions of the number's growth), the server's RSS and thread count,
-  and the CPU time of the server against Chromium's processes during the watch.
+  and the CPU time of the server against Chromium's processes during the watch;
+- with `--server-trace`, inside the server (servertrace/sitecustomize.py), each rerun request's time to be
+  picked up and to its first element sent: the server's share of a click-to-effect, the rest the browser's.
 """
 
 from __future__ import annotations
@@ -292,6 +294,23 @@ def summary(r: dict) -> str:
     )
 
 
+def server_trace(path: pathlib.Path) -> str:
+    """The server's side of every rerun request (`--server-trace`): pickup and first element sent."""
+    rows = [tuple(map(float, line.split())) for line in path.read_text().splitlines() if line.strip()]
+    if not rows:
+        return "server trace: no requests recorded"
+    pickup, delta = [r[0] for r in rows], [r[1] for r in rows]
+
+    def stats(v):
+        return f"p50 {percentile(v, 0.5):6.3f} s  p95 {percentile(v, 0.95):6.3f} s  max {max(v):6.3f} s"
+
+    return "\n".join(
+        [f"server, {len(rows)} rerun requests (clicks and fragment timers):",
+         f"{'  request -> run picked up':<28} {stats(pickup)}",
+         f"{'  request -> first element':<28} {stats(delta)}"]
+    )  # fmt: skip
+
+
 if __name__ == "__main__":
     import argparse
 
@@ -300,12 +319,25 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sessions", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
+    ap.add_argument("--server-trace", action="store_true",
+                    help="also time, inside the server, each rerun request's pickup and first element sent (servertrace/)")  # fmt: skip
     ap.add_argument("--browser-nice", type=int, default=0,
                     help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere")  # fmt: skip
     args = ap.parse_args()
-    with sync_playwright() as pw, serve(log_name="load-streamlit.log") as (url, proc):
+    trace = ARTIFACTS / "load-server-trace.txt"
+    env = {}
+    if args.server_trace:
+        trace.unlink(missing_ok=True)
+        here = pathlib.Path(__file__).resolve().parent / "servertrace"
+        env = {
+            "MACLAB_SERVER_TRACE": str(trace),
+            "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")]),
+        }
+    with sync_playwright() as pw, serve(env=env, log_name="load-streamlit.log") as (url, proc):
         browser = launch(pw)
         try:
             print(summary(run_load(browser, url, proc, args.sessions, args.seconds, args.browser_nice)), flush=True)
         finally:
             browser.close()
+            if args.server_trace:
+                print(server_trace(trace), flush=True)

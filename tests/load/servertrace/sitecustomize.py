@@ -1,0 +1,38 @@
+"""Loaded by the app server when the load harness runs with `--server-trace` (this folder first on PYTHONPATH):
+for every rerun request a page sends (a click, a fragment's timer), how long the server took to send that page
+its first message back (the run picked up) and its first element (a delta: the effect sent), one line per
+request in $MACLAB_SERVER_TRACE ("pickup_s delta_s"). It tells the server's share of a click-to-effect from
+the browser's (`python tests/load/harness.py --server-trace`)."""
+
+import os
+import threading
+import time
+
+from streamlit.runtime import app_session
+
+_PATH = os.environ.get("MACLAB_SERVER_TRACE")
+if _PATH:
+    _out = open(_PATH, "a", buffering=1)  # noqa: SIM115 - open for the server's life
+    _lock = threading.Lock()
+    _asked: dict[int, list] = {}  # session -> [when its oldest open rerun request arrived, pickup seconds]
+    _handle, _enqueue = app_session.AppSession.handle_backmsg, app_session.AppSession._enqueue_forward_msg
+
+    def handle_backmsg(self, msg):
+        if msg.WhichOneof("type") == "rerun_script":
+            with _lock:
+                _asked.setdefault(id(self), [time.monotonic(), None])
+        return _handle(self, msg)
+
+    def _enqueue_forward_msg(self, msg):
+        now = time.monotonic()
+        with _lock:
+            open_ = _asked.get(id(self))
+            if open_ is not None and open_[1] is None:
+                open_[1] = now - open_[0]
+            if open_ is not None and msg.WhichOneof("type") == "delta":
+                del _asked[id(self)]
+                _out.write(f"{open_[1]:.4f} {now - open_[0]:.4f}\n")
+        return _enqueue(self, msg)
+
+    app_session.AppSession.handle_backmsg = handle_backmsg
+    app_session.AppSession._enqueue_forward_msg = _enqueue_forward_msg
