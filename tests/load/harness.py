@@ -271,10 +271,13 @@ def what_it_shows(page, since: float, screenshot: str) -> str:
     )
 
 
-def summary(r: dict) -> str:
-    def stats(name, v):
-        return f"{name:<28} p50 {percentile(v, 0.5):6.2f} s  p95 {percentile(v, 0.95):6.2f} s  max {max(v):6.2f} s"
+def stats(name: str, v, digits: int = 2) -> str:
+    """One line of the summary: `name`, then p50, p95 and max of the seconds `v`."""
+    q = [percentile(v, 0.5), percentile(v, 0.95), max(v)]
+    return f"{name:<28} p50 {q[0]:6.{digits}f} s  p95 {q[1]:6.{digits}f} s  max {q[2]:6.{digits}f} s"
 
+
+def summary(r: dict) -> str:
     return "\n".join(
         [
             f"K = {r['sessions']} sessions (paper-10x10, both methods x 5 seeds each)",
@@ -300,14 +303,10 @@ def server_trace(path: pathlib.Path) -> str:
     if not rows:
         return "server trace: no requests recorded"
     pickup, delta = [r[0] for r in rows], [r[1] for r in rows]
-
-    def stats(v):
-        return f"p50 {percentile(v, 0.5):6.3f} s  p95 {percentile(v, 0.95):6.3f} s  max {max(v):6.3f} s"
-
     return "\n".join(
         [f"server, {len(rows)} rerun requests (clicks and fragment timers):",
-         f"{'  request -> run picked up':<28} {stats(pickup)}",
-         f"{'  request -> first element':<28} {stats(delta)}"]
+         stats("  request -> run picked up", pickup, 3),
+         stats("  request -> first element", delta, 3)]
     )  # fmt: skip
 
 
