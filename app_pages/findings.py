@@ -2,7 +2,8 @@
 
 import streamlit as st
 
-from mac_core import study
+from mac_core.experiments import study
+from mac_core.presentation import study_report
 from ui import training as tu
 
 st.title("Findings: when does MAC beat vanilla actor-critic?")
@@ -28,14 +29,14 @@ st.caption(
     "Verdict rule: 'MAC ahead' or 'vanilla ahead' when the 95% intervals of final J/J* over seeds do not "
     "overlap, else 'level'. *Open* loads the experiment (grid, both methods at their settings) into Train & compare."
 )
-for i, row in enumerate(study.headlines(findings)):
+for i, row in enumerate(study_report.headlines(findings)):
     text, button = st.columns([5, 1], vertical_alignment="center")
-    text.markdown(study.sentence(row))
+    text.markdown(study_report.sentence(row))
     if button.button("Open", key=f"findings_open_{i}", help="Open this experiment in Train & compare"):
         tu.open_in_train(study.finding_config(row))
 
 st.subheader("Where MLMC pays: the regime map")
-st.plotly_chart(study.regime_figure(findings), width="stretch", key="findings_regime")
+st.plotly_chart(study_report.regime_figure(findings), width="stretch", key="findings_regime")
 st.caption(
     "One marker per grid and formulation: the best vanilla setting's median samples to 0.9 J* divided by the "
     "best MAC setting's (to 0.5 J* where neither reached 0.9). Triangles are bounds: ▲ vanilla never got there "
@@ -52,7 +53,7 @@ factor = st.radio(
     key="findings_budget",
     help="Samples per run: the paper's (3M on 6×6, 4M on 10×10) or five times that.",
 )
-st.plotly_chart(study.protocols_figure(findings, grid, factor), width="stretch", key="findings_protocols")
+st.plotly_chart(study_report.protocols_figure(findings, grid, factor), width="stretch", key="findings_protocols")
 
 st.subheader("Every finding")
 rows = [

@@ -7,9 +7,9 @@ from dataclasses import replace
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
-from mac_core import gridviz as gv
-from mac_core.docs import field_docs
-from mac_core.grid import CELL_KINDS, empty_grid
+from mac_core.field_help import field_docs
+from mac_core.model.grid import CELL_KINDS, empty_grid
+from mac_core.presentation import grid_figures as gv
 from ui import projector as P
 from ui import widgets as W
 from ui.state import current_grid, limits, set_grid
@@ -209,7 +209,7 @@ with left:
     )
     _error("canvas")
     show_path = st.toggle("Show a shortest path", value=False, key="show_path")
-    from mac_core.mixing import shortest_path_cells
+    from mac_core.experiments.mixing import shortest_path_cells
 
     n_r, n_c = spec.shape
     fig = gv.grid_figure(

@@ -2,7 +2,7 @@
 
 import streamlit as st
 
-from mac_core.lessons import LESSONS
+from mac_core.presentation.lessons import LESSONS
 from ui import lessons as ul
 
 ss = st.session_state

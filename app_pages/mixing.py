@@ -6,8 +6,8 @@ import numpy as np
 import streamlit as st
 
 from mac_core import PRESETS, GridSpec
-from mac_core import gridviz as gv
-from mac_core import mixing as mx
+from mac_core.experiments import mixing as mx
+from mac_core.presentation import grid_figures as gv
 from ui import projector as P
 from ui import widgets as W
 from ui.state import current_grid

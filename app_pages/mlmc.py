@@ -3,7 +3,10 @@
 import numpy as np
 import streamlit as st
 
-from mac_core import estimators, figures, lab, mixing
+from mac_core.experiments import mixing
+from mac_core.experiments import mlmc_lab as lab
+from mac_core.learning import estimators
+from mac_core.presentation import figures
 from ui import projector as P
 from ui import state
 from ui import training as tu

@@ -4,9 +4,8 @@ import math
 
 import streamlit as st
 
-from mac_core import exact, figures, gridviz, report, verdict
-from mac_core.config import (
-    FEATURES,
+from mac_core.experiments import verdict
+from mac_core.learning.config import (
     MAX_EPISODE,
     METHODS,
     OPTIMIZERS,
@@ -17,8 +16,12 @@ from mac_core.config import (
     TrainConfig,
     protocol_of,
 )
-from mac_core.estimators import default_vanilla_rollout, expected_rollout_length
-from mac_core.trainer import record_schedule
+from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
+from mac_core.learning.trainer import record_schedule
+from mac_core.model.features import FEATURES
+from mac_core.presentation import figures, report
+from mac_core.presentation import grid_figures as gridviz
+from mac_core.truth import exact
 from ui import projector as P
 from ui import state
 from ui import training as tu

@@ -10,9 +10,17 @@ from dataclasses import fields
 
 import numpy as np
 
-from .config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
-from .figures import LABELS, t_quantile
-from .report import write_report
+from mac_core.experiments.stats import t_quantile
+from mac_core.learning.config import METHOD_LABELS as LABELS
+from mac_core.learning.config import (
+    PAPER_EXPERIMENTS,
+    PROTOCOLS,
+    ConfigError,
+    TrainConfig,
+    paper_config,
+    protocol_config,
+)
+from mac_core.presentation.report import write_report
 
 
 def _add_config_options(parser: argparse.ArgumentParser, defaults: TrainConfig) -> None:
@@ -29,7 +37,7 @@ def _add_config_options(parser: argparse.ArgumentParser, defaults: TrainConfig) 
 
 
 def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
-    from .sweep import CONFIG_OPTIONS, FORMULATIONS
+    from mac_core.experiments.sweep import CONFIG_OPTIONS, FORMULATIONS
 
     defaults = TrainConfig()
     for name in CONFIG_OPTIONS:
@@ -37,7 +45,9 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
         kind = type(default) if isinstance(default, (int, float)) and not isinstance(default, bool) else str
         helptext = f"{TrainConfig.help(name)} (one or more values)".replace("%", "%%")
         if name == "map":
-            helptext = "grids: preset or study-grid names (mac_core.sweep.STUDY_GRIDS), map files or map text"
+            helptext = (
+                "grids: preset or study-grid names (mac_core.experiments.sweep.STUDY_GRIDS), map files or map text"
+            )
         parser.add_argument("--" + name.replace("_", "-"), dest=name, type=kind, nargs="+", default=None, help=helptext)
     parser.add_argument("--lr", type=float, nargs="+", default=None, help="step sizes that set α, β and γ together")
     parser.add_argument(
@@ -67,7 +77,7 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _sweep(args, parser) -> int:
-    from .sweep import CONFIG_OPTIONS, expand, run_fair, run_sweep
+    from mac_core.experiments.sweep import CONFIG_OPTIONS, expand, run_fair, run_sweep
 
     options = {name: getattr(args, name) for name in CONFIG_OPTIONS if getattr(args, name) is not None}
     if args.lr is not None:
@@ -155,7 +165,7 @@ def main(argv=None) -> int:
         "--protocol",
         choices=sorted(PROTOCOLS),
         default=None,
-        help="apply a named protocol's settings first (see mac_core.config.PROTOCOLS); other options override it",
+        help="apply a named protocol's settings first (see mac_core.learning.config.PROTOCOLS); other options override it",
     )
     p_train.add_argument("--out", default="out", help="output folder (default: out)")
     p_train.add_argument("--name", default="train", help="file name stem (default: train)")
@@ -197,8 +207,8 @@ def main(argv=None) -> int:
     if args.command == "sweep":
         return _sweep(args, p_sweep)
     if args.command == "study":
-        from .study import FINDINGS_CSV
-        from .study import main as study_main
+        from mac_core.experiments.study import FINDINGS_CSV
+        from mac_core.presentation.study_report import main as study_main
 
         info = study_main(
             args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
@@ -207,7 +217,7 @@ def main(argv=None) -> int:
         print(f"study: {info['findings']} findings; sweeps took {info['wall_time']:.0f} s")
         return 0
 
-    from .trainer import train
+    from mac_core.learning.trainer import train
 
     try:
         if args.command == "train":

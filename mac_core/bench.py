@@ -29,14 +29,14 @@ PROTOTYPE = (17.8, 26.9)
 """M samples/s of the prototype kernel (issue 9; loaded and quiet machine), for reference."""
 
 _WARMUP = (
-    "import time; t0 = time.perf_counter(); import mac_core.kernels as k; t1 = time.perf_counter(); "
+    "import time; t0 = time.perf_counter(); import mac_core.learning.kernels as k; t1 = time.perf_counter(); "
     "k.warmup(); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
 )
 
 
 def _time_reference(mdp, cfg, phi, samples):
-    from . import learners as L
-    from .state import init_state
+    from mac_core.learning import learners as L
+    from mac_core.learning.learner_state import init_state
 
     st = init_state(mdp, cfg, phi)
     t0 = time.perf_counter()
@@ -47,8 +47,8 @@ def _time_reference(mdp, cfg, phi, samples):
 def _time_fast(mdp, cfg, phi, samples, rounds=3):
     """(samples per wall second, per CPU second) of the kernel alone (uniforms drawn inline), best of
     `rounds` runs from a fresh state."""
-    from . import kernels as K
-    from .state import init_state
+    from mac_core.learning import kernels as K
+    from mac_core.learning.learner_state import init_state
 
     work = K.workspace(mdp, cfg, phi)
     K.run_fast(mdp, cfg, phi, init_state(mdp, cfg, phi), 100, 10**12, work)  # compiled / loaded
@@ -101,9 +101,9 @@ def _time_train(module, config_cls, fields: dict) -> tuple[float, float]:
 def train_comparison(budget: int = 10_000_000, rounds: int = 3, out=print) -> dict:
     """`train()` today against `train()` of `LEGACY_COMMIT`, alternately in this process, best of `rounds`:
     paper-10x10, T_max 16, constant-step SGD, one seed, exact metrics recorded 500 times (τ_mix 40)."""
-    from . import trainer as new
-    from .config import TrainConfig
-    from .libm import numba_binding
+    from mac_core.learning import trainer as new
+    from mac_core.learning.config import TrainConfig
+    from mac_core.truth.libm import numba_binding
 
     legacy = load_legacy()
     res = {}
@@ -172,11 +172,11 @@ def run(
     out=print,
 ) -> dict:
     """Run the benchmarks, print a table, and return the figures as a dict."""
-    from . import exact
-    from .config import LearnerConfig
-    from .grid import PRESETS, empty_grid
-    from .mdp import TabularMDP
-    from .state import features
+    from mac_core.learning.config import LearnerConfig
+    from mac_core.model.features import features
+    from mac_core.model.grid import PRESETS, empty_grid
+    from mac_core.model.mdp import TabularMDP
+    from mac_core.truth import exact
 
     res = {}
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
@@ -187,7 +187,7 @@ def run(
         res.update(compile_s=c1, cached_startup_s=c2, import_s=i2)
         out(f"  numba first compile (fresh cache)   {c1:7.2f} s   (subprocess wall {w1:.2f} s)")
         out(
-            f"  start-up with the cache             {c2:7.2f} s   (import mac_core.kernels {i2:.2f} s, wall {w2:.2f} s)"
+            f"  start-up with the cache             {c2:7.2f} s   (import mac_core.learning.kernels {i2:.2f} s, wall {w2:.2f} s)"
         )
     for method in ("mac", "vanilla"):
         cfg = LearnerConfig.paper("paper-10x10", method=method)
@@ -221,8 +221,8 @@ def run(
 
 def _time_trainer(out) -> dict:
     """The whole Trainer (kernel + exact metrics recorded 500 times per run) on the paper's fig1b setting."""
-    from .config import TrainConfig
-    from .trainer import Trainer
+    from mac_core.learning.config import TrainConfig
+    from mac_core.learning.trainer import Trainer
 
     cfg = TrainConfig(map="paper-10x10", budget=2_000_000)
     Trainer(cfg.replace(budget=1_000, seeds=(0,))).advance(1_000)  # compile outside the timing
@@ -246,10 +246,10 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
     log cost against log S; τ_mix's cost where it is recorded; the longest stall of a Python thread."""
     import math
 
-    from . import metrics
-    from .grid import empty_grid
-    from .mdp import TabularMDP
-    from .state import features
+    from mac_core.model.features import features
+    from mac_core.model.grid import empty_grid
+    from mac_core.model.mdp import TabularMDP
+    from mac_core.truth import recorder as metrics
 
     rng = np.random.default_rng(0)
     metrics.Recorder(TabularMDP.from_grid(empty_grid(2)), np.eye(3))(np.zeros((3, 5)), np.zeros(3), False, 0)

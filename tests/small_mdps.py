@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from mac_core.mdp import TabularMDP
+from mac_core.model.mdp import TabularMDP
 
 
 def two_state() -> TabularMDP:

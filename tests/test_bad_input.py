@@ -21,7 +21,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from mac_core import PRESETS
-from mac_core.grid import MAX_JSON_DEPTH, MAX_SIZE
+from mac_core.model.grid import MAX_JSON_DEPTH, MAX_SIZE
 
 BUILDER, TRAIN = "app_pages/grid_builder.py", "app_pages/train.py"
 
@@ -397,7 +397,7 @@ def test_every_config_field_is_carried_by_a_link_or_reported():
     """A new TrainConfig field must be classified: a control the link carries, or listed as not carried."""
     from dataclasses import fields
 
-    from mac_core.config import TrainConfig
+    from mac_core.learning.config import TrainConfig
     from ui.training import CONTROL_FIELDS, NOT_IN_LINK, URL_FIELDS, config_from_query
 
     names = {f.name for f in fields(TrainConfig)}

@@ -1,7 +1,7 @@
 import pytest
 
-from mac_core.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
-from mac_core.grid import PRESETS, GridSpec
+from mac_core.learning.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from mac_core.model.grid import PRESETS, GridSpec
 
 
 def test_defaults_are_valid_and_documented():

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from mac_core import learners
-from mac_core.config import TrainConfig
-from mac_core.state import EXPLODE, STATUS_EXPLODED
-from mac_core.trainer import Trainer
+from mac_core.learning import learners
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.learner_state import EXPLODE, STATUS_EXPLODED
+from mac_core.learning.trainer import Trainer
 
 LARGEST = 1000.0  # TrainConfig accepts step sizes in (0, 1000]; the page's sliders stop at 1.0
 STEP_SIZES = [

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import mac_core.env as menv
-from mac_core import exact
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+import mac_core.model.env as menv
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 
 def make(**kw):
@@ -31,9 +31,9 @@ def test_registered_and_idempotent():
 def test_import_is_light_and_registers():
     code = (
         "import sys, time; sys.modules['streamlit'] = None; sys.modules['pygame'] = None\n"
-        "t = time.perf_counter(); import mac_core.env; import gymnasium as gym\n"
+        "t = time.perf_counter(); import mac_core.model.env; import gymnasium as gym\n"
         "assert 'mac_core/GridWorld-v0' in gym.registry\n"
-        "import importlib; importlib.reload(mac_core.env)\n"
+        "import importlib; importlib.reload(mac_core.model.env)\n"
         "print(time.perf_counter() - t)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from mac_core import estimators as E
-from mac_core import exact
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.learning import estimators as E
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 Z = 5.0  # CLT tolerance in standard errors (seeded, so a pass is a pass; 5 SE keeps it meaningful)
 

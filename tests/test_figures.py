@@ -4,10 +4,13 @@ import numpy as np
 import plotly.graph_objects as go
 import pytest
 
-from mac_core import PRESETS, TabularMDP, exact, figures, gridviz
-from mac_core.config import TrainConfig
-from mac_core.lab import sweep
-from mac_core.trainer import Trainer
+from mac_core import PRESETS, TabularMDP
+from mac_core.experiments.mlmc_lab import sweep
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import Trainer
+from mac_core.presentation import figures
+from mac_core.presentation import grid_figures as gridviz
+from mac_core.truth import exact
 
 
 @pytest.fixture(scope="module")

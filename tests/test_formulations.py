@@ -5,15 +5,17 @@ import json
 import numpy as np
 import pytest
 
-from mac_core import exact, xoshiro
-from mac_core import kernels as K
-from mac_core import learners as L
-from mac_core import state as S
-from mac_core.config import ConfigError, LearnerConfig, TrainConfig, protocol_config, protocol_of
-from mac_core.estimators import cut_mlmc_weights, mlmc_weights
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP, initial_tables, outcome_tables
-from mac_core.trainer import Trainer, train
+from mac_core.learning import kernels as K
+from mac_core.learning import learner_state as S
+from mac_core.learning import learners as L
+from mac_core.learning import xoshiro
+from mac_core.learning.config import ConfigError, LearnerConfig, TrainConfig, protocol_config, protocol_of
+from mac_core.learning.estimators import cut_mlmc_weights, mlmc_weights
+from mac_core.learning.trainer import Trainer, train
+from mac_core.model import features as F
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+from mac_core.truth import exact
 
 SIX = TabularMDP.from_grid(PRESETS["paper-6x6"])
 # a goal three steps from S and a trap: episodes end often, at the goal, at the trap and on time-outs (no cell
@@ -23,7 +25,7 @@ SHORT = TabularMDP.from_grid(GridSpec.from_text("S..G\n....\n.H..", slip=0.1))
 
 def _iterate(mdp, cfg, iters, seed=0):
     """Run the readable learner one iteration at a time; yield (first state, N, state after)."""
-    phi = S.features(mdp, cfg.features)
+    phi = F.features(mdp, cfg.features)
     st = S.init_state(mdp, cfg, phi, seed=seed)
     draw = xoshiro.Xoshiro256Plus(st.rng).random
     tables = (outcome_tables(mdp), initial_tables(mdp))
@@ -61,7 +63,7 @@ def test_restart_hides_a_far_goal_from_a_fixed_rollout():
     and h are exactly 0 forever and θ stays at the uniform policy; continuing, the same learner does move."""
     for start, moved in (("restart", False), ("continue", True)):
         cfg = LearnerConfig(method="vanilla", vanilla_rollout=4, rollout_start=start, lr_actor=0.05)
-        phi = S.features(SIX, cfg.features)
+        phi = F.features(SIX, cfg.features)
         st = S.init_state(SIX, cfg, phi)
         K.run_fast(SIX, cfg, phi, st, 10**12, 20_000)  # tested equal to the readable learner
         assert st.t == 20_000

@@ -7,9 +7,9 @@ from collections import deque
 import numpy as np
 import pytest
 
-from mac_core import exact
-from mac_core.grid import ACTION_NAMES, CELL_KINDS, MAX_SIZE, MOVES, PRESETS, GridError, GridSpec, empty_grid
-from mac_core.mdp import TabularMDP
+from mac_core.model.grid import ACTION_NAMES, CELL_KINDS, MAX_SIZE, MOVES, PRESETS, GridError, GridSpec, empty_grid
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 
 # -- parsing and round trips ------------------------------------------------------------------------

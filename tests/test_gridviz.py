@@ -4,11 +4,12 @@ import numpy as np
 import plotly.graph_objects as go
 import pytest
 
-from mac_core import PRESETS, GridSpec, TabularMDP, exact
-from mac_core import gridviz as gv
-from mac_core import mixing as mx
-from mac_core.docs import field_docs
-from mac_core.grid import empty_grid
+from mac_core import PRESETS, GridSpec, TabularMDP
+from mac_core.experiments import mixing as mx
+from mac_core.field_help import field_docs
+from mac_core.model.grid import empty_grid
+from mac_core.presentation import grid_figures as gv
+from mac_core.truth import exact
 
 
 def _click_layer(fig):

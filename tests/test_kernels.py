@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 from numba import njit
 
-from mac_core import exact
-from mac_core import kernels as K
-from mac_core import learners as L
-from mac_core import state as S
-from mac_core.config import LearnerConfig
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.learning import kernels as K
+from mac_core.learning import learner_state as S
+from mac_core.learning import learners as L
+from mac_core.learning.config import LearnerConfig
+from mac_core.model import features as F
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 # slip, walls, traps and sticky cells in one small map (stochastic outcome rows with several entries)
 MIXED = GridSpec.from_text("S..#.\n.H.~.\n.#...\n...~G", slip=0.2, trap_reward=-0.5, stick=0.6)
@@ -64,7 +65,7 @@ def _assert_same(a: S.LearnerState, b: S.LearnerState):
 
 def _both(mdp, cfg, iters, seed, chunks=None):
     """The readable learner and the kernel from the same state (and stream), the kernel in chunks."""
-    phi = S.features(mdp, cfg.features)
+    phi = F.features(mdp, cfg.features)
     ref, fast = S.init_state(mdp, cfg, phi, seed=seed), S.init_state(mdp, cfg, phi, seed=seed)
     assert L.run(mdp, cfg, phi, ref, 10**12, iters) == ref.t
     work = K.workspace(mdp, cfg, phi)
@@ -95,7 +96,7 @@ def test_fast_in_chunks_equals_reference_and_respects_the_budget():
     cfg = LearnerConfig(t_max=16, optimizer="adagrad")
     ref, fast = _both(mdp, cfg, 1200, seed=13, chunks=[1, 2, 97, 600, 500])
     _assert_same(ref, fast)
-    phi = S.features(mdp, cfg.features)
+    phi = F.features(mdp, cfg.features)
     st = S.init_state(mdp, cfg, phi)
     assert K.run_fast(mdp, cfg, phi, st, 500, 10**9) == st.t
     assert 500 <= st.samples < 516
@@ -107,7 +108,7 @@ def test_snapshots_are_the_states_a_run_stopped_at_each_point_would_have(cfg):
     """One call with `stops` copies, at each stop, the state that a call ending at that stop leaves; stops
     passed at once with the one before (here 1005 and 1006 by a rollout of more than one sample) stay -1."""
     mdp = TabularMDP.from_grid(MIXED)
-    phi = S.features(mdp, cfg.features)
+    phi = F.features(mdp, cfg.features)
     stops = np.array([1, 300, 1000, 1005, 1006, 2500, 2501, 4000], dtype=np.int64)
     one = S.init_state(mdp, cfg, phi, seed=21)
     snaps = K.snapshots(stops.size + 2, one)
@@ -137,11 +138,11 @@ def test_snapshots_are_the_states_a_run_stopped_at_each_point_would_have(cfg):
 def test_the_compiled_stream_is_the_readable_one():
     """xoshiro256+ drawn inline by the kernel equals `xoshiro.py` (one uniform per draw: here a vanilla
     learner with N = 1 on a one-state, one-action MDP takes exactly 2 per iteration)."""
-    from mac_core import xoshiro
+    from mac_core.learning import xoshiro
 
     mdp = TabularMDP(np.ones((1, 1, 1)), np.zeros((1, 1)), [1.0])
     cfg = LearnerConfig(method="vanilla", vanilla_rollout=1)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi, seed=5)
     words = st.rng.copy()
     K.run_fast(mdp, cfg, phi, st, 10**9, 1000)
@@ -172,7 +173,7 @@ def test_learns_paper_6x6(method):
     within 2M samples. Measured (5 seeds each): 0.9 J* first reached at 1.2-1.3M samples, 0.98 at 3M."""
     mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
     cfg = LearnerConfig.paper("paper-6x6", method=method, mlmc_variant="reference-code")
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     budget = 2_000_000
     K.run_fast(mdp, cfg, phi, st, budget, 10**12)
@@ -206,7 +207,7 @@ def test_compiled_exp_is_glibc_core_with_python_bits_and_the_old_binding_can_be_
     import llvmlite.binding as ll
     from numba import _helperlib
 
-    from mac_core.libm import _exp_address, numba_binding
+    from mac_core.truth.libm import _exp_address, numba_binding
 
     ours = _exp_address()
     assert _helperlib.c_helpers["exp"] != ours

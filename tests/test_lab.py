@@ -3,8 +3,11 @@
 import numpy as np
 import pytest
 
-from mac_core import PRESETS, TabularMDP, exact, lab, mixing
-from mac_core import estimators as E
+from mac_core import PRESETS, TabularMDP
+from mac_core.experiments import mixing
+from mac_core.experiments import mlmc_lab as lab
+from mac_core.learning import estimators as E
+from mac_core.truth import exact
 
 
 @pytest.fixture(scope="module")

@@ -11,14 +11,15 @@ import numpy as np
 import pytest
 from small_mdps import two_state
 
-from mac_core import estimators as E
-from mac_core import exact
-from mac_core import kernels as K
-from mac_core import learners as L
-from mac_core import state as S
-from mac_core.config import LearnerConfig
-from mac_core.grid import GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.learning import estimators as E
+from mac_core.learning import kernels as K
+from mac_core.learning import learner_state as S
+from mac_core.learning import learners as L
+from mac_core.learning.config import LearnerConfig
+from mac_core.model import features as F
+from mac_core.model.grid import GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 
 def _noisy_two_state():
@@ -45,7 +46,7 @@ def test_one_mac_iteration_by_hand_with_two_actions():
     """
     mdp = two_state()
     cfg = LearnerConfig(t_max=4, mlmc_variant="paper", lr_actor=0.1, lr_critic=0.2, lr_reward=0.5)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     st.omega[:] = [0.2, -0.1]
     st.eta = 0.1
@@ -64,7 +65,7 @@ def test_one_mac_iteration_by_hand_with_two_actions():
 def _mean_h(mdp, cfg, theta, iters, seed):
     """h of `iters` independent iterations, each from s ~ d_θ with ω = V and η = J (α = 1, SGD: h = θ' - θ;
     θ, ω, η are reset before each)."""
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     pi = exact.softmax(theta)
     d = exact.stationary_distribution(mdp, pi)
     V, _ = exact.differential_values(mdp, pi)
@@ -123,7 +124,7 @@ def test_frozen_actor_critic_converges_to_the_td_fixed_point(features):
     cfg = LearnerConfig(
         method="vanilla", vanilla_rollout=2, lr_actor=1e-300, lr_critic=beta, lr_reward=beta, features=features
     )
-    phi = S.features(mdp, features)
+    phi = F.features(mdp, features)
     theta = np.random.default_rng(0).normal(size=(mdp.n_states, mdp.n_actions))
     st = S.init_state(mdp, cfg, phi, seed=3)
     st.theta[:] = theta
@@ -164,7 +165,7 @@ def test_rollout_histogram_matches_the_law_of_n(t_max, mean):
     from `estimators.rollout_length_variance`; each bin is Binomial(n, P(N = 2^j))."""
     mdp = TabularMDP.from_grid(GridSpec.from_text("S..\n...\n..G"))
     cfg = LearnerConfig(t_max=t_max, mlmc_variant="reference-code")
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi, seed=t_max)
     n = 200_000
     assert L.run(mdp, cfg, phi, st, 10**12, 1_000) == 1_000  # the readable learner, then the kernel

@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 from small_mdps import two_state
 
-from mac_core import estimators as E
-from mac_core import learners as L
-from mac_core import state as S
-from mac_core import xoshiro
-from mac_core.config import ConfigError, LearnerConfig, TrainConfig
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP, outcome_tables
-from mac_core.trainer import learner_config
+from mac_core.learning import estimators as E
+from mac_core.learning import learner_state as S
+from mac_core.learning import learners as L
+from mac_core.learning import xoshiro
+from mac_core.learning.config import ConfigError, LearnerConfig, TrainConfig
+from mac_core.learning.trainer import learner_config
+from mac_core.model import features as F
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP, outcome_tables
 
 
 def _mdp6():
@@ -90,39 +91,39 @@ def test_paper_presets_and_sizes():
 # -- features ----------------------------------------------------------------------------------------------
 def test_features():
     mdp = _mdp6()
-    np.testing.assert_array_equal(S.features(mdp, "tabular"), np.eye(36))
-    phi = S.features(mdp, "coords")
+    np.testing.assert_array_equal(F.features(mdp, "tabular"), np.eye(36))
+    phi = F.features(mdp, "coords")
     assert phi.shape == (36, 3)
     assert np.linalg.norm(phi, axis=1).max() <= 1 + 1e-12
     np.testing.assert_allclose(phi[mdp.start_state], [0, 0, 1 / math.sqrt(3)])
     np.testing.assert_allclose(phi[-1], [1, 1, 1] / np.sqrt(3))
     line = TabularMDP.from_grid(GridSpec.from_text("S.G"))
     # a 1-wide grid: the row coordinate is 0 (not 0/0), the column runs 0, ½, 1; every row has the bias 1/√3
-    np.testing.assert_allclose(S.features(line, "coords"), [[0, 0, 1], [0, 0.5, 1], [0, 1, 1]] / np.sqrt(3), atol=1e-15)
+    np.testing.assert_allclose(F.features(line, "coords"), [[0, 0, 1], [0, 0.5, 1], [0, 1, 1]] / np.sqrt(3), atol=1e-15)
     bare = TabularMDP(np.ones((2, 1, 2)) / 2, np.zeros((2, 1)), [1.0, 0.0])
     with pytest.raises(ValueError, match="coords"):
-        S.features(bare, "coords")
+        F.features(bare, "coords")
 
 
 @pytest.mark.parametrize("n", [1, 2, 7, 3600])
 def test_one_hot_features_are_the_identity_in_2n_numbers(n):
-    phi = S.one_hot(n)
+    phi = F.one_hot(n)
     assert phi.shape == (n, n) and not phi.flags.writeable
     assert phi.strides == (-8, 8)  # row s + 1 starts one number before row s: 2n - 1 numbers in all
     rows = [0, n // 2, n - 1]
     for s in rows:  # each row is e_s (the whole matrix only where it is small)
         np.testing.assert_array_equal(phi[s], np.eye(n)[s] if n < 100 else np.eye(1, n, s)[0])
-    assert S.is_one_hot(phi) and S.is_one_hot(np.eye(n))
-    assert not S.is_one_hot(np.ones((n, 3)))
+    assert F.is_one_hot(phi) and F.is_one_hot(np.eye(n))
+    assert not F.is_one_hot(np.ones((n, 3)))
     if n > 1:
-        assert not S.is_one_hot(np.eye(n)[::-1]) and not S.is_one_hot(2 * np.eye(n))
+        assert not F.is_one_hot(np.eye(n)[::-1]) and not F.is_one_hot(2 * np.eye(n))
 
 
 # -- hand-worked iterations ----------------------------------------------------------------------------------
 def test_one_vanilla_step_by_hand():
     mdp = two_state()
     cfg = LearnerConfig(method="vanilla", vanilla_rollout=1, lr_actor=0.1, lr_critic=0.2, lr_reward=0.3)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     # u = 0.7 >= π(0|s) = 0.5: action 1 (move), reward 1, next state 1; δ = 1 - 0 + ω(1) - ω(0) = 1
     assert L.run(mdp, cfg, phi, st, 10, 10, uniforms=[0.7, 0.0]) == 1  # then the numbers run out
@@ -148,7 +149,7 @@ def test_mlmc_reward_tracking_by_hand(u_level, J, f):
     # as l^0 + 2^J (l^J - l^{J-1}) = 1 + 2 (1/2 - 1), 1 + 4 (1/2 - 1/2), 1 + 8 (1/2 - 1/2)
     mdp = _cycle()
     cfg = LearnerConfig(t_max=8, mlmc_variant="reference-code", lr_reward=0.5)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     assert E.sample_level(u_level, "reference-code", 8) == J
     u = iter(np.concatenate([[u_level], np.full(2 * 2**J + 1, 0.5)]))
@@ -162,7 +163,7 @@ def test_mlmc_reward_tracking_by_hand(u_level, J, f):
 def test_paper_variant_drops_levels_above_t_max():
     mdp = _cycle()
     cfg = LearnerConfig(t_max=4, mlmc_variant="paper", lr_reward=0.5)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     u = iter([0.9, 0.5, 0.5, 0.5])  # J = 4 > j_max = 2: N = 1, l = l^0 = r_1 = 1
     assert L.run(mdp, cfg, phi, st, 100, 1, uniforms=u) == 1 and len(list(u)) == 1
@@ -172,7 +173,7 @@ def test_paper_variant_drops_levels_above_t_max():
 def test_projection_keeps_the_critic_in_the_ball():
     mdp = _mdp6()
     cfg = LearnerConfig(critic_radius=0.01, lr_critic=1.0, lr_actor=0.1, lr_reward=0.1)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     L.run(mdp, cfg, phi, st, 10**9, 2000)
     assert st.t == 2000 and np.linalg.norm(st.omega) <= 0.01 * (1 + 1e-12)
@@ -182,7 +183,7 @@ def test_projection_keeps_the_critic_in_the_ball():
 def test_budgets_and_consumption():
     mdp = _mdp6()
     cfg = LearnerConfig(t_max=8)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi, seed=1)
     assert L.run(mdp, cfg, phi, st, 100, 10**9) == st.t
     assert 100 <= st.samples < 100 + 8  # atomic iterations overshoot by < N
@@ -200,7 +201,7 @@ def test_budgets_and_consumption():
 def test_chunking_does_not_change_the_run_and_json_resume_is_exact():
     mdp = TabularMDP.from_grid(PRESETS["bottleneck"])
     cfg = LearnerConfig(optimizer="adagrad", t_max=16)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     whole = S.init_state(mdp, cfg, phi, seed=2)
     L.run(mdp, cfg, phi, whole, 10**9, 1500)
     part = S.init_state(mdp, cfg, phi, seed=2)
@@ -217,7 +218,7 @@ def test_chunking_does_not_change_the_run_and_json_resume_is_exact():
 def test_divergence_sets_status_and_keeps_the_state_finite():
     mdp = _mdp6()
     cfg = LearnerConfig(lr_actor=1e3, lr_critic=1e3, lr_reward=1e3)
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi, seed=3)
     L.run(mdp, cfg, phi, st, 10**9, 10**9)
     assert st.status in (S.STATUS_NONFINITE, S.STATUS_EXPLODED)
@@ -233,11 +234,11 @@ def test_divergence_sets_status_and_keeps_the_state_finite():
 
 def test_learning_signal_in_a_short_reference_run():
     """A few thousand iterations of the reference on a 3×3 grid already beat the uniform policy clearly."""
-    from mac_core import exact
+    from mac_core.truth import exact
 
     mdp = TabularMDP.from_grid(GridSpec.from_text("S..\n...\n..G"))
     cfg = LearnerConfig(t_max=4, lr_actor=0.1, lr_critic=0.1, lr_reward=0.1, mlmc_variant="reference-code")
-    phi = S.features(mdp, "tabular")
+    phi = F.features(mdp, "tabular")
     st = S.init_state(mdp, cfg, phi)
     L.run(mdp, cfg, phi, st, 20_000, 10**9)
     j0 = exact.average_reward(mdp, exact.uniform_policy(mdp))

@@ -4,7 +4,7 @@ click sets up exactly that experiment on the page."""
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from mac_core import lessons as L
+from mac_core.presentation import lessons as L
 from ui.lessons import PAGE_FILES, PAGE_NAMES
 
 STEPS = L.all_steps()

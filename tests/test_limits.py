@@ -1,4 +1,4 @@
-"""The caps that protect a shared host (`mac_core.limits`): read from MACLAB_* variables, bounded by the
+"""The caps that protect a shared host (`mac_core.serving.limits`): read from MACLAB_* variables, bounded by the
 built-in ceilings, applied by the pages (widget bounds, configs, links, uploads)."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from mac_core import PRESETS, GridError
-from mac_core.config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
-from mac_core.grid import MAX_SIZE, empty_grid
-from mac_core.limits import ENV, Limits
+from mac_core.learning.config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
+from mac_core.model.grid import MAX_SIZE, empty_grid
+from mac_core.serving.limits import ENV, Limits
 
 
 def test_defaults_are_the_ceilings():
@@ -116,7 +116,7 @@ def test_a_session_over_the_servers_training_cap_is_told_to_wait(app_path, monke
 
 
 def test_one_whole_number_reader_for_host_variables_and_links():
-    from mac_core.limits import whole_number
+    from mac_core.serving.limits import whole_number
 
     assert [whole_number(t) for t in ("16", " 1_000_000 ", "50,000,000", "5e7")] == [16, 10**6, 5 * 10**7, 5 * 10**7]
     for bad in ("abc", "1500.5", "inf", "nan", "", "1e400"):

@@ -4,9 +4,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from mac_core import exact
-from mac_core.grid import PRESETS, GridSpec
-from mac_core.mdp import TabularMDP
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 STAY, UP, DOWN, LEFT, RIGHT = range(5)
 

@@ -5,8 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from mac_core import PRESETS, GridSpec, TabularMDP, exact, metrics, mixing
-from mac_core.state import features
+from mac_core import PRESETS, GridSpec, TabularMDP
+from mac_core.experiments import mixing
+from mac_core.model.features import features
+from mac_core.truth import exact
+from mac_core.truth import recorder as metrics
 
 GRIDS = ["paper-6x6", "paper-10x10", "maze", "bottleneck", "four-rooms", "frozenlake-8x8"]
 
@@ -162,7 +165,7 @@ def test_sparse_recorder_agrees_with_the_dense_one_it_replaced(name):
 
 
 def test_a_big_grid_records_sparse_and_leaves_tau_out():
-    from mac_core.grid import empty_grid
+    from mac_core.model.grid import empty_grid
 
     mdp = TabularMDP.from_grid(empty_grid(40))
     rec = metrics.Recorder(mdp, features(mdp, "coords"))

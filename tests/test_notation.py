@@ -9,8 +9,8 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from mac_core import PRESETS, GridError, GridSpec
-from mac_core import gridviz as gv
-from mac_core.config import TrainConfig
+from mac_core.learning.config import TrainConfig
+from mac_core.presentation import grid_figures as gv
 from ui import training as tu
 
 
@@ -50,7 +50,8 @@ def test_mlmc_lab_defines_its_symbols(app_path):
 
 
 def test_the_level_law_chart_names_the_level_j():
-    from mac_core import estimators, figures
+    from mac_core.learning import estimators
+    from mac_core.presentation import figures
 
     fig = figures.level_figure(8, estimators.level_probabilities("paper", 8), np.array([1, 1, 2, 3, 4]), "paper")
     assert fig.layout.title.text.startswith("Level j ~ Geom(1/2)")

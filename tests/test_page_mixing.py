@@ -41,7 +41,7 @@ def test_grid_choice_and_bias_comparison(at):
 
 
 def test_large_grid_waits_for_the_toggle(app_path):
-    from mac_core.grid import empty_grid
+    from mac_core.model.grid import empty_grid
 
     at = AppTest.from_file(app_path, default_timeout=120)
     at.session_state["grid_spec"] = empty_grid(25)
@@ -52,7 +52,7 @@ def test_large_grid_waits_for_the_toggle(app_path):
 
 
 def test_a_grid_over_900_states_says_the_explorer_stops_at_900(app_path):
-    from mac_core.grid import empty_grid
+    from mac_core.model.grid import empty_grid
 
     at = AppTest.from_file(app_path, default_timeout=60)
     at.session_state["grid_spec"] = empty_grid(60)

@@ -132,7 +132,7 @@ def test_paper_preset_applies_the_paper_protocol(app_path):
 
 def test_the_url_the_page_writes_opens_the_same_experiment():
     from mac_core import GridSpec
-    from mac_core.config import TrainConfig
+    from mac_core.learning.config import TrainConfig
     from ui.training import config_from_query, config_to_query
 
     spec = GridSpec.from_text("S..\n.#.\n..G", slip=0.1)
@@ -143,7 +143,7 @@ def test_the_url_the_page_writes_opens_the_same_experiment():
 
 
 def test_big_grid_with_few_record_points_says_how_many_are_recorded(app_path):
-    from mac_core.grid import empty_grid
+    from mac_core.model.grid import empty_grid
 
     at = AppTest.from_file(app_path, default_timeout=60)
     at.run()
@@ -180,7 +180,8 @@ def _markdown(at) -> str:
 
 
 def test_the_verdict_is_shown_and_kept_after_the_run(app_path):
-    from mac_core import figures, verdict
+    from mac_core.experiments import verdict
+    from mac_core.presentation import figures
 
     at, tr = _finished_run(app_path)
     v = verdict.verdict(tr.table(), tr.j_star)
@@ -281,7 +282,7 @@ def test_a_cached_figure_is_rebuilt_when_its_data_moved_and_it_is_old_enough(mon
 
 
 def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout_less(monkeypatch):
-    from mac_core.trainer import TrainingSlots
+    from mac_core.serving.slots import TrainingSlots
     from ui import training as tu
 
     slots = TrainingSlots(2)

@@ -7,8 +7,8 @@ import re
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from mac_core import figures
-from mac_core.figures import OKABE_ITO, projector_color, projector_figure
+from mac_core.presentation import figures
+from mac_core.presentation.figures import OKABE_ITO, projector_color, projector_figure
 
 PAGES = ["home", "lessons", "grid_builder", "train", "mlmc", "mixing", "theory"]
 ALLOWED = {c.upper() for c in OKABE_ITO}
@@ -129,7 +129,7 @@ def test_projector_colors_map_to_the_palette():
 def test_projector_figure_is_valid_wraps_long_titles_and_scales_type():
     import plotly.graph_objects as go
 
-    from mac_core import gridviz
+    from mac_core.presentation import grid_figures as gridviz
 
     fig = gridviz.line_figure([("a", [0, 1], [1, 2])], "Mixing time as the policy sharpens, a long title", "x", "y")
     out = projector_figure(fig)

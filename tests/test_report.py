@@ -8,11 +8,12 @@ import shlex
 
 import pytest
 
-from mac_core import GridSpec, verdict
+from mac_core import GridSpec
 from mac_core.__main__ import main
-from mac_core.config import TrainConfig
-from mac_core.report import _stopped, final_rows, report_html, rerun_command
-from mac_core.trainer import train
+from mac_core.experiments import verdict
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import train
+from mac_core.presentation.report import _stopped, final_rows, report_html, rerun_command
 
 CFG = TrainConfig(map="paper-6x6", t_max=8, lr_actor=0.01, seeds=(0, 1, 2), budget=4_000, record_points=20)
 

@@ -11,7 +11,7 @@ import tomllib
 import pytest
 
 from mac_core import GridError, GridSpec
-from mac_core.grid import MAX_JSON_DEPTH, json_depth
+from mac_core.model.grid import MAX_JSON_DEPTH, json_depth
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SOURCES = sorted([*ROOT.glob("mac_core/*.py"), *ROOT.glob("ui/*.py"), *ROOT.glob("app_pages/*.py"), ROOT / "app.py"])

@@ -5,8 +5,9 @@ import math
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from mac_core import study
-from mac_core.sweep import COLUMNS
+from mac_core.experiments import study
+from mac_core.experiments.sweep import COLUMNS
+from mac_core.presentation import study_report
 
 
 def _row(**kw):
@@ -34,7 +35,7 @@ def test_part_a_verdicts_follow_the_intervals():
     rows += [_row(method="mac", seed=s, final_j_ratio=0.5 + 0.1 * s, rollout_start="restart") for s in range(3)]
     rows += [_row(method="vanilla", seed=s, final_j_ratio=0.6, rollout_start="restart") for s in range(3)]
     findings = study.summarise(rows, [])
-    assert "| paper | continue | 0.910 ± 0.025 | 0.510 ± 0.025 | MAC ahead |" in study.markdown_tables(findings)
+    assert "| paper | continue | 0.910 ± 0.025 | 0.510 ± 0.025 | MAC ahead |" in study_report.markdown_tables(findings)
     (cont, rest) = sorted(findings, key=lambda f: f["formulation"])
     assert (cont["formulation"], cont["verdict"]) == ("continue", "MAC ahead")
     assert cont["mac_final"] == pytest.approx(0.91)
@@ -76,10 +77,10 @@ def test_the_repository_findings_table_reads_and_draws():
     assert {f["part"] for f in findings} == {"A", "B"}
     for f in findings:
         study.finding_config(f)  # every row opens
-        assert study.sentence(f)
-    figs = study.figures(findings)
+        assert study_report.sentence(f)
+    figs = study_report.figures(findings)
     assert figs["regime-map"].layout.xaxis.title.text and figs["regime-map"].layout.yaxis.title.text
-    assert len(study.headlines(findings)) >= 6
+    assert len(study_report.headlines(findings)) >= 6
 
 
 def test_findings_page_opens_a_headline_in_train(app_path):
@@ -87,7 +88,7 @@ def test_findings_page_opens_a_headline_in_train(app_path):
     at.run()
     at.switch_page("app_pages/findings.py").run()
     assert not at.exception
-    first = study.headlines(study.read_findings())[0]
+    first = study_report.headlines(study.read_findings())[0]
     at.button(key="findings_open_0").click().run()
     assert not at.exception
     cfg = study.finding_config(first)

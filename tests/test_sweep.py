@@ -8,9 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from mac_core import figures, sweep
-from mac_core.config import TrainConfig
-from mac_core.trainer import Results, collapse_rule, train
+from mac_core.experiments import sweep
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import Results, collapse_rule, train
+from mac_core.presentation import figures
 
 TINY = dict(map=["paper-6x6"], budget=[20_000])
 

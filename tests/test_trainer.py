@@ -5,9 +5,10 @@ import time
 import numpy as np
 import pytest
 
-from mac_core import exact
-from mac_core.config import TrainConfig
-from mac_core.trainer import COLUMNS, Trainer, TrainingSlots, Worker, train
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import COLUMNS, Trainer, train
+from mac_core.serving.slots import TrainingSlots, Worker
+from mac_core.truth import exact
 
 SMALL = TrainConfig(
     map="paper-6x6",
@@ -213,8 +214,8 @@ def test_one_seed_of_mac_learns_the_paper_10x10():
 
 
 def test_big_grids_record_fewer_points():
-    from mac_core.grid import empty_grid
-    from mac_core.trainer import record_schedule
+    from mac_core.learning.trainer import record_schedule
+    from mac_core.model.grid import empty_grid
 
     assert record_schedule(500, 40, 100) == (500, 40)
     assert record_schedule(500, 40, 900) == (500, 5)  # records in full up to 900 states, τ_mix 40 × (200/900)²
@@ -291,7 +292,7 @@ def test_streams_of_two_methods_and_two_seeds_differ():
 
 def _chain_mdp():
     """A 3-state, 2-action MDP that is not a grid: action 0 moves on, action 1 stays; reward on leaving 2."""
-    from mac_core.mdp import TabularMDP
+    from mac_core.model.mdp import TabularMDP
 
     P = np.zeros((3, 2, 3))
     for s in range(3):
@@ -321,7 +322,7 @@ def test_a_custom_mdp_is_saved_and_a_resumed_run_is_bit_for_bit():
 def test_big_grids_train_without_building_the_dense_transition_array():
     """60×60 (3,600 states): P[S, A, S'] would be 518 MB; the trainer and its records never build it, and
     τ_mix (dense matrix powers) is recorded as not computed."""
-    from mac_core.grid import empty_grid
+    from mac_core.model.grid import empty_grid
 
     cfg = TrainConfig(map=empty_grid(60), method="mac", seeds=(0,), budget=4_000, record_points=20, features="coords")
     tr = Trainer(cfg)

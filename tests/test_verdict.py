@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mac_core.verdict import RULE, estimate, verdict
+from mac_core.experiments.verdict import RULE, estimate, verdict
 
 
 def _table(finals: dict[str, list[float]], budget: int = 1000, last: dict | None = None) -> dict:

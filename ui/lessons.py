@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from mac_core.lessons import LESSONS, PAGES, Step
+from mac_core.presentation.lessons import LESSONS, PAGES, Step
 
 from .state import set_grid
 

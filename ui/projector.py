@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from mac_core.figures import projector_figure
+from mac_core.presentation.figures import projector_figure
 
 KEY = "projector"
 PARAM = "projector"
@@ -17,7 +17,7 @@ _KEPT = "projector_kept"
 """The mode also kept outside the widget: a page switched to with st.switch_page starts without widget states."""
 
 CSS_SCALE = 1.5
-"""The page's type, widgets and gaps: 1.5× (the charts' type: mac_core.figures.PROJECTOR_SCALE)."""
+"""The page's type, widgets and gaps: 1.5× (the charts' type: mac_core.presentation.figures.PROJECTOR_SCALE)."""
 _CSS = f"""<style>
 /* Streamlit sizes its type in rem: a larger root font scales every text, widget and gap with it */
 html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}

@@ -11,7 +11,7 @@ from dataclasses import replace
 import streamlit as st
 
 from mac_core import PRESETS, GridSpec
-from mac_core.limits import Limits
+from mac_core.serving.limits import Limits
 
 DEFAULT_PRESET = "paper-10x10"
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -40,13 +40,13 @@ def warm_up_kernels() -> threading.Thread:
 
     def warm() -> None:
         filled = subprocess.run(
-            [sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"],
+            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"],
             cwd=ROOT,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
         if filled.returncode == 0:  # else the first Train compiles, as it would without this
-            from mac_core.trainer import warmup
+            from mac_core.learning.trainer import warmup
 
             warmup()
 
@@ -56,7 +56,7 @@ def warm_up_kernels() -> threading.Thread:
 
 
 def limits() -> Limits:
-    """This server's caps (`mac_core.limits`), read from the environment once per browser session."""
+    """This server's caps (`mac_core.serving.limits`), read from the environment once per browser session."""
     if "limits" not in st.session_state:
         st.session_state["limits"] = Limits.from_env()
     return st.session_state["limits"]

@@ -13,9 +13,17 @@ from dataclasses import fields, replace
 import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
-from mac_core.config import PAPER_EXPERIMENTS, PROTOCOLS, ConfigError, TrainConfig, paper_config, protocol_config
-from mac_core.limits import ENV, Limits, whole_number
-from mac_core.trainer import Trainer, TrainingSlots, Worker
+from mac_core.learning.config import (
+    PAPER_EXPERIMENTS,
+    PROTOCOLS,
+    ConfigError,
+    TrainConfig,
+    paper_config,
+    protocol_config,
+)
+from mac_core.learning.trainer import Trainer
+from mac_core.serving.limits import ENV, Limits, whole_number
+from mac_core.serving.slots import TrainingSlots, Worker
 
 from .projector import PARAM as PROJECTOR_PARAM
 from .state import current_grid, limits, set_grid

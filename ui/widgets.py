@@ -13,7 +13,7 @@ import numpy as np
 import streamlit as st
 
 from mac_core import GridSpec, TabularMDP
-from mac_core import mixing as mx
+from mac_core.experiments import mixing as mx
 
 BRUSHES = {"wall": "#", "free": ".", "start": "S", "goal": "G", "trap": "H", "sticky": "~"}
 """Brush name -> map character (grid.CELL_KINDS)."""
@@ -117,7 +117,7 @@ def sharpened_facts(spec_json: str, beta: float) -> mx.PolicyFacts:
 
 @st.cache_data(max_entries=128, show_spinner=False)
 def sharpened_tv(spec_json: str, beta: float, t_max: int, points: int = 150) -> tuple[np.ndarray, np.ndarray]:
-    from mac_core import exact
+    from mac_core.truth import exact
 
     mdp = mdp_from_json(spec_json)
     return exact.tv_curve(mdp, mx.sharpened_policy(mdp, beta), t_max, points=points)

@@ -48,7 +48,9 @@ def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool =
     `warm` fills numba's cache first (in a subprocess): on a fresh machine the compile would otherwise
     happen in the middle of the first tests (~15 s)."""
     if warm:
-        subprocess.run([sys.executable, "-c", "from mac_core.trainer import warmup; warmup()"], cwd=ROOT, check=True)
+        subprocess.run(
+            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"], cwd=ROOT, check=True
+        )
     port = port or free_port()
     ARTIFACTS.mkdir(exist_ok=True)
     log = open(ARTIFACTS / log_name, "w")  # noqa: SIM115 - closed below

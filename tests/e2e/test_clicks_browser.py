@@ -29,8 +29,8 @@ from st_browser import (
 )
 
 from mac_core import PRESETS
-from mac_core.config import TrainConfig
-from mac_core.trainer import Trainer
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import Trainer
 from ui.training import config_to_query
 
 pytestmark = pytest.mark.browser

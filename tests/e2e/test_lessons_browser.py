@@ -8,7 +8,7 @@ import re
 import pytest
 from st_browser import assert_no_exception, wait_idle
 
-from mac_core.lessons import MIXING
+from mac_core.presentation.lessons import MIXING
 
 pytestmark = pytest.mark.browser
 
@@ -83,7 +83,7 @@ def test_lesson_1_step_by_step(browser, app_url, artifacts):
 
 def test_lesson_3_step_2_in_the_live_app(page, app_url, artifacts):
     """The restart step, trained in the browser: the page's own verdict and numbers are the step's claims."""
-    from mac_core.lessons import CLAIM
+    from mac_core.presentation.lessons import CLAIM
 
     page.goto(app_url + "/lessons")
     wait_idle(page)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mdp import TabularMDP
+from mac_core.model.mdp import TabularMDP
 
 
 def softmax(theta: np.ndarray) -> np.ndarray:
@@ -338,7 +338,7 @@ def _irreducible(mdp: TabularMDP) -> bool:
     """Is the reachable part of the MDP one communicating class (under the all-actions graph)? Cached."""
     cached = getattr(mdp, "_irreducible_cache", None)
     if cached is None:
-        import scipy.sparse as sp  # here, not at the top: it doubles the import time of mac_core
+        import scipy.sparse as sp
         from scipy.sparse.csgraph import connected_components
 
         reach = np.flatnonzero(mdp.reachable)

@@ -24,8 +24,8 @@ from functools import cache
 
 from tqdm import tqdm
 
-from .config import ConfigError, TrainConfig, protocol_config
-from .grid import PRESETS, GridSpec
+from mac_core.learning.config import ConfigError, TrainConfig, protocol_config
+from mac_core.model.grid import PRESETS, GridSpec
 
 COLUMNS = (
     "map",
@@ -114,8 +114,8 @@ def grid(name_or_text: str) -> GridSpec:
 @cache
 def _grid_facts(spec_json: str) -> tuple[float, float]:
     """(τ_mix of the uniform policy (inf if not mixed by 100,000), J*) of a grid, once per process."""
-    from . import exact
-    from .mdp import TabularMDP
+    from mac_core.model.mdp import TabularMDP
+    from mac_core.truth import exact
 
     mdp = TabularMDP.from_grid(GridSpec.from_json(spec_json))
     tau = exact.mixing_time(mdp, exact.uniform_policy(mdp), cap=100_000)
@@ -187,7 +187,7 @@ def run_one(run: dict) -> dict:
     """Train one run (single-threaded) and return its sweep.csv row."""
     import time
 
-    from .trainer import Trainer
+    from mac_core.learning.trainer import Trainer
 
     cfg = TrainConfig.from_dict(run["config"])
     t0 = time.perf_counter()
@@ -357,7 +357,7 @@ def run_fair(
 
 def _describe(run: dict) -> dict:
     """The setting columns of a run's row, without training it (for matching a tuned group)."""
-    from .estimators import default_vanilla_rollout
+    from mac_core.learning.estimators import default_vanilla_rollout
 
     cfg = TrainConfig.from_dict(run["config"])
     tau, j_star = _grid_facts(cfg.grid_spec().to_json())

@@ -13,9 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 import plotly.graph_objects as go
 
+from mac_core.model.grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
+from mac_core.model.mdp import TabularMDP
+
 from .figures import log_ticks, new_figure
-from .grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
-from .mdp import TabularMDP
 
 KIND_COLORS = {
     "free": "#F3F1EA",

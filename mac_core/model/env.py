@@ -1,7 +1,7 @@
 """A gymnasium environment over a grid or any `TabularMDP`, registered as ``mac_core/GridWorld-v0``.
 
     import gymnasium as gym
-    import mac_core.env  # registers the id (idempotent; `import mac_core` does it too once wired up)
+    import mac_core.model.env  # registers the id (idempotent; `import mac_core` does it too once wired up)
 
     env = gym.make("mac_core/GridWorld-v0", map="paper-6x6")           # a preset name
     env = gym.make("mac_core/GridWorld-v0", map="S..\\n.#.\\n..G", slip=0.1)  # map text + GridSpec params
@@ -179,7 +179,7 @@ class GridWorldEnv(gym.Env):
 def register() -> None:
     """Register ``mac_core/GridWorld-v0`` with gymnasium (idempotent: a second call does nothing)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="mac_core.env:GridWorldEnv")
+        gym.register(id=ENV_ID, entry_point="mac_core.model.env:GridWorldEnv")
 
 
 register()

@@ -13,23 +13,18 @@ import textwrap
 import numpy as np
 import plotly.graph_objects as go
 
-from .metrics import TAU_MAX_STATES
+from mac_core.experiments.stats import t_quantile
+from mac_core.learning.config import METHOD_LABELS as LABELS
+from mac_core.truth.recorder import TAU_MAX_STATES
 
 COLORS = {"mac": "#D55E00", "vanilla": "#0072B2"}
 """Fixed colours: MAC vermillion, vanilla AC blue (colour-blind safe)."""
-LABELS = {"mac": "MAC", "vanilla": "Vanilla AC"}
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
 
 
 def new_figure() -> go.Figure:
     """An empty Figure that skips plotly's property validation: 7× faster to fill, which live redraws need.
     The figures built here are fixed code, so validation would only catch our own typos (tests do)."""
     return go.Figure(layout={"template": {}}, _validate=False)  # no template: the app's theme styles it
-
-
-def t_quantile(df: int) -> float:
-    """0.975 quantile of Student's t with `df` degrees of freedom (1.96 beyond the table)."""
-    return _T975.get(df, 1.96)
 
 
 def seed_band(table: dict, method: str, metric: str, points: int = 120):

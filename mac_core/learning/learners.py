@@ -44,10 +44,19 @@ import math
 
 import numpy as np
 
+from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+
 from .config import LearnerConfig
 from .estimators import cut_mlmc_weights, fixed_weights, mlmc_weights, rollout_length, sample_level
-from .mdp import TabularMDP, initial_tables, outcome_tables
-from .state import EXPLODE, STATUS_EXPLODED, STATUS_NONFINITE, STATUS_OK, LearnerState, check_shapes, draws_start
+from .learner_state import (
+    EXPLODE,
+    STATUS_EXPLODED,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    LearnerState,
+    check_shapes,
+    draws_start,
+)
 from .xoshiro import Xoshiro256Plus
 
 

@@ -26,8 +26,8 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
-from .config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
-from .grid import MAX_SIZE, MAX_UPLOAD_BYTES, GridError, GridSpec
+from mac_core.learning.config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
+from mac_core.model.grid import MAX_SIZE, MAX_UPLOAD_BYTES, GridError, GridSpec
 
 log = logging.getLogger(__name__)
 

@@ -15,10 +15,11 @@ from dataclasses import fields
 import numpy as np
 import plotly.graph_objects as go
 
+from mac_core.experiments.verdict import RULE, verdict
+from mac_core.learning.config import TrainConfig
+from mac_core.model.grid import PRESETS
+
 from . import figures
-from .config import TrainConfig
-from .grid import PRESETS
-from .verdict import RULE, verdict
 
 
 def rerun_command(config: TrainConfig) -> str:

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .figures import LABELS, t_quantile
+from mac_core.learning.config import METHOD_LABELS as LABELS
+
+from .stats import t_quantile
 
 RULE = (
     "At the samples per run every run has reached, each method's exact J(θ)/J* is averaged over its seeds, "

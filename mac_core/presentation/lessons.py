@@ -14,11 +14,13 @@ from functools import cache
 
 import numpy as np
 
-from . import estimators, exact, lab
-from . import mixing as mx
-from .config import TrainConfig
-from .grid import PRESETS, GridSpec
-from .mdp import TabularMDP
+from mac_core.experiments import mixing as mx
+from mac_core.experiments import mlmc_lab as lab
+from mac_core.learning import estimators
+from mac_core.learning.config import TrainConfig
+from mac_core.model.grid import PRESETS, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 PAGES = {
     "builder": "Grid builder",
@@ -410,7 +412,7 @@ def _train_step(title: str, setup: str, watch: str, train: TrainConfig, check) -
 
 @cache
 def _train(cfg: TrainConfig):
-    from .trainer import train
+    from mac_core.learning.trainer import train
 
     return train(cfg)
 
@@ -444,7 +446,7 @@ def _vanilla_flat_at_uniform(step: Step) -> Finding:
 
 def _verdict_reads(step: Step, outcome: str) -> Finding:
     """The Train page's verdict at the end of the run (the same function on the same table)."""
-    from .verdict import SENTENCES, verdict
+    from mac_core.experiments.verdict import SENTENCES, verdict
 
     r = train_run(step)
     stopped = {(k.split("/")[0], int(k.split("/")[1])) for k, why in r.stops.items() if why}
@@ -453,7 +455,7 @@ def _verdict_reads(step: Step, outcome: str) -> Finding:
 
 
 def _vanilla_n(step: Step) -> int:
-    from .trainer import learner_config
+    from mac_core.learning.trainer import learner_config
 
     return learner_config(step.train, "vanilla").rollout
 

@@ -46,10 +46,11 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+from mac_core.truth.libm import bind_c_math
+
 from .config import LearnerConfig
-from .libm import bind_c_math
-from .mdp import TabularMDP, initial_tables, outcome_tables
-from .state import EXPLODE, LearnerState, check_shapes, draws_start, max_rollout_length
+from .learner_state import EXPLODE, LearnerState, check_shapes, draws_start, max_rollout_length
 
 bind_c_math()  # before any compiled code is loaded
 
@@ -616,8 +617,10 @@ def snapshots(n: int, state: LearnerState) -> tuple:
 
 def warmup() -> None:
     """Compile (or load from the cache) the kernel for the argument types `run_fast` uses."""
-    from .grid import PRESETS
-    from .state import features, init_state
+    from mac_core.model.features import features
+    from mac_core.model.grid import PRESETS
+
+    from .learner_state import init_state
 
     mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
     for feat in ("tabular", "coords"):

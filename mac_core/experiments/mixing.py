@@ -13,10 +13,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import exact, metrics
-from .grid import MOVES, GridSpec
-from .mdp import TabularMDP
-from .metrics import TAU_MAX_STATES
+from mac_core.model.grid import MOVES, GridSpec
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
+from mac_core.truth import recorder as metrics
+from mac_core.truth.recorder import TAU_MAX_STATES
 
 TAU_CAP = 10_000
 """Largest t tried when computing a mixing time; slower (or periodic) chains report "not mixed"."""

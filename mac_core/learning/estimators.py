@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from . import exact
-from .mdp import TabularMDP
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 VARIANTS = ("paper", "reference-code")
 """Laws of the MLMC level J: ``paper`` (drop levels above T_max) or ``reference-code`` (redraw them)."""

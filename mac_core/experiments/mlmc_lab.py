@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import estimators, exact
-from .mdp import TabularMDP
+from mac_core.learning import estimators
+from mac_core.model.mdp import TabularMDP
+from mac_core.truth import exact
 
 MAX_CHUNK_FLOATS = 4_000_000
 """Largest (estimates × S × A) block held in memory at once (32 MB)."""

@@ -30,10 +30,11 @@ import math
 import numpy as np
 from numba import njit
 
+from mac_core.model.features import is_one_hot
+from mac_core.model.mdp import TabularMDP
+
 from . import exact
 from .libm import bind_c_math
-from .mdp import TabularMDP
-from .state import is_one_hot
 
 bind_c_math()  # before any compiled code is loaded
 
@@ -569,7 +570,7 @@ class Recorder:
 def _fill_reducing_rank(ptr, idx) -> np.ndarray:
     """rank[i]: state i's place in a fill-reducing elimination order of I − P_π, computed once per MDP by
     SuperLU's minimum degree on the pattern of Bᵀ + B for the pattern that holds every policy's."""
-    import scipy.sparse as sp  # (imported when first used: it doubles the import time of mac_core)
+    import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
     n = ptr.size - 1

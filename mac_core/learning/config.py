@@ -8,11 +8,15 @@ from dataclasses import asdict, dataclass, fields, replace
 from functools import cache
 from typing import ClassVar
 
-from .docs import field_docs
+from mac_core.field_help import field_docs
+from mac_core.model.features import FEATURES
+from mac_core.model.grid import PRESETS, GridError, GridSpec
+
 from .estimators import default_vanilla_rollout
-from .grid import PRESETS, GridError, GridSpec
 
 METHODS = ("mac", "vanilla")
+METHOD_LABELS = {"mac": "MAC", "vanilla": "Vanilla AC"}
+"""How figures, tables and the verdict name each method."""
 """The learners: MAC (MLMC rollouts of random length) and vanilla actor-critic (fixed-length rollouts)."""
 TRAIN_METHODS = (*METHODS, "both")
 """What an experiment runs: one learner, or both side by side."""
@@ -20,7 +24,6 @@ VARIANTS = ("paper", "reference-code")
 SCHEDULES = ("constant", "theory")
 OPTIMIZERS = ("sgd", "adagrad", "adagrad-mac")
 ROLLOUT_STARTS = ("continue", "restart")
-FEATURES = ("tabular", "coords")
 MAX_EPISODE = 1_000_000
 MAX_STEP = 1000.0
 MAX_SEEDS = 10

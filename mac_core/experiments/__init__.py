@@ -1,0 +1,1 @@
+"""Experiments: protocols, statistics, the verdict, sweeps, the study, the MLMC and mixing labs."""

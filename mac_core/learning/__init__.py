@@ -1,0 +1,1 @@
+"""Learning: the config, the estimators, the readable learner and its compiled twin, the trainer."""

@@ -1,0 +1,1 @@
+"""Presentation: figures, grid pictures, the HTML report, the study's report, the lessons."""
