@@ -5,6 +5,7 @@ import math
 import streamlit as st
 
 from mac_core.experiments import verdict
+from mac_core.learning.config import FIELD_LABELS as L
 from mac_core.learning.config import (
     MAX_EPISODE,
     METHODS,
@@ -21,6 +22,7 @@ from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
 from mac_core.presentation import figures, report
 from mac_core.presentation import grid_figures as gridviz
+from mac_core.serving import links
 from mac_core.truth import exact
 from ui import projector as P
 from ui import state
@@ -30,7 +32,7 @@ from ui import widgets as W
 H = TrainConfig.help
 LR_GRID = [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0]
 T_MAX_GRID = [2**k for k in range(1, 11)]
-D = tu.DEFAULTS
+D = links.DEFAULTS
 
 st.title("Train & compare")
 
@@ -52,7 +54,7 @@ with left:
         f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
     )
     st.radio(
-        "Methods",
+        L["method"],
         ["both", *METHODS],
         key="method",
         horizontal=True,
@@ -68,32 +70,29 @@ with left:
         "= their levels, AdaGrad for MAC / SGD for vanilla, episodes of 200; fair = one optimiser for both (set "
         "each method's step size yourself, e.g. from the Findings page).",
     )
-    st.select_slider("T_max", T_MAX_GRID, key="t_max", help=H("t_max"))
-    st.selectbox("MLMC variant", VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
+    st.select_slider(L["t_max"], T_MAX_GRID, key="t_max", help=H("t_max"))
+    st.selectbox(L["mlmc_variant"], VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
     auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
     mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
-    st.number_input("Vanilla rollout N (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
+    st.number_input(L["vanilla_rollout"] + " (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
     st.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
     fmt = "{:g}".format
-    st.select_slider("Actor step size α", LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
-    st.select_slider("Critic step size β", LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
-    st.select_slider("Reward-tracker step size γ", LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
-    st.select_slider("Vanilla's step size (all three)", [0.0, *LR_GRID], key="lr_vanilla", help=H("lr_vanilla"),
+    st.select_slider(L["lr_actor"], LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
+    st.select_slider(L["lr_critic"], LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
+    st.select_slider(L["lr_reward"], LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
+    st.select_slider(L["lr_vanilla"] + " (all three)", [0.0, *LR_GRID], key="lr_vanilla", help=H("lr_vanilla"),
                      format_func=lambda x: "same as MAC" if x == 0 else f"{x:g}")  # fmt: skip
-    st.selectbox("Step-size schedule", SCHEDULES, key="schedule", help=H("schedule"))
-    st.selectbox("Optimiser", OPTIMIZERS, key="optimizer", help=H("optimizer"))
-    st.selectbox("Critic features", FEATURES, key="features", help=H("features"))
-    st.radio("Rollouts start", ROLLOUT_STARTS, key="rollout_start", horizontal=True, help=H("rollout_start"),
+    st.selectbox(L["schedule"], SCHEDULES, key="schedule", help=H("schedule"))
+    st.selectbox(L["optimizer"], OPTIMIZERS, key="optimizer", help=H("optimizer"))
+    st.selectbox(L["features"], FEATURES, key="features", help=H("features"))
+    st.radio(L["rollout_start"], ROLLOUT_STARTS, key="rollout_start", horizontal=True, help=H("rollout_start"),
              format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
     st.number_input(
-        "Episode length (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
+        L["episode_length"] + " (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
     )
-    for label, low, key, step in (
-        ("Seeds", 1, "seeds", 1),
-        ("Sample budget per run", 1_000, "budget", 100_000),
-        ("Record points", 20, "record_points", 50),
-    ):  # capped by the host (limits), which the help text says
-        st.number_input(label, low, getattr(limits, key), step=step, key=key, help=H(key) + limits.note(key))
+    for key, low, step in (("seeds", 1, 1), ("budget", 1_000, 100_000), ("record_points", 20, 50)):
+        # capped by the host (limits), which the help text says
+        st.number_input(L[key], low, getattr(limits, key), step=step, key=key, help=H(key) + limits.note(key))
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, taus = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
@@ -126,7 +125,7 @@ except ValueError as e:
     wanted, config_error = None, tu.labelled(str(e))
 
 if wanted is not None:
-    st.query_params.from_dict(tu.config_to_query(wanted, spec))
+    st.query_params.from_dict(links.config_to_query(wanted, spec))
     with left:
         st.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 

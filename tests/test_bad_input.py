@@ -335,7 +335,7 @@ def test_bad_input_is_explained_and_changes_nothing(bad, classroom, app_path, mo
         # the last good state: the grid in use, and the URL (written only for settings that can run)
         assert at.session_state["grid_spec"] == before["grid"]
         if bad.page == TRAIN:  # the URL still describes the last settings that can run
-            from ui.training import config_from_query
+            from mac_core.serving.links import config_from_query
 
             assert config_from_query(dict(at.query_params))[2] == []
             assert at.query_params["map"] == before["query"]["map"]
@@ -369,13 +369,13 @@ def test_a_link_keeps_its_good_settings_and_names_only_the_bad_ones(app_path):
 
 
 def test_keys_other_pages_read_are_not_reported():
-    from ui.training import config_from_query
+    from mac_core.serving.links import config_from_query
 
     assert config_from_query({"projector": "1", "t_max": "8"})[2] == []
 
 
 def test_a_link_reads_whole_numbers_as_the_host_variables_do():
-    from ui.training import config_from_query
+    from mac_core.serving.links import config_from_query
 
     cfg, _, problems = config_from_query({"budget": "2,000,000", "t_max": "3.2e1", "record_points": "1_000"})
     assert problems == [] and (cfg.budget, cfg.t_max, cfg.record_points) == (2_000_000, 32, 1_000)
@@ -386,7 +386,7 @@ def test_grid_parameters_in_a_link_without_a_map_apply_to_the_grid_in_use(app_pa
     at.switch_page(BUILDER).run()
     at.selectbox(key="preset").set_value("maze").run()
     # a second visit does not re-read the URL, so use the reader the page calls on a first visit
-    from ui.training import config_from_query
+    from mac_core.serving.links import config_from_query
 
     cfg, spec, problems = config_from_query({"slip": "0.3"}, at.session_state["grid_spec"])
     assert problems == [] and spec.rows == PRESETS["maze"].rows and spec.slip == 0.3
@@ -398,11 +398,10 @@ def test_every_config_field_is_carried_by_a_link_or_reported():
     from dataclasses import fields
 
     from mac_core.learning.config import TrainConfig
-    from ui.training import CONTROL_FIELDS, NOT_IN_LINK, URL_FIELDS, config_from_query
+    from mac_core.serving.links import LINK_FIELDS, NOT_IN_LINK, config_from_query
 
     names = {f.name for f in fields(TrainConfig)}
-    assert names == {"map", "seeds", *URL_FIELDS, *NOT_IN_LINK}
-    assert set(URL_FIELDS) == set(CONTROL_FIELDS)
+    assert names == {"map", "seeds", *LINK_FIELDS, *NOT_IN_LINK}
     for name in NOT_IN_LINK:
         _, _, problems = config_from_query({name: "1"})
         assert len(problems) == 1 and problems[0].startswith(name)

@@ -80,13 +80,6 @@ def test_a_bad_link_names_the_setting_as_the_page_does(app_path):
     )  # the field as the page names it (its code name may stand beside)
 
 
-def test_the_labels_are_the_train_pages_own(app_path):
-    at = _page(app_path, "app_pages/train.py")
-    widgets = {w.key: w for w in [*at.select_slider, *at.number_input, *at.radio, *at.selectbox]}
-    for name, label in tu.LABELS.items():
-        assert widgets[name].label.startswith(label), (name, widgets[name].label)
-
-
 def test_grid_errors_count_rows_and_columns_as_the_axes_do():
     with pytest.raises(GridError) as e:
         GridSpec.from_text("S...\n....\n.x.G")

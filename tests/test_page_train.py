@@ -133,7 +133,7 @@ def test_paper_preset_applies_the_paper_protocol(app_path):
 def test_the_url_the_page_writes_opens_the_same_experiment():
     from mac_core import GridSpec
     from mac_core.learning.config import TrainConfig
-    from ui.training import config_from_query, config_to_query
+    from mac_core.serving.links import config_from_query, config_to_query
 
     spec = GridSpec.from_text("S..\n.#.\n..G", slip=0.1)
     cfg = TrainConfig(map=spec, t_max=32, lr_actor=0.02, seeds=(0, 1, 2), record_points=20, budget=12_345)

@@ -10,9 +10,9 @@ from __future__ import annotations
 import streamlit as st
 
 from mac_core.presentation.figures import projector_figure
+from mac_core.serving.links import PROJECTOR_KEY
 
 KEY = "projector"
-PARAM = "projector"
 _KEPT = "projector_kept"
 """The mode also kept outside the widget: a page switched to with st.switch_page starts without widget states."""
 
@@ -43,16 +43,16 @@ def on() -> bool:
 
 def _keep_in_url() -> None:
     if on():
-        st.query_params[PARAM] = "1"
-    elif PARAM in st.query_params:
-        del st.query_params[PARAM]
+        st.query_params[PROJECTOR_KEY] = "1"
+    elif PROJECTOR_KEY in st.query_params:
+        del st.query_params[PROJECTOR_KEY]
 
 
 def sidebar() -> None:
     """The toggle (its first value from the URL), the page style when on, and the URL kept in step."""
     ss = st.session_state
     if KEY not in ss:  # first run, or st.switch_page dropped the widget's state: the kept value, else the URL
-        ss[KEY] = ss.get(_KEPT, st.query_params.get(PARAM, "") in ("1", "true", "on"))
+        ss[KEY] = ss.get(_KEPT, st.query_params.get(PROJECTOR_KEY, "") in ("1", "true", "on"))
     st.sidebar.toggle(
         "Projector mode",
         key=KEY,

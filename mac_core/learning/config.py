@@ -31,6 +31,27 @@ MAX_BUDGET = 1_000_000_000
 MAX_RECORD_POINTS = 5_000
 
 
+FIELD_LABELS = {
+    "method": "Methods",
+    "t_max": "T_max",
+    "mlmc_variant": "MLMC variant",
+    "vanilla_rollout": "Vanilla rollout N",
+    "lr_actor": "Actor step size α",
+    "lr_critic": "Critic step size β",
+    "lr_reward": "Reward-tracker step size γ",
+    "schedule": "Step-size schedule",
+    "optimizer": "Optimiser",
+    "features": "Critic features",
+    "seeds": "Seeds",
+    "budget": "Sample budget per run",
+    "record_points": "Record points",
+    "rollout_start": "Rollouts start",
+    "episode_length": "Episode length",
+    "lr_vanilla": "Vanilla's step size",
+}
+"""What the Train page's widgets call each field; messages about a field name it so."""
+
+
 class ConfigError(ValueError):
     """A config field has an invalid value; the message starts with the field's name."""
 

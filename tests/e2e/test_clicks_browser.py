@@ -31,7 +31,7 @@ from st_browser import (
 from mac_core import PRESETS
 from mac_core.learning.config import TrainConfig
 from mac_core.learning.trainer import Trainer
-from ui.training import config_to_query
+from mac_core.serving.links import config_to_query
 
 pytestmark = pytest.mark.browser
 
