@@ -8,9 +8,7 @@ import sys
 import time
 from dataclasses import fields
 
-import numpy as np
-
-from mac_core.experiments.stats import t_quantile
+from mac_core.experiments.stats import t_interval
 from mac_core.learning.config import METHOD_LABELS as LABELS
 from mac_core.learning.config import (
     PAPER_EXPERIMENTS,
@@ -133,10 +131,9 @@ def _summary(results) -> list[str]:
         final = results.final(method)
         if len(final) == 0:
             continue
-        mean = final.mean()
-        half = t_quantile(len(final) - 1) * final.std(ddof=1) / np.sqrt(len(final)) if len(final) > 1 else 0.0
+        i = t_interval(final)
         lines.append(
-            f"{LABELS[method]:>10}: final J = {mean:.5f} ± {half:.5f} (95%, {len(final)} seeds) = {mean / results.j_star:.3f} J*"
+            f"{LABELS[method]:>10}: final J = {i.mean:.5f} ± {i.half:.5f} (95%, {i.n} seeds) = {i.mean / results.j_star:.3f} J*"
         )
     stops = [f"{k}: {v}" for k, v in results.stops.items() if v]
     return lines + [f"stopped: {s}" for s in stops]

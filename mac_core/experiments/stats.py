@@ -1,10 +1,72 @@
-"""Statistics over seeds: the 95% Student-t interval and the rule that calls one method ahead."""
+"""Statistics over seeds: the 95% Student-t interval and the rule that calls one method ahead.
+
+Every page, the HTML report, the CLI and the study judge with these two: `t_interval` (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n
+over n seeds) and `ahead` (one method is ahead when its whole interval lies above the other's; with one seed
+there is no interval, so nothing is ahead).
+"""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
 _T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
+"""0.975 quantiles of Student's t for 1..10 degrees of freedom (a sweep has at most 10 seeds; see `t_quantile`)."""
 
 
 def t_quantile(df: int) -> float:
-    """0.975 quantile of Student's t with `df` degrees of freedom (1.96 beyond the table)."""
+    """0.975 quantile of Student's t with `df` degrees of freedom (1.96, the normal's, beyond the table)."""
     return _T975.get(df, 1.96)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """The mean of n values and the half-width of its 95% t interval (0 for one value: no interval)."""
+
+    mean: float
+    half: float
+    n: int
+
+    @property
+    def low(self) -> float:
+        return self.mean - self.half
+
+    @property
+    def high(self) -> float:
+        return self.mean + self.half
+
+    @property
+    def has_interval(self) -> bool:
+        return self.n > 1
+
+
+def t_interval(values) -> Interval:
+    """Mean and 95% Student-t interval (n − 1 degrees of freedom) of `values`, one per seed."""
+    v = np.asarray(values, dtype=float).ravel()
+    n = len(v)
+    if n == 0:
+        return Interval(math.nan, math.nan, 0)
+    mean = float(v.mean())
+    if n < 2:
+        return Interval(mean, 0.0, n)
+    return Interval(mean, t_quantile(n - 1) * float(v.std(ddof=1)) / math.sqrt(n), n)
+
+
+def half_widths(sd: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """The 95% t half-widths for arrays of standard deviations and counts (0 where n < 2): a band's edges."""
+    n = np.asarray(n)
+    q = np.array([t_quantile(int(k) - 1) if k > 1 else 0.0 for k in n.ravel()]).reshape(n.shape)
+    return q * np.asarray(sd) / np.sqrt(np.maximum(n, 1))
+
+
+def ahead(a: Interval, b: Interval) -> str:
+    """ "a" or "b" when that one's whole interval lies above the other's, else "none" (overlap, or one seed)."""
+    if not (a.has_interval and b.has_interval):
+        return "none"
+    if a.low > b.high:
+        return "a"
+    if b.low > a.high:
+        return "b"
+    return "none"

@@ -20,12 +20,12 @@ import csv
 import json
 import math
 import os
-import statistics
 
 import numpy as np
 
 from mac_core.learning.config import TrainConfig
 
+from .stats import Interval, ahead, t_interval
 from .sweep import (
     FORMULATIONS,
     best_step_sizes,
@@ -121,12 +121,8 @@ def _num(x: str) -> float:
 
 def _ci(values: list[float]) -> tuple[float, float]:
     """Mean and the half-width of its 95% t-interval (0 for one value)."""
-    from .stats import t_quantile
-
-    m = statistics.fmean(values)
-    if len(values) < 2:
-        return m, 0.0
-    return m, t_quantile(len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
+    i = t_interval(values)
+    return i.mean, i.half
 
 
 def _median(values: list[float]) -> float:
@@ -231,13 +227,10 @@ def _verdict(row: dict) -> str:
     """'MAC ahead' / 'vanilla ahead' where the 95% intervals of final J/J* do not overlap, else 'level'."""
     if row["seeds"] < 2:
         return "one seed: no interval"
-    m, v = row["mac_final"], row["vanilla_final"]
-    mh, vh = row["mac_final_ci"], row["vanilla_final_ci"]
-    if m - mh > v + vh:
-        return "MAC ahead"
-    if v - vh > m + mh:
-        return "vanilla ahead"
-    return "level"
+    n = row["seeds"]
+    mac = Interval(row["mac_final"], row["mac_final_ci"], n)
+    vanilla = Interval(row["vanilla_final"], row["vanilla_final_ci"], n)
+    return {"a": "MAC ahead", "b": "vanilla ahead", "none": "level"}[ahead(mac, vanilla)]
 
 
 def _config_json(mac: dict, vanilla: dict, budget: int) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from mac_core.learning.config import METHOD_LABELS as LABELS
 
-from .stats import t_quantile
+from .stats import Interval, ahead, t_interval
 
 RULE = (
     "At the samples per run every run has reached, each method's exact J(θ)/J* is averaged over its seeds, "
@@ -40,6 +40,10 @@ class Estimate:
     @property
     def has_interval(self) -> bool:
         return self.n_seeds > 1
+
+    @property
+    def interval(self) -> Interval:
+        return Interval(self.mean, (self.high - self.low) / 2, self.n_seeds)
 
     def text(self) -> str:
         if not self.has_interval:
@@ -68,13 +72,8 @@ def _value_at(x: np.ndarray, y: np.ndarray, at: float) -> float:
 
 def estimate(values, method: str) -> Estimate:
     """Mean and 95% t interval of `values` (one per seed)."""
-    v = np.asarray(values, dtype=float)
-    n = len(v)
-    mean = float(v.mean())
-    if n < 2:
-        return Estimate(method, n, mean, mean, mean)
-    half = t_quantile(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
-    return Estimate(method, n, mean, mean - half, mean + half)
+    i = t_interval(values)
+    return Estimate(method, i.n, i.mean, i.low, i.high)
 
 
 def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = None) -> Verdict | None:
@@ -108,11 +107,8 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
                        + ("" if only is None else f" ({unit} = {only.text()})"), unit)  # fmt: skip
     mac, van = estimates.get("mac"), estimates.get("vanilla")
     outcome = "none"
-    if mac is not None and van is not None and mac.has_interval and van.has_interval:
-        if mac.low > van.high:
-            outcome = "mac"
-        elif van.low > mac.high:
-            outcome = "vanilla"
+    if mac is not None and van is not None:
+        outcome = {"a": "mac", "b": "vanilla", "none": "none"}[ahead(mac.interval, van.interval)]
     sentence = SENTENCES[outcome]
     if outcome == "none" and any(e is not None and not e.has_interval for e in (mac, van)):
         sentence += " (one seed: no interval to judge by)"

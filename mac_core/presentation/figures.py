@@ -13,7 +13,7 @@ import textwrap
 import numpy as np
 import plotly.graph_objects as go
 
-from mac_core.experiments.stats import t_quantile
+from mac_core.experiments.stats import half_widths
 from mac_core.learning.config import METHOD_LABELS as LABELS
 from mac_core.truth.recorder import TAU_MAX_STATES
 
@@ -55,7 +55,7 @@ def seed_band(table: dict, method: str, metric: str, points: int = 120):
         mean = np.nansum(values, axis=0) / n
         var = np.nansum((values - mean) ** 2, axis=0) / (n - 1)
     sd = np.where(n > 1, np.sqrt(np.where(n > 1, var, 0.0)), 0.0)
-    half = np.array([t_quantile(k - 1) if k > 1 else 0.0 for k in n]) * sd / np.sqrt(np.maximum(n, 1))
+    half = half_widths(sd, n)
     return grid, mean, mean - half, mean + half, n
 
 

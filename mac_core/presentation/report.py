@@ -15,6 +15,7 @@ from dataclasses import fields
 import numpy as np
 import plotly.graph_objects as go
 
+from mac_core.experiments.stats import t_interval
 from mac_core.experiments.verdict import RULE, verdict
 from mac_core.learning.config import TrainConfig
 from mac_core.model.grid import PRESETS
@@ -79,11 +80,10 @@ def _finals(table: dict, method: str, metric: str) -> np.ndarray:
 def _mean_interval(values: np.ndarray, digits: int = 4) -> str:
     if len(values) == 0:
         return "–"
-    mean = values.mean()
-    if len(values) == 1:
-        return f"{mean:.{digits}g} (one seed)"
-    half = figures.t_quantile(len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
-    return f"{mean:.{digits}g} ± {half:.2g}"
+    i = t_interval(values)
+    if not i.has_interval:
+        return f"{i.mean:.{digits}g} (one seed)"
+    return f"{i.mean:.{digits}g} ± {i.half:.2g}"
 
 
 def final_rows(results) -> list[dict[str, str]]:
