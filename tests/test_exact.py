@@ -192,7 +192,7 @@ def test_mixing_time_matches_brute_force(name, params, scale):
 
 def test_mixing_time_float32_path_on_a_big_grid():
     mdp = TabularMDP.from_grid(empty_grid(22))  # 483 reachable states: above the float32 threshold
-    assert mdp.reachable.sum() > exact._MIX_FLOAT32_ABOVE
+    assert mdp.reachable.sum() > exact.MIX_FLOAT32_ABOVE
     pi = exact.softmax(np.random.default_rng(1).normal(size=(mdp.n_states, mdp.n_actions)))
     tau = exact.mixing_time(mdp, pi)
     assert max_tv(mdp, pi, tau) <= 0.25 < max_tv(mdp, pi, tau - 1)

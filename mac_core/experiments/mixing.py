@@ -168,8 +168,8 @@ def occupancy_bias(mdp: TabularMDP, pi: np.ndarray, n_max: int) -> tuple[np.ndar
     # binary blocks: pow_[k] = P^(2^k), csum[k] = Σ_{t<2^k} P^t
     pow_, csum = [P], [eye]
     while 2 ** len(pow_) <= n_max:
-        csum.append(_flush(csum[-1] + pow_[-1] @ csum[-1]))
-        pow_.append(_flush(pow_[-1] @ pow_[-1]))
+        csum.append(_drop(csum[-1] + pow_[-1] @ csum[-1]))
+        pow_.append(_drop(pow_[-1] @ pow_[-1]))
     out = []
     for n in ns:
         C, Pm = None, eye
@@ -177,7 +177,7 @@ def occupancy_bias(mdp: TabularMDP, pi: np.ndarray, n_max: int) -> tuple[np.ndar
             if n >> k & 1:
                 block = Pm @ csum[k]
                 C = block if C is None else C + block
-                Pm = _flush(Pm @ pow_[k])
+                Pm = _drop(Pm @ pow_[k])
         out.append(0.5 * np.abs(C / n - d).sum(axis=1, dtype=np.float64).max())
     return np.array(ns), np.array(out)
 
@@ -245,12 +245,10 @@ def grid_facts(spec: GridSpec, eps: float = 0.25, points: int = 120) -> GridFact
     )
 
 
-def _flush(M: np.ndarray) -> np.ndarray:
-    """Zero entries below 1e-12 in place. Products of sharp policies' chains fill up with float32 denormals,
-    which make BLAS ~80× slower (measured on 30×30, β = 4); products of the entries kept stay normal, and
-    what is dropped (< S·1e-12 per row) is far below any distance we report."""
-    M[M < 1e-12] = 0.0
-    return M
+def _drop(M: np.ndarray) -> np.ndarray:
+    """`exact.drop_tiny` at 1e-12: these float32 products fill up with denormals, which make BLAS ~80× slower
+    (30×30, β = 4); what is dropped (< S·1e-12 per row) is far below any distance reported."""
+    return exact.drop_tiny(M, 1e-12)
 
 
 def _spec_of(mdp: TabularMDP) -> GridSpec:

@@ -129,7 +129,7 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     # On big chains float32 halves the cost of the products (distances then agree with float64 to ~1e-5,
     # so only a chain whose distance is that close to eps at the crossing could come out one step off);
     # small chains, where time does not matter, stay in float64.
-    dtype = np.float32 if len(d) > _MIX_FLOAT32_ABOVE else np.float64
+    dtype = np.float32 if len(d) > MIX_FLOAT32_ABOVE else np.float64
     P_pi = P_pi[np.ix_(reach, reach)].astype(dtype)
     d_t = d.astype(dtype)
 
@@ -144,7 +144,7 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     while True:
         if 2 ** (len(powers) - 1) >= cap:
             return None
-        powers.append(_flush(powers[-1] @ powers[-1]))
+        powers.append(drop_tiny(powers[-1] @ powers[-1]))
         if tv(powers[-1]).max() <= eps:
             break
     k = len(powers) - 1
@@ -152,7 +152,7 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     X = powers[k - 1]
     X = X[tv(X) > eps]
     for j in range(k - 2, -1, -1):
-        cand = _flush(X @ powers[j])
+        cand = drop_tiny(X @ powers[j])
         dist = tv(cand)
         if dist.max() > eps:
             lo += 2**j
@@ -161,16 +161,17 @@ def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 1
     return tau if tau <= cap else None
 
 
-def _flush(M: np.ndarray) -> np.ndarray:
-    """Zero the entries below 1e-30 in place. Sharp policies make P^t full of tiny numbers that decay
+def drop_tiny(M: np.ndarray, below: float = 1e-30) -> np.ndarray:
+    """Zero the entries below `below` in place. Sharp policies make P^t full of tiny numbers that decay
     into subnormals, which make matrix products ~80× slower; dropping them moves a TV distance by at
-    most S·1e-30."""
-    M[M < 1e-30] = 0.0
+    most S·below (`recorder._drop_tiny` is the compiled twin)."""
+    M[M < below] = 0.0
     return M
 
 
-_MIX_FLOAT32_ABOVE = 400
-"""`mixing_time` multiplies in float32 above this many reachable states (30×30 grids), float64 below."""
+MIX_FLOAT32_ABOVE = 400
+"""`mixing_time` multiplies in float32 above this many reachable states (30×30 grids), float64 below; the
+recorder's compiled twin (`recorder._mixing`, float64) serves up to this size and leaves larger chains here."""
 
 
 def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
@@ -181,13 +182,13 @@ def tv_curve(mdp: TabularMDP, pi: np.ndarray, t_max: int, points: int = 200) -> 
     d = _stationary(mdp, P_pi, _full(pi))[reach]
     P_pi = P_pi[np.ix_(reach, reach)]
     stride = max(1, -(-t_max // points))
-    step = _flush(np.linalg.matrix_power(P_pi, stride))
+    step = drop_tiny(np.linalg.matrix_power(P_pi, stride))
     ts = np.arange(0, t_max + 1, stride)
     out = np.empty(len(ts))
     M = np.eye(len(d))
     for i in range(len(ts)):
         out[i] = 0.5 * np.abs(M - d).sum(axis=1).max()
-        M = _flush(M @ step)
+        M = drop_tiny(M @ step)
     return ts, out
 
 

@@ -38,16 +38,14 @@ from .libm import bind_c_math
 
 bind_c_math()  # before any compiled code is loaded
 
-MIX_FAST_MAX_STATES = 400
-"""Above this many reachable states τ_mix is left to `exact.mixing_time` (float32 products)."""
 TAU_MAX_STATES = 900
 """Above this many reachable states τ_mix is not computed (recorded as NaN, "not computed"): it takes dense
 matrix powers, S³ each — about 1 s on a 30×30 grid, over a minute on 60×60 (`python -m mac_core bench`)."""
 
 
 @njit(cache=True, nogil=True)
-def _flush(M):
-    """Zero entries below 1e-30 (subnormals make products slow; see `exact._flush`)."""
+def _drop_tiny(M):
+    """`exact.drop_tiny` compiled: zero the entries below 1e-30 in place (subnormals make products slow)."""
     flat = M.ravel()
     for i in range(flat.size):
         if flat[i] < 1e-30:
@@ -546,7 +544,7 @@ class Recorder:
         if with_tau and n > TAU_MAX_STATES:
             tau = math.nan
         elif with_tau:
-            if n <= MIX_FAST_MAX_STATES:
+            if n <= exact.MIX_FLOAT32_ABOVE:
                 t = _mixing(_dense(self.ptr, self.idx, data), d, 0.25, cap)
             else:
                 t = exact.mixing_time(self.mdp, exact.softmax(theta), cap=cap)
@@ -629,7 +627,7 @@ def _mixing(P, d, eps, cap):
     while True:
         if 2 ** (len(powers) - 1) >= cap:
             return -1
-        nxt = _flush(powers[-1] @ powers[-1])
+        nxt = _drop_tiny(powers[-1] @ powers[-1])
         powers.append(nxt)
         if worst(nxt) <= eps:
             break
@@ -637,7 +635,7 @@ def _mixing(P, d, eps, cap):
     lo = 2 ** (k - 1)
     X = rows_above(powers[k - 1])
     for j in range(k - 2, -1, -1):
-        cand = _flush(np.ascontiguousarray(X) @ powers[j])
+        cand = _drop_tiny(np.ascontiguousarray(X) @ powers[j])
         if worst(cand) > eps:
             lo += 2**j
             X = rows_above(cand)
