@@ -5,6 +5,7 @@ from __future__ import annotations
 import streamlit as st
 
 from mac_core import PRESETS
+from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PAPER_FIGURES, PAPER_GRIDS
 from ui.state import set_grid
 
 st.title("Paper & theory")
@@ -15,13 +16,14 @@ st.markdown(
 
 # -- one-click experiments -------------------------------------------------------------------------------------
 st.subheader("Run the paper's experiments")
-EXPERIMENTS = {
-    "fig1a": ("paper-6x6", "Figure 1(a): 6×6 grid, T_max = 8 (vanilla rollout 3), learning rate 0.01, 3M samples"),
-    "fig1b": (
-        "paper-10x10",
-        "Figure 1(b): 10×10 grid, T_max = 16 (vanilla rollout 4), learning rate 0.005, 4M samples",
-    ),
-}
+EXPERIMENTS = {}
+for key, e in PAPER_EXPERIMENTS.items():
+    (rows, cols), (_, n, _) = PRESETS[e["map"]].shape, PAPER_GRIDS[e["map"]]
+    EXPERIMENTS[key] = (
+        e["map"],
+        f"{PAPER_FIGURES[key]}: {rows}×{cols} grid, T_max = {e['t_max']} (vanilla rollout {n}), "
+        f"learning rate {e['lr_actor']:g}, {e['budget'] / 1e6:g}M samples",
+    )
 cols = st.columns(len(EXPERIMENTS))
 for col, (key, (grid, text)) in zip(cols, EXPERIMENTS.items(), strict=True):
     with col:
@@ -154,16 +156,20 @@ st.caption(
 )
 
 st.subheader("The paper's hyper-parameters (appendix table)")
-st.markdown(
-    """
-| Method | Actor lr | Critic lr | Reward-estimator lr | Grid | T_max / rollout | Samples | Limiting mean reward | Limiting gradient norm |
-|---|---|---|---|---|---|---|---|---|
-| MAC | 0.01 | 0.01 | 0.01 | 6×6 | T_max = 8 | 3·10⁶ | 0.4 | 0 |
-| Vanilla AC | 0.01 | 0.01 | 0.01 | 6×6 | N = 3 | 3·10⁶ | 0.4 | 0 |
-| MAC | 0.005 | 0.005 | 0.005 | 10×10 | T_max = 16 | 4·10⁶ | 0.5 | 0 |
-| Vanilla AC | 0.005 | 0.005 | 0.005 | 10×10 | N = 4 | 4·10⁶ | 0.5 | 0 |
-"""
-)
+LIMITING_MEAN_REWARD = {"fig1a": 0.4, "fig1b": 0.5}  # as the paper's table reports it
+table = [
+    "| Method | Actor lr | Critic lr | Reward-estimator lr | Grid | T_max / rollout | Samples | Limiting mean reward "
+    "| Limiting gradient norm |",
+    "|---|---|---|---|---|---|---|---|---|",
+]
+for key, e in PAPER_EXPERIMENTS.items():
+    (rows, cols), (t_max, n, budget) = PRESETS[e["map"]].shape, PAPER_GRIDS[e["map"]]
+    lrs = f"{e['lr_actor']:g} | {e['lr_critic']:g} | {e['lr_reward']:g}"
+    for method, length in (("MAC", f"T_max = {t_max}"), ("Vanilla AC", f"N = {n}")):
+        table.append(
+            f"| {method} | {lrs} | {rows}×{cols} | {length} | {budget // 1_000_000}·10⁶ | {LIMITING_MEAN_REWARD[key]} | 0 |"
+        )
+st.markdown("\n".join(table))
 st.caption(
     "MAC ran 877,192 iterations (6×6, mean rollout 3.42) and 936,768 (10×10, mean rollout 4.26) to match vanilla's "
     "3M / 4M samples. The paper's 'mean reward' is what its code logged (1/steps-to-goal per episode, episodic); "

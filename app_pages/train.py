@@ -5,18 +5,9 @@ import math
 import streamlit as st
 
 from mac_core.experiments import verdict
+from mac_core.experiments.protocols import PROTOCOLS, protocol_of
 from mac_core.learning.config import FIELD_LABELS as L
-from mac_core.learning.config import (
-    MAX_EPISODE,
-    METHODS,
-    OPTIMIZERS,
-    PROTOCOLS,
-    ROLLOUT_STARTS,
-    SCHEDULES,
-    VARIANTS,
-    TrainConfig,
-    protocol_of,
-)
+from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_STARTS, SCHEDULES, VARIANTS, TrainConfig
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES

@@ -8,16 +8,10 @@ import sys
 import time
 from dataclasses import fields
 
+from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_config, protocol_config
 from mac_core.experiments.stats import t_interval
 from mac_core.learning.config import METHOD_LABELS as LABELS
-from mac_core.learning.config import (
-    PAPER_EXPERIMENTS,
-    PROTOCOLS,
-    ConfigError,
-    TrainConfig,
-    paper_config,
-    protocol_config,
-)
+from mac_core.learning.config import ConfigError, TrainConfig
 from mac_core.presentation.report import write_report
 
 

@@ -1,6 +1,7 @@
 import pytest
 
-from mac_core.learning.config import PAPER_EXPERIMENTS, ConfigError, TrainConfig, paper_config
+from mac_core.experiments.protocols import PAPER_EXPERIMENTS, paper_config
+from mac_core.learning.config import ConfigError, TrainConfig
 from mac_core.model.grid import PRESETS, GridSpec
 
 

@@ -5,11 +5,12 @@ import json
 import numpy as np
 import pytest
 
+from mac_core.experiments.protocols import protocol_config, protocol_of
 from mac_core.learning import kernels as K
 from mac_core.learning import learner_state as S
 from mac_core.learning import learners as L
 from mac_core.learning import xoshiro
-from mac_core.learning.config import ConfigError, LearnerConfig, TrainConfig, protocol_config, protocol_of
+from mac_core.learning.config import ConfigError, LearnerConfig, TrainConfig
 from mac_core.learning.estimators import cut_mlmc_weights, mlmc_weights
 from mac_core.learning.trainer import Trainer, train
 from mac_core.model import features as F

@@ -12,14 +12,8 @@ from dataclasses import fields
 import streamlit as st
 
 from mac_core import PRESETS
-from mac_core.learning.config import (
-    FIELD_LABELS,
-    PAPER_EXPERIMENTS,
-    PROTOCOLS,
-    TrainConfig,
-    paper_config,
-    protocol_config,
-)
+from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_config, protocol_config
+from mac_core.learning.config import FIELD_LABELS, TrainConfig
 from mac_core.learning.trainer import Trainer
 from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice

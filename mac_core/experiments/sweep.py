@@ -24,7 +24,8 @@ from functools import cache
 
 from tqdm import tqdm
 
-from mac_core.learning.config import ConfigError, TrainConfig, protocol_config
+from mac_core.experiments.protocols import protocol_config
+from mac_core.learning.config import ConfigError, TrainConfig
 from mac_core.model.grid import PRESETS, GridSpec
 
 COLUMNS = (
