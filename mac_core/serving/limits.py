@@ -1,21 +1,11 @@
-"""Caps that protect a shared host: one frozen `Limits`, read from environment variables.
+"""Caps that protect a shared host: one table (`CAPS`) and one frozen `Limits`, read from environment variables.
 
 A host lowers a cap by setting its variable before `streamlit run app.py`, e.g.
 `MACLAB_MAX_BUDGET=50000000 MACLAB_MAX_TRAININGS=4 streamlit run app.py`. Each cap has a built-in
 ceiling (what the code and the memory of one session allow); a value above it is lowered to it, a value
 that does not parse is ignored, and both are logged. The app reads the caps once per browser session
 (`ui.state.limits`); nothing here is mutable. (Streamlit's own `.streamlit/config.toml` cannot carry
-them: Streamlit warns about every option it does not know.)
-
-| variable | cap | default = ceiling |
-|---|---|---|
-| `MACLAB_MAX_GRID_SIDE` | rows or columns of a grid (at least 10: the default grid) | `grid.MAX_SIZE` |
-| `MACLAB_MAX_BUDGET` | samples per run | `config.MAX_BUDGET` |
-| `MACLAB_MAX_SEEDS` | seeds per training | `config.MAX_SEEDS` |
-| `MACLAB_MAX_RECORD_POINTS` | record points per run | `config.MAX_RECORD_POINTS` |
-| `MACLAB_MAX_UPLOAD_KB` | size of an uploaded map or grid, kB | 200 (ceiling 1000: Streamlit's own `server.maxUploadSize` is 1 MB) |
-| `MACLAB_MAX_TRAININGS` | trainings at once on this server (a session over it is told to wait) | 32 (ceiling 1000) |
-| `MACLAB_TRAINING_SLOTS` | of those, how many advance at any moment (the others take turns) | the cores less one, at least 1 |
+them: Streamlit warns about every option it does not know.) `caps_markdown()` writes the table for the docs.
 """
 
 from __future__ import annotations
@@ -31,6 +21,49 @@ from mac_core.model.grid import MAX_SIZE, MAX_UPLOAD_BYTES, GridError, GridSpec
 
 log = logging.getLogger(__name__)
 
+
+@dataclass(frozen=True)
+class Cap:
+    """One cap: its variable, what it bounds, and its smallest value, default and ceiling."""
+
+    variable: str
+    what: str
+    low: int
+    ceiling: int
+    default: int | None = None
+    """None: the ceiling."""
+    default_text: str = ""
+    """How the docs state a default that depends on the machine."""
+
+    @property
+    def value(self) -> int:
+        return self.ceiling if self.default is None else self.default
+
+
+CAPS = {
+    "grid_side": Cap("MACLAB_MAX_GRID_SIDE", "rows or columns of a grid (builder, uploads, links)", 10, MAX_SIZE),
+    "budget": Cap("MACLAB_MAX_BUDGET", "samples per run", 1_000, MAX_BUDGET),
+    "seeds": Cap("MACLAB_MAX_SEEDS", "seeds per training", 1, MAX_SEEDS),
+    "record_points": Cap("MACLAB_MAX_RECORD_POINTS", "record points per run", 20, MAX_RECORD_POINTS),
+    "upload_kb": Cap("MACLAB_MAX_UPLOAD_KB", "size of an uploaded map or grid, kB", 1, 1_000, MAX_UPLOAD_BYTES // 1000),
+    "trainings": Cap(
+        "MACLAB_MAX_TRAININGS",
+        "trainings at once on this server; a session over it is told to wait and press Train again",
+        1,
+        1_000,
+        32,
+    ),
+    "slots": Cap(
+        "MACLAB_TRAINING_SLOTS",
+        "of those, how many advance at any moment (the others take turns)",
+        1,
+        64,
+        0,
+        "the cores less one, at least 1",
+    ),
+}
+"""Every cap of a server: the one table the `Limits` defaults, the checks, the help texts and the docs read."""
+
 TRAININGS_PER_SESSION = 1
 """A browser session owns one training at a time (a new one needs Reset); by design, not a setting."""
 
@@ -43,20 +76,14 @@ def _default_slots() -> int:
 class Limits:
     """The caps of this server (defaults: the built-in ceilings)."""
 
-    grid_side: int = MAX_SIZE
-    """Largest number of rows or columns of a grid (MACLAB_MAX_GRID_SIDE)."""
-    budget: int = MAX_BUDGET
-    """Largest sample budget per run (MACLAB_MAX_BUDGET)."""
-    seeds: int = MAX_SEEDS
-    """Most seeds per training (MACLAB_MAX_SEEDS)."""
-    record_points: int = MAX_RECORD_POINTS
-    """Most record points per run (MACLAB_MAX_RECORD_POINTS)."""
-    upload_kb: int = MAX_UPLOAD_BYTES // 1000
-    """Largest uploaded map or grid file, in kB (MACLAB_MAX_UPLOAD_KB)."""
-    trainings: int = 32
-    """Most trainings at once on this server; a session over it is told to wait (MACLAB_MAX_TRAININGS)."""
-    slots: int = 0
-    """How many of them advance at any moment, the others taking turns (MACLAB_TRAINING_SLOTS; 0 = the cores less one)."""
+    grid_side: int = CAPS["grid_side"].value
+    budget: int = CAPS["budget"].value
+    seeds: int = CAPS["seeds"].value
+    record_points: int = CAPS["record_points"].value
+    upload_kb: int = CAPS["upload_kb"].value
+    trainings: int = CAPS["trainings"].value
+    slots: int = CAPS["slots"].value
+    """0: the cores less one."""
 
     def __post_init__(self):
         if self.slots == 0:
@@ -117,14 +144,12 @@ class Limits:
             self.check_grid(cfg.grid_spec())
         except GridError as e:
             raise ConfigError(f"map: {e}") from None
-        for name, value, cap, unit in (
-            ("budget", cfg.budget, self.budget, "samples per run"),
-            ("seeds", len(cfg.seeds), self.seeds, "seeds"),
-            ("record_points", cfg.record_points, self.record_points, "record points per run"),
-        ):
+        for name, value in (("budget", cfg.budget), ("seeds", len(cfg.seeds)), ("record_points", cfg.record_points)):
+            cap = getattr(self, name)
             if value > cap:
                 raise ConfigError(
-                    f"{name}: this server allows at most {cap:,} {unit} (its host sets {ENV[name]}), got {value:,}"
+                    f"{name}: this server allows at most {cap:,} {CAPS[name].what} (its host sets {ENV[name]}), "
+                    f"got {value:,}"
                 )
         return cfg
 
@@ -137,19 +162,19 @@ class Limits:
         )
 
 
-ENV = {f.name: "MACLAB_MAX_" + f.name.upper() for f in fields(Limits)}
-ENV["slots"] = "MACLAB_TRAINING_SLOTS"
+ENV = {name: cap.variable for name, cap in CAPS.items()}
 """The environment variable of each cap."""
-BOUNDS = {
-    "grid_side": (10, MAX_SIZE),
-    "budget": (1_000, MAX_BUDGET),
-    "seeds": (1, MAX_SEEDS),
-    "record_points": (20, MAX_RECORD_POINTS),
-    "upload_kb": (1, 1_000),
-    "trainings": (1, 1000),
-    "slots": (1, 64),
-}
+BOUNDS = {name: (cap.low, cap.ceiling) for name, cap in CAPS.items()}
 """(smallest, largest) value of each cap."""
+
+
+def caps_markdown() -> str:
+    """The caps as a Markdown table (docs/serving.md holds it; a test keeps the two equal)."""
+    rows = ["| variable | cap | default | ceiling |", "|---|---|---|---|"]
+    for cap in CAPS.values():
+        default = cap.default_text or f"{cap.value:,}"
+        rows.append(f"| `{cap.variable}` | {cap.what} | {default} | {cap.ceiling:,} |")
+    return "\n".join(rows) + "\n"
 
 
 def whole_number(text: str) -> int:
