@@ -199,8 +199,8 @@ with right:
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
-            if r.collapsed_at:
-                st.warning(f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.collapsed_at:,} samples: its "
+            if r.records.collapsed_at:
+                st.warning(f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.records.collapsed_at:,} samples: its "
                            "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it.")  # fmt: skip
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling

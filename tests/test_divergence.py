@@ -57,7 +57,7 @@ def test_largest_step_sizes_train_or_stop_with_a_reason(setting, lrs):
                              r"sample ([\d,]+): .*keeps it bounded", run.stop_reason)  # fmt: skip
             assert m, run.stop_reason
             assert int(m.group(2).replace(",", "")) == run.state.samples
-            assert run.records["samples"][-1] <= run.state.samples
+            assert run.records.columns["samples"][-1] <= run.state.samples
         else:
             assert run.state.samples >= cfg.budget
 
@@ -126,6 +126,6 @@ def test_non_finite_exact_metrics_stop_the_run_naming_them():
     assert (
         run.stop_reason.startswith("the exact metrics diverged at sample ") and ": J of the policy" in run.stop_reason
     )
-    assert len(run.records["J"]) == 1 and _finite_table(tr)  # only the first, good record
+    assert len(run.records.columns["J"]) == 1 and _finite_table(tr)  # only the first, good record
     # named at the first record point that failed (500 samples, one rollout past it), not a later one
     assert 500 <= int(re.search(r"at sample ([\d,]+)", run.stop_reason)[1].replace(",", "")) < 1_000

@@ -141,9 +141,9 @@ def test_episode_runs_save_and_resume_bit_for_bit():
     for ra, rc in zip(a.runs, c.runs, strict=True):
         np.testing.assert_array_equal(ra.state.theta, rc.state.theta)
         assert ra.state.episode_samples == rc.state.episode_samples
-        for k in ra.records:
+        for k in ra.records.columns:
             if k != "wall_time":
-                assert json.dumps(ra.records[k]) == json.dumps(rc.records[k]), k
+                assert json.dumps(ra.records.columns[k]) == json.dumps(rc.records.columns[k]), k
 
 
 def test_config_fields_and_protocols():

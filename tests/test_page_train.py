@@ -306,10 +306,13 @@ def test_a_table_kept_past_new_records_says_which_records_it_holds(monkeypatch):
     clock = [100.0]
     monkeypatch.setattr(tu.st, "session_state", {})
     monkeypatch.setattr(tu.time, "monotonic", lambda: clock[0])
-    run = SimpleNamespace(records={"samples": [1]})
-    tr = SimpleNamespace(runs=[run], table=lambda: {"points": len(run.records["samples"])})
+    from mac_core.learning.records import Records
+
+    run = SimpleNamespace(records=Records())
+    run.records.columns["samples"].append(1)
+    tr = SimpleNamespace(runs=[run], table=lambda: {"points": len(run.records.columns["samples"])})
     v1, t1 = tu.records_table(tr)
-    run.records["samples"].append(2)  # a new record
+    run.records.columns["samples"].append(2)  # a new record
     clock[0] += 0.1
     v, t = tu.records_table(tr, min_age=0.25)  # kept: 0.1 s old
     assert (v, t) == (v1, t1) and v != tu.records_version(tr)

@@ -10,7 +10,8 @@ import pytest
 
 from mac_core.experiments import sweep
 from mac_core.learning.config import TrainConfig
-from mac_core.learning.trainer import Results, collapse_rule, train
+from mac_core.learning.records import collapse_rule
+from mac_core.learning.trainer import Results, train
 from mac_core.presentation import figures
 
 TINY = dict(map=["paper-6x6"], budget=[20_000])

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mac_core.learning.config import TrainConfig
-from mac_core.learning.trainer import COLUMNS, Trainer, train
+from mac_core.learning.records import COLUMNS
+from mac_core.learning.trainer import Trainer, train
 from mac_core.serving.slots import TrainingSlots, Worker
 from mac_core.truth import exact
 
@@ -88,14 +89,14 @@ def test_save_load_resume_is_bit_for_bit():
 
 def test_step_is_one_iteration_per_run():
     tr = Trainer(SMALL)
-    before = [(r.state.t, r.state.samples, len(r.records["J"])) for r in tr.runs]
+    before = [(r.state.t, r.state.samples, len(r.records.columns["J"])) for r in tr.runs]
     tr.step()
     for (t, s, n), r in zip(before, tr.runs, strict=True):
         assert r.state.t == t + 1
         assert r.state.samples - s == (
             int(np.flatnonzero(r.state.rollout_counts)[0]) if r.method == "mac" else r.cfg.rollout
         )
-        assert len(r.records["J"]) == n + 1
+        assert len(r.records.columns["J"]) == n + 1
 
 
 def test_divergence_stops_runs_without_nan():
@@ -122,7 +123,9 @@ def test_worker_runs_to_the_end_and_stops_on_request():
     w._thread.join(60)
     assert not w.running, "the worker did not finish a 20k-sample budget in 60 s"
     assert tr.done and not w.error
-    assert all(r.state.samples >= SMALL.budget and len(r.records["J"]) == SMALL.record_points + 1 for r in tr.runs)
+    assert all(
+        r.state.samples >= SMALL.budget and len(r.records.columns["J"]) == SMALL.record_points + 1 for r in tr.runs
+    )
     # a budget that would take minutes: the worker moves, stops promptly on request, and can be resumed
     tr2 = Trainer(SMALL.replace(budget=500_000_000))
     w2 = Worker(tr2).start()
@@ -155,7 +158,7 @@ def test_both_feature_kinds_train_their_critic(features):
     tr = Trainer(SMALL.replace(features=features, seeds=(0,), budget=200_000, lr_critic=0.05))
     tr.advance(tr.budget)
     run = tr.runs[0]
-    err = np.asarray(run.records["critic_error"])
+    err = np.asarray(run.records.columns["critic_error"])
     pi = exact.softmax(run.state.theta)
     assert err[-1] == pytest.approx(exact.critic_error(tr.mdp, pi, tr.phi, run.state.omega), rel=1e-8)
     assert err[-1] < err[0]
@@ -190,7 +193,7 @@ def test_throttled_worker_records_every_iteration():
     w.stop()
     n_iter = tr.runs[0].state.t
     assert 2 <= n_iter <= 30
-    assert len(tr.runs[0].records["J"]) == 1 + n_iter
+    assert len(tr.runs[0].records.columns["J"]) == 1 + n_iter
 
 
 def test_one_seed_of_mac_learns_the_paper_10x10():
@@ -225,7 +228,7 @@ def test_big_grids_record_fewer_points():
     tr = Trainer(TrainConfig(map=empty_grid(20), method="mac", seeds=(0,), budget=40_000, record_points=500))
     tr.advance(40_000)
     assert (tr.record_points, tr.tau_points) == (500, 10)  # 399 states: τ_mix 40 × (200 / 399)²
-    assert len(tr.runs[0].records["J"]) == tr.record_points + 1
+    assert len(tr.runs[0].records.columns["J"]) == tr.record_points + 1
 
 
 def test_training_slots_take_turns_and_let_waiters_stop():
@@ -281,7 +284,7 @@ def test_a_seed_and_method_give_the_same_run_whichever_methods_run():
         assert ra.state.eta == rb.state.eta and ra.state.samples == rb.state.samples
         for k in COLUMNS:
             if k != "wall_time":
-                assert ra.records[k] == rb.records[k], k
+                assert ra.records.columns[k] == rb.records.columns[k], k
 
 
 def test_streams_of_two_methods_and_two_seeds_differ():

@@ -193,7 +193,7 @@ def download_data(tr: Trainer, *builds):
 
 def records_version(tr: Trainer) -> tuple:
     """Changes whenever a run records a point (or the trainer is replaced)."""
-    return (id(tr), sum(len(r.records["samples"]) for r in tr.runs))
+    return (id(tr), sum(len(r.records) for r in tr.runs))
 
 
 def records_table(tr: Trainer, min_age: float = 0.0) -> tuple[tuple, dict]:

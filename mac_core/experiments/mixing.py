@@ -19,7 +19,7 @@ from mac_core.truth import exact
 from mac_core.truth import recorder as metrics
 from mac_core.truth.recorder import TAU_MAX_STATES
 
-TAU_CAP = 10_000
+TAU_CAP = exact.TAU_CAP
 """Largest t tried when computing a mixing time; slower (or periodic) chains report "not mixed"."""
 
 

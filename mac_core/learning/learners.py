@@ -224,6 +224,36 @@ def diverged_parts(eta, omega, theta) -> list[str]:
     ]
 
 
+PARTS = {
+    "eta": ("reward tracker η", "η", "reward-tracker step size γ", "lr_reward"),
+    "omega": ("critic ω", "ω", "critic step size β", "lr_critic"),
+    "theta": ("actor θ", "θ", "actor step size α", "lr_actor"),
+}
+"""What `diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
+
+
+def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState) -> str:
+    """'the critic ω diverged at sample N: …' for a state whose last iteration was rejected (status ≠ 0).
+
+    The compiled learner keeps the last good state and the stream where the rejected iteration began;
+    replaying that iteration here names the parts that broke and the step sizes that drive them."""
+    probe = state.copy()
+    probe.status = 0
+    tables = (outcome_tables(mdp), initial_tables(mdp))
+    iteration(mdp, cfg, phi, probe, Xoshiro256Plus(probe.rng).random, tables)
+    parts = probe.extra.get("diverged", []) if probe.status != 0 else []
+    what = "non-finite" if state.status == STATUS_NONFINITE else f"above {EXPLODE:,.0f}"
+    if not parts:
+        return f"diverged at sample {state.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
+    names = " and the ".join(PARTS[p][0] for p in parts)
+    fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
+    symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
+    return (
+        f"the {names} diverged at sample {state.samples:,}: the next step would make {symbols} {what}. "
+        f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
+    )
+
+
 def run(
     mdp: TabularMDP,
     cfg: LearnerConfig,
@@ -262,4 +292,13 @@ def run(
     return state.t - t0
 
 
-__all__ = ["diverged_parts", "draw_initial", "env_step", "iteration", "policy_row", "run", "step_sizes"]
+__all__ = [
+    "diverged_parts",
+    "draw_initial",
+    "explain_divergence",
+    "env_step",
+    "iteration",
+    "policy_row",
+    "run",
+    "step_sizes",
+]

@@ -17,84 +17,28 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from mac_core.model.features import features
-from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+from mac_core.model.mdp import TabularMDP, initial_tables
 from mac_core.truth import exact
 from mac_core.truth.recorder import TAU_MAX_STATES, Recorder
 
-from . import learners
 from .config import LearnerConfig, TrainConfig
 from .kernels import run_fast, snapshots, workspace
-from .learner_state import EXPLODE, LearnerState, check_shapes, init_state
-from .learners import draw_initial
+from .learner_state import LearnerState, check_shapes, init_state
+from .learners import draw_initial, explain_divergence
+from .records import COLUMNS, Point, Records
 from .xoshiro import Xoshiro256Plus
 
 FORMAT = "mac-lab-trainer/2"
 """Save-file format (2: the random stream is xoshiro256+ inside the learner state, keyed by the method's
 name; the MDP is saved when the trainer was given one)."""
-TAU_CAP = 10_000
-"""Mixing times beyond this are recorded as infinite ("not mixed by the cap")."""
-COLUMNS = (
-    "samples",
-    "iterations",
-    "J",
-    "grad_norm",
-    "eta",
-    "mean_reward",
-    "critic_error",
-    "tau_mix",
-    "wall_time",
-    "collapsed",
-)
-"""Recorded metrics, per run (plus `method` and `seed` in tables). `collapsed` is 1 from the record where the
-run was flagged collapsed on (see `collapse_rule`), else 0."""
-COLLAPSE_FLOOR, COLLAPSE_PEAK = 0.01, 0.1
-
-
-def collapse_rule(ratio: float, peak: float, j: float, j0: float) -> bool:
-    """Collapsed: exact J below 1% of J* after having passed 10% of J* (`peak`), or below 1% of J* and below a
-    tenth of the starting policy's J `j0` (the policy locked onto a loop that never reaches the goal)."""
-    return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or j < j0 / 10)
-
-
-PARTS = {
-    "eta": ("reward tracker η", "η", "reward-tracker step size γ", "lr_reward"),
-    "omega": ("critic ω", "ω", "critic step size β", "lr_critic"),
-    "theta": ("actor θ", "θ", "actor step size α", "lr_actor"),
-}
-"""What `learners.diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
-
-
 SNAPSHOT_BYTES = 1 << 20
 """Room per run for copies of its state at record points (`kernels.snapshots`): 218 points of a 10×10 run
 per kernel call, 6 of a 60×60 one (whose records are fewer anyway, `record_schedule`)."""
-
-
-class Point(NamedTuple):
-    """A run's state at a record point: what a record reads."""
-
-    theta: np.ndarray
-    omega: np.ndarray
-    eta: float
-    reward_sum: float
-    samples: int
-    t: int
-    wall: float
-
-    @classmethod
-    def of(cls, run: Run) -> Point:
-        st = run.state
-        return cls(st.theta, st.omega, float(st.eta), st.reward_sum, st.samples, st.t, run.wall)
-
-    @classmethod
-    def copy(cls, snaps: tuple, j: int, wall: float) -> Point:
-        theta, omega, fs, ks = snaps
-        return cls(theta[j], omega[j], float(fs[j, 0]), float(fs[j, 1]), int(ks[j, 0]), int(ks[j, 1]), wall)
 
 
 @dataclass
@@ -110,12 +54,8 @@ class Run:
     """Room for copies of the state at record points (`kernels.snapshots`)."""
     next_record: int = 0
     stop_reason: str = ""
-    collapsed_at: int = 0
-    """Samples at the record where the run was flagged collapsed (0: never)."""
-    peak_ratio: float = 0.0
-    """The highest exact J / J* recorded so far."""
     wall: float = 0.0
-    records: dict = field(default_factory=lambda: {c: [] for c in COLUMNS})
+    records: Records = field(default_factory=Records)
 
 
 def record_schedule(record_points: int, tau_points: int, n_states: int) -> tuple[int, int]:
@@ -182,9 +122,10 @@ class Trainer:
         self.lock = threading.Lock()
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
         # every run starts from θ = 0, ω = 0, η = 0: the first record is the same for all, computed once
-        self._record(self.runs[0], Point.of(self.runs[0]), 0, force_tau=True)
+        first = self.runs[0]
+        self._record(first, Point.of(first.state, first.wall), 0, force_tau=True)
         for run in self.runs:
-            run.records = {k: list(v) for k, v in self.runs[0].records.items()}
+            run.records = Records.from_dict(first.records.to_dict())
             run.next_record = 1
 
     def _new_run(self, method: str, seed: int) -> Run:
@@ -241,7 +182,7 @@ class Trainer:
                 continue
             self._kernel(run, self.budget, 1)
             if self._check(run):
-                self._record(run, Point.of(run), run.next_record, force_tau=False)
+                self._record(run, Point.of(run.state, run.wall), run.next_record, force_tau=False)
                 while self._threshold(run.next_record) <= run.state.samples:
                     run.next_record += 1
 
@@ -286,39 +227,18 @@ class Trainer:
         """Stop a diverged run with a reason naming what diverged and when (never raise, never record NaN)."""
         if run.state.status == 0:
             return True
+        reason = explain_divergence(self.mdp, run.cfg, self.phi, run.state)
         with self.lock:
-            run.stop_reason = self._divergence(run)
+            run.stop_reason = reason
         return False
-
-    def _divergence(self, run: Run) -> str:
-        """'the critic ω diverged at sample N: …', found by replaying the rejected iteration (the kernel keeps
-        the last good state and the stream where that iteration began) with the readable learner, which
-        names the parts that broke."""
-        st = run.state
-        probe = st.copy()
-        probe.status = 0
-        tables = (outcome_tables(self.mdp), initial_tables(self.mdp))
-        learners.iteration(self.mdp, run.cfg, self.phi, probe, Xoshiro256Plus(probe.rng).random, tables)
-        parts = probe.extra.get("diverged", []) if probe.status != 0 else []
-        what = "non-finite" if st.status == 1 else f"above {EXPLODE:,.0f}"
-        if not parts:
-            return f"diverged at sample {st.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
-        names = " and the ".join(PARTS[p][0] for p in parts)
-        fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
-        symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
-        return (
-            f"the {names} diverged at sample {st.samples:,}: the next step would make {symbols} {what}. "
-            f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
-        )
 
     def _record(self, run: Run, at: Point, index: int, force_tau: bool) -> None:
         """Record the exact metrics of the run's state `at` record point `index` (τ_mix on its own schedule)."""
-        rec = run.records
         every = max(1, self.record_points // self.tau_points) if self.tau_points else 0
         with_tau = force_tau or bool(every and index % every == 0)
-        J, grad_norm, crit, tau = self.recorder(at.theta, at.omega, with_tau, TAU_CAP)
+        J, grad_norm, crit, tau = self.recorder(at.theta, at.omega, with_tau, exact.TAU_CAP)
         if tau is None:
-            tau = rec["tau_mix"][-1]
+            tau = run.records.columns["tau_mix"][-1]
         row = {
             "samples": at.samples,
             "iterations": at.t,
@@ -329,27 +249,11 @@ class Trainer:
             "critic_error": crit,
             "tau_mix": tau,
             "wall_time": at.wall,
-            "collapsed": 0.0,
         }
-        if self.j_star > 0 and rec["J"]:
-            ratio = J / self.j_star
-            if not run.collapsed_at and collapse_rule(ratio, run.peak_ratio, J, rec["J"][0]):
-                run.collapsed_at = at.samples
-            run.peak_ratio = max(run.peak_ratio, ratio)
-            row["collapsed"] = float(bool(run.collapsed_at))
-        if not all(math.isfinite(v) or (k == "tau_mix" and not v < math.inf) for k, v in row.items()):
-            with self.lock:
-                bad = ", ".join(
-                    k for k, v in row.items() if not (math.isfinite(v) or (k == "tau_mix" and not v < math.inf))
-                )
-                run.stop_reason = (
-                    f"the exact metrics diverged at sample {at.samples:,}: {bad} of the policy reached there is not "
-                    "finite. The run stopped there with its last good records; smaller step sizes keep it bounded"
-                )
-            return
         with self.lock:
-            for k, v in row.items():
-                rec[k].append(v)
+            reason = run.records.add(row, self.j_star)
+            if reason:
+                run.stop_reason = reason
 
     # -- reading -------------------------------------------------------------------------------
     def rollout_counts(self, method: str) -> np.ndarray:
@@ -359,7 +263,7 @@ class Trainer:
     def table(self) -> dict[str, np.ndarray]:
         """All records as equal-length arrays: method, seed and the COLUMNS."""
         with self.lock:
-            parts = [(r.method, r.seed, {k: list(v) for k, v in r.records.items()}) for r in self.runs]
+            parts = [(r.method, r.seed, {k: list(v) for k, v in r.records.columns.items()}) for r in self.runs]
         out = {"method": [], "seed": []}
         out.update({c: [] for c in COLUMNS})
         for method, seed, rec in parts:
@@ -380,7 +284,7 @@ class Trainer:
             self.table(),
             self.j_star,
             {f"{r.method}/{r.seed}": r.stop_reason for r in self.runs},
-            {f"{r.method}/{r.seed}": r.collapsed_at for r in self.runs if r.collapsed_at},
+            {f"{r.method}/{r.seed}": r.records.collapsed_at for r in self.runs if r.records.collapsed_at},
         )
 
     # -- save / load ---------------------------------------------------------------------------
@@ -393,10 +297,8 @@ class Trainer:
                     "state": r.state.to_dict(),
                     "next_record": r.next_record,
                     "stop_reason": r.stop_reason,
-                    "collapsed_at": r.collapsed_at,
-                    "peak_ratio": r.peak_ratio,
                     "wall": r.wall,
-                    "records": {k: list(v) for k, v in r.records.items()},
+                    **r.records.to_dict(),
                 }
                 for r in self.runs
             ]
@@ -425,10 +327,8 @@ class Trainer:
             check_shapes(self.mdp, run.cfg, self.phi, run.state)  # the kernel calls trust the shapes
             run.next_record = saved["next_record"]
             run.stop_reason = saved["stop_reason"]
-            run.collapsed_at = int(saved.get("collapsed_at", 0))
-            run.peak_ratio = float(saved.get("peak_ratio", 0.0))
             run.wall = saved["wall"]
-            run.records = {k: list(saved["records"].get(k, [0.0] * len(saved["records"]["J"]))) for k in COLUMNS}
+            run.records = Records.from_dict(saved)
         return self
 
 

@@ -114,7 +114,11 @@ def critic_error(mdp: TabularMDP, pi: np.ndarray, phi: np.ndarray, omega: np.nda
 
 
 # -- mixing ------------------------------------------------------------------------------------------
-def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = 10_000) -> int | None:
+TAU_CAP = 10_000
+"""Mixing times beyond this are reported as not mixed (None; recorded as infinite)."""
+
+
+def mixing_time(mdp: TabularMDP, pi: np.ndarray, eps: float = 0.25, cap: int = TAU_CAP) -> int | None:
     """τ_mix(ε) = min{t : max_s ‖P_π^t(s,·) − d_π‖_TV ≤ ε}, or None if the chain has not mixed by `cap`.
 
     Periodic chains never mix and slow ones may not by the cap: both give None, never a hang. The
