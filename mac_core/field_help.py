@@ -10,7 +10,7 @@ import textwrap
 def field_docs(cls) -> dict[str, str]:
     """{field name: docstring} for the string literals written under a dataclass's fields.
 
-    The convention (STYLE.md: "one docstring line per field") is
+    The convention (one docstring under each field) is
 
         slip: float = 0.0
         \"\"\"Probability in [0, 1] that ...\"\"\"

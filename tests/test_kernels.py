@@ -84,7 +84,8 @@ def test_fast_equals_reference(grid, cfg):
 
 
 def test_fast_equals_reference_on_gymnasium_frozenlake():
-    gym = pytest.importorskip("gymnasium")
+    import gymnasium as gym
+
     mdp = TabularMDP.from_gymnasium(gym.make("FrozenLake-v1", is_slippery=True))
     cfg = LearnerConfig(lr_actor=0.2, lr_critic=0.2, lr_reward=0.2)
     ref, fast = _both(mdp, cfg, 1500, seed=12)

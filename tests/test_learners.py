@@ -13,7 +13,6 @@ from mac_core.learning import learner_state as S
 from mac_core.learning import learners as L
 from mac_core.learning import xoshiro
 from mac_core.learning.config import ConfigError, LearnerConfig, TrainConfig
-from mac_core.learning.trainer import learner_config
 from mac_core.model import features as F
 from mac_core.model.grid import PRESETS, GridSpec
 from mac_core.model.mdp import TabularMDP, outcome_tables
@@ -65,7 +64,7 @@ def test_one_config_every_learner_field_once_with_help():
         assert len(TrainConfig.help(name)) > 10, name
     assert "both" in TrainConfig.help("method") and "both" not in LearnerConfig.help("method")
     cfg = TrainConfig(critic_radius=5.0, nu=0.4, sigma=0.6, adagrad_eps=1e-8, lr_vanilla=0.02)
-    assert learner_config(cfg, "vanilla") == LearnerConfig(
+    assert cfg.learner("vanilla") == LearnerConfig(
         method="vanilla", critic_radius=5.0, nu=0.4, sigma=0.6, adagrad_eps=1e-8, lr_vanilla=0.02
     )
 

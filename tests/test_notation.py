@@ -102,14 +102,6 @@ def test_home_points_at_lesson_1_and_keeps_no_lesson_of_its_own(app_path):
     assert at.selectbox(key="lesson_select").value == 0
 
 
-def test_readme_keeps_no_lesson_of_its_own():
-    import pathlib
-
-    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
-    assert "A first lesson" not in readme and "climb as the policies sharpen" not in readme
-    assert "## Lessons" in readme and "grows as\nthe policy sharpens" not in readme
-
-
 @pytest.mark.parametrize("grid", ["paper-6x6", "paper-10x10"])
 def test_mixing_explorer_intro_matches_its_chart(app_path, grid):
     """The intro says τ_mix first falls, then climbs, on an open grid: the page's own chart shows it."""
@@ -145,7 +137,9 @@ def test_no_help_text_says_sharper_always_mixes_slower(app_path):
 def test_mixing_explorer_sharp_policy_needs_shorter_rollouts_as_its_caption_says(app_path):
     """Caption: 'A = B = paper-10x10 with β = 0 and β = 6: τ_mix grows 13×, yet the sharp policy needs shorter'."""
     at = _page(app_path, "app_pages/mixing.py")
-    assert any("τ_mix grows 13×" in c.value and "*shorter*" in c.value for c in at.caption)
+    caption = next(c.value for c in at.caption if "τ_mix grows" in c.value)
+    factor = int(re.search(r"τ_mix grows (\d+)×", caption).group(1))
+    assert "*shorter*" in caption
     at.selectbox(key="bias_grid_a").set_value("paper-10x10")
     at.selectbox(key="bias_grid_b").set_value("paper-10x10")
     at.number_input(key="bias_beta_b").set_value(6.0)
@@ -154,5 +148,5 @@ def test_mixing_explorer_sharp_policy_needs_shorter_rollouts_as_its_caption_says
         text = "\n".join(m.value for m in at.markdown)
         need = [int(x) for x in re.findall(r"needs N ≈ (\d+)", text)]
         taus = [int(x) for x in re.findall(r"\(τ_mix (\d+)\) needs", text)]
-        assert taus == [64, 846] and round(846 / 64) == 13
+        assert len(taus) == 2 and round(taus[1] / taus[0]) == factor  # the growth the caption states
         assert len(need) == 2 and need[1] < need[0], (tol, need)

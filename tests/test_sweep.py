@@ -114,7 +114,8 @@ def test_cli_sweep_on_two_processes(tmp_path):
 
 
 def test_dask_local_cluster_runs_the_same_rows(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     runs = sweep.expand({**TINY, "method": ["mac"]}, [0, 1])
     local = sweep.run_sweep(runs, str(tmp_path / "local"), workers=1, progress=False)
     with distributed.LocalCluster(

@@ -58,7 +58,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Settings of one learner (Algorithm 1, DESIGN §4); `TrainConfig` adds the experiment around it.
+    """Settings of one learner (Algorithm 1, docs/design.md §4); `TrainConfig` adds the experiment around it.
     Defaults: the paper's 10×10 experiment (T_max 16, step size 0.005)."""
 
     method: str = "mac"

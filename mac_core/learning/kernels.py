@@ -613,17 +613,3 @@ def snapshots(n: int, state: LearnerState) -> tuple:
         np.empty((n, 2)),
         np.full((n, 2), -1, dtype=np.int64),
     )
-
-
-def warmup() -> None:
-    """Compile (or load from the cache) the kernel for the argument types `run_fast` uses."""
-    from mac_core.model.features import features
-    from mac_core.model.grid import PRESETS
-
-    from .learner_state import init_state
-
-    mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
-    for feat in ("tabular", "coords"):
-        cfg = LearnerConfig(features=feat)
-        phi = features(mdp, feat)
-        run_fast(mdp, cfg, phi, init_state(mdp, cfg, phi), 10, 1)

@@ -87,11 +87,6 @@ def method_key(method: str) -> int:
     return int.from_bytes(method.encode(), "little")
 
 
-def learner_config(config: TrainConfig, method: str) -> LearnerConfig:
-    """The per-method learner settings of an experiment (its learner fields, with `method`)."""
-    return config.learner(method)
-
-
 @functools.cache
 def _blas() -> ThreadpoolController:
     """The BLAS libraries of this process, found once (finding them scans the loaded libraries, ~1 ms)."""
@@ -129,7 +124,7 @@ class Trainer:
             run.next_record = 1
 
     def _new_run(self, method: str, seed: int) -> Run:
-        cfg = learner_config(self.config, method)
+        cfg = self.config.learner(method)
         # one independent stream per (seed, method name): the same seed gives the same run on any page or CLI
         state = init_state(self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, method_key(method)]))
         # the first uniform of the stream draws the start state

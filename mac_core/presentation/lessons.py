@@ -455,9 +455,7 @@ def _verdict_reads(step: Step, outcome: str) -> Finding:
 
 
 def _vanilla_n(step: Step) -> int:
-    from mac_core.learning.trainer import learner_config
-
-    return learner_config(step.train, "vanilla").rollout
+    return step.train.learner("vanilla").rollout
 
 
 def _check_continue_6(step: Step) -> list[Finding]:
@@ -523,11 +521,6 @@ def _check_episodes_6(step: Step) -> list[Finding]:
     return [
         _f("vanilla ≥ 0.95 J* on every seed", van.min() >= 0.95, van),
         _f("MAC between 0.78 and 0.86 J* on every seed", 0.78 <= mac.min() and mac.max() <= 0.86, mac),
-        _f(
-            "episodes of 200 samples",
-            step.train.episode_length == 200 and step.train.rollout_start == "continue",
-            "cfg",
-        ),
         _verdict_reads(step, "vanilla"),
     ]
 

@@ -33,7 +33,6 @@ def _load(k: int) -> dict:
 
 
 def test_sessions_training_at_once_stay_responsive():
-    pytest.importorskip("playwright")
     if shutil.which("chromium") is None:
         if os.environ.get("CI", "").lower() == "true":
             pytest.fail("the load test is required in CI: chromium is not on PATH")
