@@ -113,25 +113,24 @@ def test_snapshots_are_the_states_a_run_stopped_at_each_point_would_have(cfg):
     stops = np.array([1, 300, 1000, 1005, 1006, 2500, 2501, 4000], dtype=np.int64)
     one = S.init_state(mdp, cfg, phi, seed=21)
     snaps = K.snapshots(stops.size + 2, one)
-    snaps[3][:] = 99  # slots past the stops are left as they are
+    snaps.samples[:] = 99  # slots past the stops are left as they are
     K.run_fast(mdp, cfg, phi, one, 3000, 10**9, None, stops, snaps)
     by_stops = S.init_state(mdp, cfg, phi, seed=21)
-    theta, omega, fs, ks = snaps
     reached = 0
     for j, stop in enumerate(stops):
         if stop <= by_stops.samples:
-            assert ks[j, 0] == -1, j  # passed with an earlier stop
+            assert snaps.samples[j] == -1, j  # passed with an earlier stop
             continue
         if stop > one.samples:
-            assert ks[j, 0] == -1, j  # not reached in this call (it ended at the first iteration past 3000)
+            assert snaps.samples[j] == -1, j  # not reached in this call (it ended at the first iteration past 3000)
             continue
         K.run_fast(mdp, cfg, phi, by_stops, stop, 10**9)
         reached += 1
-        assert (ks[j, 0], ks[j, 1]) == (by_stops.samples, by_stops.t), j
-        np.testing.assert_array_equal(theta[j], by_stops.theta)
-        np.testing.assert_array_equal(omega[j], by_stops.omega)
-        assert (fs[j, 0], fs[j, 1]) == (by_stops.eta, by_stops.reward_sum)
-    assert reached >= 4 and (ks[stops.size :] == 99).all() and ks[-3, 0] == -1
+        assert (snaps.samples[j], snaps.t[j]) == (by_stops.samples, by_stops.t), j
+        np.testing.assert_array_equal(snaps.theta[j], by_stops.theta)
+        np.testing.assert_array_equal(snaps.omega[j], by_stops.omega)
+        assert (snaps.eta[j], snaps.reward_sum[j]) == (by_stops.eta, by_stops.reward_sum)
+    assert reached >= 4 and (snaps.samples[stops.size :] == 99).all() and snaps.samples[-3] == -1
     K.run_fast(mdp, cfg, phi, by_stops, 3000, 10**9)
     _assert_same(one, by_stops)  # the copies change nothing about the run
 

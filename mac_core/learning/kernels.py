@@ -40,6 +40,7 @@ The kernel releases the GIL (`nogil=True`), so runs in threads use both cores.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -93,13 +94,120 @@ _RENORM_EVERY = 1024
 _NEAR = 1.0 - 1e-9  # ‖ω‖² above NEAR·R² is recomputed exactly before the projection decision
 _TO_UNIT = 2.0**-53
 
-# integer settings, in `_ints`
-_MAC, _JM, _VANILLA_N, _THEORY, _ADAGRAD, _TABULAR, _DRAW_START, _RESTART, _EP_LEN = range(9)
-# float settings, in `_floats`
-_LR_ACTOR, _LR_CRITIC, _LR_REWARD, _RADIUS, _NU, _SIGMA, _EPS = range(7)
-# scalar state, in `fs` (floats) and `ks` (ints)
-_ETA, _H_SQ, _REWARD_SUM = range(3)
-_CUR, _T, _SAMPLES, _PATH_LEN, _EP, _STATUS = range(6)
+
+class Model(NamedTuple):
+    """The MDP's tables the kernel reads (`mdp.py`'s outcome and initial tables; Φ for non-tabular features)."""
+
+    out_next: np.ndarray
+    out_reward: np.ndarray
+    out_done: np.ndarray
+    cum_out: np.ndarray
+    n_out: np.ndarray
+    deterministic: np.ndarray
+    """(S, A): the cell has one outcome (looked up directly, no uniform inverted)."""
+    init_states: np.ndarray
+    init_cum: np.ndarray
+    phi: np.ndarray
+    """Φ, or a 1×1 placeholder for one-hot features (V(s) = ω[s])."""
+
+
+class Settings(NamedTuple):
+    """A learner's settings as the kernel reads them (resolved from its `LearnerConfig`)."""
+
+    is_mac: bool
+    jm: int
+    """The largest level: T_max = 2^jm."""
+    vanilla_n: int
+    theory: bool
+    adagrad: bool
+    tabular: bool
+    draw_start: bool
+    restart: bool
+    ep_len: int
+    lr_actor: float
+    lr_critic: float
+    lr_reward: float
+    radius: float
+    nu: float
+    sigma: float
+    eps: float
+    level_cdf: np.ndarray
+    """P(J ≤ j) for j = 1..jm, as `estimators.level_cdf` (2.0: the last level of "reference-code" is certain)."""
+
+
+class Scratch(NamedTuple):
+    """Scratch space made once per run and reused by every call."""
+
+    pi: np.ndarray
+    """(S, A) softmax rows, cached."""
+    cum: np.ndarray
+    """(S, A) their cumulative sums, cached."""
+    path_states: np.ndarray
+    """s_1..s_{N+1} of the rollout."""
+    path_actions: np.ndarray
+    path_rewards: np.ndarray
+    touched: np.ndarray
+    """The distinct rows s_i of the rollout, ascending."""
+    mark: np.ndarray
+    """Which rows are in `touched`."""
+    h: np.ndarray
+    """(S, A) the actor's estimate: only touched rows are ever non-zero."""
+    g: np.ndarray
+    """(k,) the critic's estimate."""
+    saved_actor: np.ndarray
+    """θ and its AdaGrad sums on the touched rows, before the update (to undo a rejected step)."""
+    saved_critic: np.ndarray
+    """ω and its AdaGrad sums on the changing coordinates, before the update."""
+    critic_coords: np.ndarray
+    """Every critic coordinate 0..k-1 (dense features change them all)."""
+
+
+class Work(NamedTuple):
+    """Everything `run_fast` needs besides the state (`workspace`)."""
+
+    model: Model
+    settings: Settings
+    scratch: Scratch
+
+
+class StateArrays(NamedTuple):
+    """The arrays of a `LearnerState` the kernel updates in place."""
+
+    theta: np.ndarray
+    omega: np.ndarray
+    actor_accum: np.ndarray
+    critic_accum: np.ndarray
+    visits: np.ndarray
+    rollout_counts: np.ndarray
+    last_path: np.ndarray
+    rng: np.ndarray
+
+
+class Scalars(NamedTuple):
+    """The scalars of a `LearnerState`, passed in and returned by `_kernel`."""
+
+    eta: float
+    h_sq_sum: float
+    reward_sum: float
+    cur: int
+    """The current state s."""
+    t: int
+    samples: int
+    episode_samples: int
+    path_len: int
+    status: int
+
+
+class Snapshots(NamedTuple):
+    """Room for copies of a run's state at record points, one slot per point (`snapshots`)."""
+
+    theta: np.ndarray
+    omega: np.ndarray
+    eta: np.ndarray
+    reward_sum: np.ndarray
+    samples: np.ndarray
+    """-1: the slot's point was passed at once with the one before, or not reached."""
+    t: np.ndarray
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -220,13 +328,13 @@ def _add_sample(w, si, ai, ri, s2, frozen, terms, n_t):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _rollout(rng, model, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, terms):
+def _rollout(rng, tables, cum, s, N, ep, ep_len, path, fused, is_mac, frozen, terms):
     """Lines 4-7: up to N steps from s into path = (ps, pa, pr); returns (n, episode samples, f, touched rows,
     stream).
     With episodes the rollout is cut where its episode ends (the goal, a trap, or the time-out). `fused`
     (no episodes, so the weights are known before the rollout): line 8's terms are added as the samples
     come, while the next step's lookups are under way; otherwise `_terms` adds them afterwards."""
-    out_next, out_reward, out_done, cum_out, n_out, det = model[:6]
+    out_next, out_reward, out_done, cum_out, n_out, det = tables
     ps, pa, pr = path
     n_a = frozen[-1]
     f, n_t = 0.0, 0
@@ -337,7 +445,7 @@ def _projection(omega, sq, radius, exact):
 
 
 @njit(cache=True, nogil=True)
-def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, max_iters, stops, snaps, actions):
+def _kernel(model, settings, work, state, scalars, max_samples, max_iters, stops, snaps, actions):
     """Iterations of Algorithm 1 until the budget or a divergence; the state is updated in place. `actions`
     is a tuple of n_a zeros: its length is part of its type, so n_a is compiled in (one specialisation per
     value, 5 for every grid) and the per-action loops unroll (~10% faster).
@@ -345,48 +453,42 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
     `stops` (ascending sample counts) asks for snapshots: at the end of the first iteration whose samples
     reach stops[j], the state (θ, ω, η, reward sum, samples, t) is copied into slot j of `snaps`; the
     stops it passed at once are marked skipped (samples -1, as the caller leaves every slot it is given).
-    So one call can run past many record points and the records are made after it, from the copies."""
+    So one call can run past many record points and the records are made after it, from the copies.
+    Returns the state's new `Scalars`."""
     n_a = len(actions)
-    init_states, init_cum, phi = _borrow(model[6]), _borrow(model[7]), _borrow(model[8])
-    model = (
-        _borrow(model[0]),
-        _borrow(model[1]),
-        _borrow(model[2]),
-        _borrow(model[3]),
-        _borrow(model[4]),
-        _borrow(model[5]),
-        init_states,
-        init_cum,
-        phi,
+    init_states, init_cum, phi = _borrow(model.init_states), _borrow(model.init_cum), _borrow(model.phi)
+    tables = (
+        _borrow(model.out_next),
+        _borrow(model.out_reward),
+        _borrow(model.out_done),
+        _borrow(model.cum_out),
+        _borrow(model.n_out),
+        _borrow(model.deterministic),
     )
-    theta, omega, actor_acc, critic_acc = _borrow(state[0]), _borrow(state[1]), _borrow(state[2]), _borrow(state[3])
-    visits, rollout_counts, last_path, rng = _borrow(state[4]), _borrow(state[5]), _borrow(state[6]), _borrow(state[7])
-    pi, cum, ps, pa, pr = _borrow(work[0]), _borrow(work[1]), _borrow(work[2]), _borrow(work[3]), _borrow(work[4])
-    touched, mark, h, g = _borrow(work[5]), _borrow(work[6]), _borrow(work[7]), _borrow(work[8])
-    saved_actor, saved_critic, all_k, level_cdf = (
-        _borrow(work[9]),
-        _borrow(work[10]),
-        _borrow(work[11]),
-        _borrow(level_cdf),
-    )
+    theta, omega = _borrow(state.theta), _borrow(state.omega)
+    actor_acc, critic_acc = _borrow(state.actor_accum), _borrow(state.critic_accum)
+    visits, rollout_counts = _borrow(state.visits), _borrow(state.rollout_counts)
+    last_path, rng = _borrow(state.last_path), _borrow(state.rng)
+    pi, cum = _borrow(work.pi), _borrow(work.cum)
+    ps, pa, pr = _borrow(work.path_states), _borrow(work.path_actions), _borrow(work.path_rewards)
+    touched, mark, h, g = _borrow(work.touched), _borrow(work.mark), _borrow(work.h), _borrow(work.g)
+    saved_actor, saved_critic = _borrow(work.saved_actor), _borrow(work.saved_critic)
+    all_k, level_cdf = _borrow(work.critic_coords), _borrow(settings.level_cdf)
     path, terms = (ps, pa, pr), (g, h, touched, mark)
     # the critic as k rows of one coordinate, so that `_update` serves both
     omega2, critic_acc2, g2 = omega.reshape(-1, 1), critic_acc.reshape(-1, 1), g.reshape(-1, 1)
-    is_mac, jm, vanilla_n = ints[_MAC] != 0, ints[_JM], ints[_VANILLA_N]
-    theory, adagrad, tabular = ints[_THEORY] != 0, ints[_ADAGRAD] != 0, ints[_TABULAR] != 0
-    draw_start, restart, ep_len = ints[_DRAW_START] != 0, ints[_RESTART] != 0, ints[_EP_LEN]
-    lr_actor, lr_critic, lr_reward = floats[_LR_ACTOR], floats[_LR_CRITIC], floats[_LR_REWARD]
-    radius, nu, sigma, eps = floats[_RADIUS], floats[_NU], floats[_SIGMA], floats[_EPS]
-    eta, h_sq_sum, reward_sum = fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM]
-    cur, t, samples, ep = ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP]
-    path_len = ks[_PATH_LEN]
+    is_mac, jm, vanilla_n = settings.is_mac, settings.jm, settings.vanilla_n
+    theory, adagrad, tabular = settings.theory, settings.adagrad, settings.tabular
+    draw_start, restart, ep_len = settings.draw_start, settings.restart, settings.ep_len
+    lr_actor, lr_critic, lr_reward = settings.lr_actor, settings.lr_critic, settings.lr_reward
+    radius, nu, sigma, eps = settings.radius, settings.nu, settings.sigma, settings.eps
+    eta, h_sq_sum, reward_sum = scalars.eta, scalars.h_sq_sum, scalars.reward_sum
+    cur, t, samples, ep = scalars.cur, scalars.t, scalars.samples, scalars.episode_samples
+    path_len = scalars.path_len
     fused = ep_len == 0
-    snap_theta, snap_omega, snap_fs, snap_ks = (
-        _borrow(snaps[0]),
-        _borrow(snaps[1]),
-        _borrow(snaps[2]),
-        _borrow(snaps[3]),
-    )
+    snap_theta, snap_omega = _borrow(snaps.theta), _borrow(snaps.omega)
+    snap_eta, snap_reward_sum = _borrow(snaps.eta), _borrow(snaps.reward_sum)
+    snap_samples, snap_t = _borrow(snaps.samples), _borrow(snaps.t)
     nxt, n_stops = 0, stops.shape[0]
 
     for s in range(theta.shape[0]):  # θ may have been changed between calls: refresh the cache
@@ -405,7 +507,7 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
             N, u = _level(u, level_cdf, jm)
         N = _index(N)
         frozen = (eta, omega, phi, pi, tabular, theory, n_a)  # what line 8 reads (rows ascending for "theory")
-        n, ep_new, f, n_t, u = _rollout(u, model, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
+        n, ep_new, f, n_t, u = _rollout(u, tables, cum, s, N, ep_new, ep_len, path, fused, is_mac, frozen, terms)
         if not fused:
             f, n_t = _terms(n, n < N, is_mac, frozen, path, terms)
         N = _index(n)
@@ -495,64 +597,67 @@ def _kernel(model, ints, floats, level_cdf, state, fs, ks, work, max_samples, ma
         if nxt < n_stops and samples >= stops[nxt]:  # a record point: a copy of the state for it
             snap_theta[nxt] = theta
             snap_omega[nxt] = omega
-            snap_fs[nxt, 0], snap_fs[nxt, 1] = eta, reward_sum
-            snap_ks[nxt, 0], snap_ks[nxt, 1] = samples, t
+            snap_eta[nxt], snap_reward_sum[nxt] = eta, reward_sum
+            snap_samples[nxt], snap_t[nxt] = samples, t
             nxt += 1
             while nxt < n_stops and stops[nxt] <= samples:
                 nxt += 1
 
     rng[0], rng[1], rng[2], rng[3] = stream  # a rejected iteration leaves it where the iteration began
-    fs[_ETA], fs[_H_SQ], fs[_REWARD_SUM] = eta, h_sq_sum, reward_sum
-    ks[_CUR], ks[_T], ks[_SAMPLES], ks[_EP], ks[_PATH_LEN], ks[_STATUS] = cur, t, samples, ep, path_len, status
+    return Scalars(eta, h_sq_sum, reward_sum, cur, t, samples, ep, path_len, status)
 
 
-def workspace(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> tuple:
+def workspace(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> Work:
     """Everything `run_fast` needs besides the state, made once per (MDP, config, features): the model
-    tables, the settings as arrays, and scratch space."""
+    tables, the settings, and scratch space."""
     cum_out, n_out = outcome_tables(mdp)
     init_states, init_cum = initial_tables(mdp)
     k = phi.shape[1]
     # the kernel reads Φ only for other features (one-hot: V(s) = ω[s]; no S×S copy)
     phi = np.zeros((1, 1)) if cfg.features == "tabular" else np.ascontiguousarray(phi, dtype=np.float64)
-    model = (mdp.out_next, mdp.out_reward, mdp.out_done, cum_out, n_out, n_out == 1, init_states, init_cum, phi)
+    model = Model(mdp.out_next, mdp.out_reward, mdp.out_done, cum_out, n_out, n_out == 1, init_states, init_cum, phi)
     jm = int(cfg.t_max).bit_length() - 1
     paper = cfg.mlmc_variant == "paper"
-    # P(J <= j) for j = 1..j_max, as `estimators.level_cdf` (2.0: the last level of "reference-code" is certain)
     level_cdf = np.array(
         [1.0 - 2.0**-j if paper else ((1.0 - 2.0**-j) / (1.0 - 2.0**-jm) if j < jm else 2.0) for j in range(1, jm + 1)]
     )
-    ints = np.array(
-        [
-            cfg.method == "mac",
-            jm,
-            cfg.rollout,
-            cfg.schedule == "theory",
-            cfg.adagrad,
-            cfg.features == "tabular",
-            draws_start(cfg),
-            cfg.rollout_start == "restart",
-            cfg.episode_length,
-        ],
-        dtype=np.int64,
+    lr_actor, lr_critic, lr_reward = (float(x) for x in cfg.step_sizes)
+    settings = Settings(
+        is_mac=cfg.method == "mac",
+        jm=jm,
+        vanilla_n=int(cfg.rollout),
+        theory=cfg.schedule == "theory",
+        adagrad=bool(cfg.adagrad),
+        tabular=cfg.features == "tabular",
+        draw_start=bool(draws_start(cfg)),
+        restart=cfg.rollout_start == "restart",
+        ep_len=int(cfg.episode_length),
+        lr_actor=lr_actor,
+        lr_critic=lr_critic,
+        lr_reward=lr_reward,
+        radius=float(cfg.critic_radius),
+        nu=float(cfg.nu),
+        sigma=float(cfg.sigma),
+        eps=float(cfg.adagrad_eps),
+        level_cdf=level_cdf,
     )
-    floats = np.array([*cfg.step_sizes, cfg.critic_radius, cfg.nu, cfg.sigma, cfg.adagrad_eps], dtype=np.float64)
     n_s, n_a = mdp.n_states, mdp.n_actions
     n_max = max_rollout_length(cfg)
-    work = (
-        np.empty((n_s, n_a)),  # π, cached
-        np.empty((n_s, n_a)),  # cumulative π, cached
-        np.empty(n_max + 1, dtype=np.int64),  # s_1..s_{N+1}
-        np.empty(n_max, dtype=np.int64),  # a_i
-        np.empty(n_max),  # r_i
-        np.zeros(n_max, dtype=np.int64),  # distinct rows s_i, ascending
-        np.zeros(n_s, dtype=np.bool_),  # which rows are in `touched`
-        np.zeros((n_s, n_a)),  # h: only touched rows are ever non-zero
-        np.zeros(k),  # g
-        np.empty((2, n_max, n_a)),  # θ and its AdaGrad sums on the touched rows, before the update
-        np.empty((2, max(n_max, k), 1)),  # ω and its AdaGrad sums on the changing coordinates, before
-        np.arange(k, dtype=np.int64),  # every critic coordinate (dense features)
+    scratch = Scratch(
+        pi=np.empty((n_s, n_a)),
+        cum=np.empty((n_s, n_a)),
+        path_states=np.empty(n_max + 1, dtype=np.int64),
+        path_actions=np.empty(n_max, dtype=np.int64),
+        path_rewards=np.empty(n_max),
+        touched=np.zeros(n_max, dtype=np.int64),
+        mark=np.zeros(n_s, dtype=np.bool_),
+        h=np.zeros((n_s, n_a)),
+        g=np.zeros(k),
+        saved_actor=np.empty((2, n_max, n_a)),
+        saved_critic=np.empty((2, max(n_max, k), 1)),
+        critic_coords=np.arange(k, dtype=np.int64),
     )
-    return model, ints, floats, level_cdf, work
+    return Work(model, settings, scratch)
 
 
 def run_fast(
@@ -577,8 +682,8 @@ def run_fast(
         check_shapes(mdp, cfg, phi, state)
     if state.status != 0 or state.samples >= max_samples or max_iters <= 0:
         return 0
-    model, ints, floats, level_cdf, scratch = workspace(mdp, cfg, phi) if work is None else work
-    arrays = (
+    work = workspace(mdp, cfg, phi) if work is None else work
+    arrays = StateArrays(
         state.theta,
         state.omega,
         state.actor_accum,
@@ -588,28 +693,37 @@ def run_fast(
         state.last_path,
         state.rng,
     )
-    fs = np.array([state.eta, state.h_sq_sum, state.reward_sum], dtype=np.float64)
-    ks = np.array([state.state, state.t, state.samples, state.last_path_len, state.episode_samples, 0], dtype=np.int64)
+    scalars = Scalars(
+        float(state.eta), float(state.h_sq_sum), float(state.reward_sum), int(state.state), int(state.t),
+        int(state.samples), int(state.episode_samples), int(state.last_path_len), 0,
+    )  # fmt: skip
     t0 = state.t
     if stops is None:
         stops, snaps = np.empty(0, dtype=np.int64), snapshots(0, state)
     else:
-        snaps[3][: stops.size, 0] = -1
-    _kernel(
-        model, ints, floats, level_cdf, arrays, fs, ks, scratch, int(max_samples), int(max_iters), stops, snaps,
+        snaps.samples[: stops.size] = -1
+    out = _kernel(
+        work.model, work.settings, work.scratch, arrays, scalars, int(max_samples), int(max_iters), stops, snaps,
         (0,) * mdp.n_actions,
     )  # fmt: skip
-    state.eta, state.h_sq_sum, state.reward_sum = (float(x) for x in fs)
-    state.state, state.t, state.samples, state.last_path_len, state.episode_samples, state.status = (int(x) for x in ks)
+    state.eta, state.h_sq_sum, state.reward_sum = out.eta, out.h_sq_sum, out.reward_sum
+    state.state, state.t, state.samples = int(out.cur), int(out.t), int(out.samples)
+    state.episode_samples, state.last_path_len, state.status = (
+        int(out.episode_samples),
+        int(out.path_len),
+        int(out.status),
+    )
     return state.t - t0
 
 
-def snapshots(n: int, state: LearnerState) -> tuple:
-    """Room for `n` copies of a run's state, for `run_fast(..., stops, snaps)`: θ, ω, (η, reward sum) and
-    (samples, t) per slot."""
-    return (
-        np.empty((n, *state.theta.shape)),
-        np.empty((n, *state.omega.shape)),
-        np.empty((n, 2)),
-        np.full((n, 2), -1, dtype=np.int64),
+def snapshots(n: int, state: LearnerState) -> Snapshots:
+    """Room for `n` copies of a run's state, for `run_fast(..., stops, snaps)`: θ, ω, η, the reward sum,
+    samples and t per slot."""
+    return Snapshots(
+        theta=np.empty((n, *state.theta.shape)),
+        omega=np.empty((n, *state.omega.shape)),
+        eta=np.empty(n),
+        reward_sum=np.empty(n),
+        samples=np.full(n, -1, dtype=np.int64),
+        t=np.full(n, -1, dtype=np.int64),
     )

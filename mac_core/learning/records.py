@@ -54,9 +54,10 @@ class Point(NamedTuple):
         return cls(state.theta, state.omega, float(state.eta), state.reward_sum, state.samples, state.t, wall)
 
     @classmethod
-    def copy(cls, snaps: tuple, j: int, wall: float) -> Point:
-        theta, omega, fs, ks = snaps
-        return cls(theta[j], omega[j], float(fs[j, 0]), float(fs[j, 1]), int(ks[j, 0]), int(ks[j, 1]), wall)
+    def copy(cls, snaps, j: int, wall: float) -> Point:
+        """Slot j of a run's `kernels.Snapshots`."""
+        return cls(snaps.theta[j], snaps.omega[j], float(snaps.eta[j]), float(snaps.reward_sum[j]),
+                   int(snaps.samples[j]), int(snaps.t[j]), wall)  # fmt: skip
 
 
 def _finite(name: str, value: float) -> bool:

@@ -27,7 +27,7 @@ from mac_core.truth import exact
 from mac_core.truth.recorder import TAU_MAX_STATES, Recorder
 
 from .config import LearnerConfig, TrainConfig
-from .kernels import run_fast, snapshots, workspace
+from .kernels import Snapshots, Work, run_fast, snapshots, workspace
 from .learner_state import LearnerState, check_shapes, init_state
 from .learners import draw_initial, explain_divergence
 from .records import COLUMNS, Point, Records
@@ -49,8 +49,8 @@ class Run:
     seed: int
     cfg: LearnerConfig
     state: LearnerState
-    work: tuple
-    snaps: tuple
+    work: Work
+    snaps: Snapshots
     """Room for copies of the state at record points (`kernels.snapshots`)."""
     next_record: int = 0
     stop_reason: str = ""
@@ -189,7 +189,7 @@ class Trainer:
         grids): the kernel copies the state at each record point it passes, and the records are made from
         the copies after the call. One call per chunk keeps the GIL, which a record needs, out of the loop."""
         target = min(target, self.budget)
-        room = run.snaps[0].shape[0]
+        room = run.snaps.theta.shape[0]
         while run.state.samples < target and not run.stop_reason:
             if should_stop is not None and should_stop():
                 return
@@ -199,11 +199,11 @@ class Trainer:
             stop_at = stops[-1] if stops else target
             s0, w0 = run.state.samples, run.wall
             self._kernel(run, stop_at, 1 << 62, np.asarray(stops, dtype=np.int64))
-            k = run.snaps[3]
+            reached = run.snaps.samples
             for j in range(len(stops)):
-                if k[j, 0] >= 0:  # a record point reached (-1: passed at once with the one before, or not reached)
+                if reached[j] >= 0:  # a record point reached (-1: passed at once with the one before, or not reached)
                     # the wall time at the copy, in proportion to the samples of this call
-                    wall = w0 + (run.wall - w0) * (k[j, 0] - s0) / max(run.state.samples - s0, 1)
+                    wall = w0 + (run.wall - w0) * (reached[j] - s0) / max(run.state.samples - s0, 1)
                     self._record(run, Point.copy(run.snaps, j, wall), first + j, force_tau=False)
                     if run.stop_reason:  # the metrics there were not finite: no records after it
                         break
