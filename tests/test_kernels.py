@@ -223,3 +223,31 @@ def test_compiled_exp_is_glibc_core_with_python_bits_and_the_old_binding_can_be_
     pi, cum = np.empty((1, 5)), np.empty((1, 5))
     K._refresh_row(theta, pi, cum, 0, 5)
     assert pi[0].tolist() == L.policy_row(theta[0])[0].tolist()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="numba's own C math binding is kept off Linux")
+def test_the_exp_binding_is_checked_and_falls_back_to_numbas(monkeypatch):
+    """`bind_c_math` binds only a function with math.exp's bits, and leaves numba's binding where numba's
+    internals have moved."""
+    import ctypes
+    import ctypes.util
+
+    import numba.core.externals
+
+    from mac_core.truth import libm
+
+    assert libm.same_bits_as_math_exp(libm._exp_address())
+    other = ctypes.CDLL(ctypes.util.find_library("m") or "libm.so.6").expm1  # a different function
+    assert not libm.same_bits_as_math_exp(ctypes.cast(other, ctypes.c_void_p).value)
+    try:
+        libm.bind_c_math.cache_clear()
+        monkeypatch.setattr(libm, "same_bits_as_math_exp", lambda addr: False)
+        assert libm.bind_c_math() == ()
+        libm.bind_c_math.cache_clear()
+        monkeypatch.undo()
+        monkeypatch.delattr(numba.core.externals, "c_math_functions")
+        assert libm.bind_c_math() == ()
+    finally:
+        monkeypatch.undo()
+        libm.bind_c_math.cache_clear()
+        assert libm.bind_c_math() == ("exp",)  # bound again, as at import

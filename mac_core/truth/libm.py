@@ -6,12 +6,10 @@ import contextlib
 import ctypes
 import ctypes.util
 import functools
+import math
 import sys
 
 import llvmlite.binding as ll
-from numba import _helperlib
-from numba.core import externals
-from numba.core.registry import cpu_target
 
 
 @functools.cache
@@ -45,17 +43,40 @@ def bind_c_math() -> tuple[str, ...]:
     with compiled code call this at import, before any of it is loaded: a function is bound when its machine
     code is loaded."""
     addr = _exp_address()
-    if addr is None:
+    if addr is None or not same_bits_as_math_exp(addr):
         return ()
-    externals.c_math_functions.install(cpu_target.target_context)  # numba's binding first, then ours over it
+    try:  # numba's own binding first, then ours over it; numba's internals may move: then its binding stays
+        from numba.core import externals
+        from numba.core.registry import cpu_target
+
+        externals.c_math_functions.install(cpu_target.target_context)
+    except (ImportError, AttributeError):
+        return ()
     ll.add_symbol("exp", addr)
     return ("exp",)
+
+
+def same_bits_as_math_exp(addr: int, n: int = 20_001) -> bool:
+    """Does the C function at `addr` give Python's `math.exp` bit for bit, over the softmax's range and both
+    ends (overflow to inf, underflow to 0)? Otherwise `bind_c_math` leaves numba's binding in place."""
+    cexp = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)(addr)
+    for i in range(n):
+        x = -800.0 + 1600.0 * i / (n - 1) + 1e-3 * math.sin(i)  # not only round numbers
+        try:
+            want = math.exp(x)
+        except OverflowError:
+            want = math.inf
+        if cexp(x) != want:
+            return False
+    return True
 
 
 @contextlib.contextmanager
 def numba_binding():
     """Compiled code loaded inside this block binds numba's own C math (as without `bind_c_math`): for timing
     an old version of the code as it ran (`bench.train_comparison`)."""
+    from numba import _helperlib
+
     names = bind_c_math()
     for name in names:
         ll.add_symbol(name, _helperlib.c_helpers[name])
