@@ -8,7 +8,7 @@ import pytest
 from mac_core import PRESETS, GridSpec, TabularMDP
 from mac_core.experiments import mixing
 from mac_core.model.features import features
-from mac_core.truth import exact
+from mac_core.truth import exact, sparse_lu
 from mac_core.truth import recorder as metrics
 
 GRIDS = ["paper-6x6", "paper-10x10", "maze", "bottleneck", "four-rooms", "frozenlake-8x8"]
@@ -201,7 +201,7 @@ def test_closed_class_ignores_entries_with_zero_probability():
     assert metrics._closed_class(ptr, idx, np.array([0.5, 0.5, 1.0])) == 1
 
 
-# -- the compiled sparse LU with a fixed pattern (metrics._symbolic, _lu_factor, _lu_solve*) ---------------------------------------------
+# -- the compiled sparse LU with a fixed pattern (sparse_lu.symbolic, lu_factor, lu_solve*) ---------------------------------------------
 def _m_matrix(rng, n, density):
     """A random nonsingular M-matrix I − 0.9·P (P row-stochastic on a random unsymmetric pattern)."""
     mask = rng.random((n, n)) < density
@@ -225,24 +225,26 @@ def test_sparse_lu_holds_the_fill_and_solves_both_ways(n, density):
     M = _m_matrix(rng, n, density)
     rows, cols = np.nonzero(M)
     ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
-    f_ptr, f_idx, diag = metrics._symbolic(ptr, cols.astype(np.int64))
+    f_ptr, f_idx, diag = sparse_lu.symbolic(ptr, cols.astype(np.int64))
     in_pattern = np.zeros((n, n), dtype=bool)
     in_pattern[np.repeat(np.arange(n), np.diff(f_ptr)), f_idx] = True
     assert all(f_idx[diag[i]] == i for i in range(n))
     assert np.all(in_pattern[np.abs(_lu_no_pivoting(M)) > 1e-300])  # every fill-in has a slot
     vals = M[np.repeat(np.arange(n), np.diff(f_ptr)), f_idx].copy()
-    assert metrics._lu_factor(f_ptr, f_idx, diag, vals)
+    assert sparse_lu.lu_factor(f_ptr, f_idx, diag, vals)
     b = rng.normal(size=n)
-    np.testing.assert_allclose(metrics._lu_solve(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M, b), rtol=1e-11)
     np.testing.assert_allclose(
-        metrics._lu_solve_transposed(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M.T, b), rtol=1e-11
+        sparse_lu.lu_solve(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M, b), rtol=1e-11
+    )
+    np.testing.assert_allclose(
+        sparse_lu.lu_solve_transposed(f_ptr, f_idx, diag, vals, b.copy()), np.linalg.solve(M.T, b), rtol=1e-11
     )
 
 
 def test_sparse_lu_reports_a_zero_pivot():
     ptr, idx = np.array([0, 2, 4], dtype=np.int64), np.array([0, 1, 0, 1], dtype=np.int64)
-    f_ptr, f_idx, diag = metrics._symbolic(ptr, idx)
-    assert not metrics._lu_factor(f_ptr, f_idx, diag, np.array([1.0, -1.0, -1.0, 1.0]))  # I − [[0, 1], [1, 0]]
+    f_ptr, f_idx, diag = sparse_lu.symbolic(ptr, idx)
+    assert not sparse_lu.lu_factor(f_ptr, f_idx, diag, np.array([1.0, -1.0, -1.0, 1.0]))  # I − [[0, 1], [1, 0]]
 
 
 def test_a_failed_fast_path_falls_back_to_exact(monkeypatch):
@@ -255,3 +257,16 @@ def test_a_failed_fast_path_falls_back_to_exact(monkeypatch):
     fast = rec(theta, omega, True, 10_000)
     monkeypatch.setattr(metrics, "_record", lambda *a: (2, 0.0, 0.0, 0.0, None, None))
     assert rec(theta, omega, True, 10_000) == pytest.approx(fast, rel=1e-9) and rec.fallbacks == 1
+
+
+def test_the_recorder_names_the_sparse_lu_it_was_compiled_with():
+    """numba's cache of recorder.py does not see a change in sparse_lu.py, whose compiled functions it calls:
+    recorder.py holds that file's hash, so a change there fails here until recorder.py (and so numba's cache
+    key for it) changes too."""
+    import hashlib
+    import pathlib
+
+    from mac_core.truth import recorder, sparse_lu
+
+    digest = hashlib.sha256(pathlib.Path(sparse_lu.__file__).read_bytes()).hexdigest()
+    assert recorder.SPARSE_LU_SHA256 == digest, "sparse_lu.py changed: put its new sha256 in recorder.py"
