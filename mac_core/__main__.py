@@ -189,33 +189,43 @@ def main(argv=None) -> int:
 
     p_study = sub.add_parser(
         "study",
-        help="the reproduction study (paper grids × protocols × formulations; the regime map): sweep.csv, "
-        "the findings table and PNG figures",
+        help="the reproduction study (paper grids × protocols × formulations; the regime map): sweep rows, "
+        "the findings table, PNG figures; --report-only rewrites REPRODUCTION.md from the findings table",
+        description="A run writes only under --out (its sweep rows, findings.csv, tables.md) and where --findings "
+        "and --png say. --report-only trains nothing: it reads the findings table (default: the committed "
+        "mac_core/data/findings.csv) and writes --report and the figures (default: docs/study).",
     )
     p_study.add_argument("--out", default="study", help="folder of the sweep rows (default: study)")
-    p_study.add_argument("--png", default=None, help="folder for the PNG figures (default: none)")
-    p_study.add_argument("--findings", default=None, help="where to write the findings CSV (default: the app's copy)")
+    p_study.add_argument(
+        "--png", default=None, help="folder for the PNG figures (default: none; docs/study with --report-only)"
+    )
+    p_study.add_argument(
+        "--findings", default=None,
+        help="the findings CSV: written by a run (default: OUT/findings.csv), read by --report-only (default: "
+        "the app's copy, mac_core/data/findings.csv)",
+    )  # fmt: skip
     p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
     p_study.add_argument(
-        "--parts", default="AB", help="A (the paper's grids), B (the regime map) or AB (default); "
+        "--parts", default="AB", help="A (the paper's grids), B (the regime map and part B′) or AB (default); "
         "two processes may run A and B at once, then one more `study` run only summarises"
     )  # fmt: skip
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
+    p_study.add_argument(
+        "--report-only", action="store_true", help="train nothing: rewrite REPRODUCTION.md and its figures from "
+        "the findings table"
+    )  # fmt: skip
+    p_study.add_argument("--report", default="REPRODUCTION.md", help="with --report-only: the markdown file to "
+                         "write (default: REPRODUCTION.md)")  # fmt: skip
+    p_study.add_argument("--no-png", action="store_true", help="with --report-only: write the markdown only")
 
     args = parser.parse_args(argv)
     if args.command == "sweep":
         return _sweep(args, p_sweep)
     if args.command == "study":
-        from mac_core.experiments.study import FINDINGS_CSV
-        from mac_core.presentation.study_report import main as study_main
+        from mac_core.presentation.study_report import cli
 
-        info = study_main(
-            args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
-            workers=args.workers, scheduler=args.scheduler, parts=args.parts,
-        )  # fmt: skip
-        print(f"study: {info['findings']} findings; sweeps took {info['wall_time']:.0f} s")
-        return 0
+        return cli(args, p_study)
 
     from mac_core.learning.trainer import train
 

@@ -66,22 +66,20 @@ SEEDS_B = (0, 1, 2)
 BUDGET_B = 1_000_000
 
 
-def run_study(
-    out: str, quick: bool = False, workers: int | None = None, scheduler: str | None = None, parts="AB", **kw
-):
-    """Run both parts into `out/sweep.csv` and `out/regime/sweep.csv` (resumable); `quick` is a seconds-long
-    version for tests. One set of worker processes serves every sweep (unless `scheduler` names a cluster)."""
-    if scheduler:
-        return _run_study(out, quick, parts, scheduler=scheduler, **kw)
-    with local_pool(workers) as pool:
-        return _run_study(out, quick, parts, pool=pool, **kw)
+REGIME_RESTART_BUDGET = 3_000_000
+"""Part B′: the restart formulation of the regime map again, at this budget per run."""
+REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M"}
+"""part -> the folder under the study's `out` that holds its sweep.csv (part A's is `out` itself)."""
 
 
-def _run_study(out: str, quick: bool, parts: str, **kw) -> list[dict]:
+def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
+    """The study as a list of sweeps, each {"part", "kind" ("sweep" or "fair"), "options", "seeds", "protocol",
+    "lrs", "tune_seeds", "report_budgets", "dir"}; part B includes part B′. `quick` is a seconds-long version
+    (budgets / 200, fewer seeds and grids) for tests."""
     div = 200 if quick else 1
     seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
-    rows = []
+    steps = []
     for grid, (t_max, n, budget) in PAPER_GRIDS.items() if "A" in parts else ():
         options = {
             "map": [grid],
@@ -92,26 +90,80 @@ def _run_study(out: str, quick: bool, parts: str, **kw) -> list[dict]:
             "budget": [budget // div, 5 * budget // div],
         }
         for protocol in PROTOCOL_NAMES:
+            step = {"part": "A", "options": options, "seeds": seeds_a, "protocol": protocol, "dir": ""}
             if protocol == "fair":  # step sizes tuned at the paper's budget, reported at both
-                tune_options = {**options, "budget": [budget // div]}
-                rows += run_fair(tune_options, FAIR_LRS_A, tune, seeds_a, out, report_budgets=options["budget"], **kw)
+                step.update(kind="fair", options={**options, "budget": [budget // div]}, lrs=FAIR_LRS_A)
+                step.update(tune_seeds=tune, report_budgets=options["budget"])
             else:
-                rows += run_sweep(expand(options, seeds_a, protocol=protocol), out, desc=f"{grid} {protocol}", **kw)
+                step.update(kind="sweep")
+            steps.append(step)
     grids = REGIME_GRIDS[:3] if quick else REGIME_GRIDS
-    for method, settings in (
-        ()
-        if "B" not in parts
-        else (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)}))
+    for part, formulations, budget in (
+        (("B", FORMULATION_NAMES, BUDGET_B), ("B′", ("restart",), REGIME_RESTART_BUDGET)) if "B" in parts else ()
     ):
-        options = {
-            "map": list(grids),
-            "method": [method],
-            **settings,
-            "formulation": list(FORMULATION_NAMES),
-            "budget": [BUDGET_B // div],
-        }
-        rows += run_fair(options, LRS_B, TUNE_SEEDS_B, seeds_b, os.path.join(out, "regime"), **kw)
+        for method, settings in (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)})):
+            options = {
+                "map": list(grids),
+                "method": [method],
+                **settings,
+                "formulation": list(formulations),
+                "budget": [budget // div],
+            }
+            steps.append(
+                {"part": part, "kind": "fair", "options": options, "seeds": seeds_b, "protocol": "fair",
+                 "lrs": LRS_B, "tune_seeds": TUNE_SEEDS_B, "report_budgets": None, "dir": REGIME_DIRS[part]}
+            )  # fmt: skip
+    return steps
+
+
+def plan_size(steps: list[dict]) -> dict:
+    """part -> (runs, samples) of a plan: tuning runs (every step size × tuning seed) and report runs (each
+    setting at its one best step size × the fresh seeds), counted without training."""
+    out = {}
+    for step in steps:
+        if step["kind"] == "sweep":
+            runs = expand(step["options"], step["seeds"], protocol=step["protocol"])
+        else:
+            runs = expand({**step["options"], "lr": list(step["lrs"])}, step["tune_seeds"], protocol="fair")
+            budgets = step["report_budgets"] or step["options"]["budget"]
+            runs += expand({**step["options"], "budget": list(budgets)}, step["seeds"], protocol="fair")
+        n, samples = out.get(step["part"], (0, 0))
+        out[step["part"]] = (n + len(runs), samples + sum(int(r["config"]["budget"]) for r in runs))
+    return out
+
+
+def run_study(
+    out: str, quick: bool = False, workers: int | None = None, scheduler: str | None = None, parts="AB", **kw
+):
+    """Run the plan into `out/sweep.csv` (part A), `out/regime/sweep.csv` (B) and `out/regime-restart-3M/sweep.csv`
+    (B′), resumable. One set of worker processes serves every sweep (unless `scheduler` names a cluster)."""
+    if scheduler:
+        return _run_steps(plan(quick, parts), out, scheduler=scheduler, **kw)
+    with local_pool(workers) as pool:
+        return _run_steps(plan(quick, parts), out, pool=pool, **kw)
+
+
+def _run_steps(steps: list[dict], out: str, **kw) -> list[dict]:
+    rows = []
+    for step in steps:
+        where = os.path.join(out, step["dir"])
+        if step["kind"] == "fair":
+            rows += run_fair(
+                step["options"], step["lrs"], step["tune_seeds"], step["seeds"], where,
+                report_budgets=step["report_budgets"], **kw,
+            )  # fmt: skip
+        else:
+            runs = expand(step["options"], step["seeds"], protocol=step["protocol"])
+            rows += run_sweep(runs, where, desc=f"{step['options']['map'][0]} {step['protocol']}", **kw)
     return rows
+
+
+def read_study_rows(out: str) -> dict:
+    """part -> the sweep rows a study run left under `out` ([] for a part not run)."""
+    return {
+        "A": read_rows(os.path.join(out, "sweep.csv")),
+        **{part: read_rows(os.path.join(out, d, "sweep.csv")) for part, d in REGIME_DIRS.items()},
+    }
 
 
 # -- summary ------------------------------------------------------------------------------------------------
@@ -140,11 +192,11 @@ def _formulation(row: dict) -> str:
     return "custom"
 
 
-def summarise(rows_a: list[dict], rows_b: list[dict]) -> list[dict]:
+def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = ()) -> list[dict]:
     """The findings table: part A rows (one per grid × protocol × formulation × budget: both methods' final
-    J/J* with 95% intervals) and part B rows (one per grid × formulation: the best MAC and the best vanilla
-    setting, their median samples to 0.9 and 0.5 J* and the vanilla/MAC ratio), each with the TrainConfig
-    that opens it in the app."""
+    J/J* with 95% intervals) and part B and B′ rows (one per grid × formulation: the best MAC and the best
+    vanilla setting, their median samples to 0.9 and 0.5 J* and the vanilla/MAC ratio), each with the
+    TrainConfig that opens it in the app."""
     out = []
     report_a = [r for r in rows_a if r["phase"] == "report"]
     keys = sorted({(r["map"], r["protocol"], _formulation(r), int(r["budget"])) for r in report_a})
@@ -169,14 +221,21 @@ def summarise(rows_a: list[dict], rows_b: list[dict]) -> list[dict]:
         row["verdict"] = _verdict(row)
         row["config"] = _config_json(by["mac"][0], by["vanilla"][0], budget)
         out.append(row)
-    # part B: for each grid × formulation, each method's best setting by the tuning runs' area under J/J*
+    out += _summarise_regime(rows_b, "B")
+    out += _summarise_regime(rows_b3, "B′")
+    return out
+
+
+def _summarise_regime(rows_b: list[dict], part: str) -> list[dict]:
+    """For each grid × formulation, each method's best setting by the tuning runs' area under J/J*."""
+    out = []
     tune_b = [r for r in rows_b if r["phase"] == "tune"]
     report_b = [r for r in rows_b if r["phase"] == "report"]
     for grid in sorted(
         {r["map"] for r in report_b}, key=lambda g: _num(next(r for r in report_b if r["map"] == g)["tau_mix_uniform"])
     ):
         for form in FORMULATION_NAMES:
-            row = {"part": "B", "map": grid, "formulation": form, "protocol": "fair"}
+            row = {"part": part, "map": grid, "formulation": form, "protocol": "fair"}
             best = {}
             for m in ("mac", "vanilla"):
                 col = "t_max" if m == "mac" else "vanilla_rollout"
@@ -209,6 +268,7 @@ def summarise(rows_a: list[dict], rows_b: list[dict]) -> list[dict]:
             row["verdict"] = _verdict(row)
             row["config"] = _config_json(best["mac"][0], best["vanilla"][0], row["budget"])
             out.append(row)
+
     return out
 
 

@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 
 from mac_core.experiments.study import (
     FINDINGS_CSV,
     FORMULATION_NAMES,
+    FORMULATIONS,
     PAPER_GRIDS,
     PROTOCOL_NAMES,
     _num,
     read_findings,
-    read_rows,
     run_study,
     summarise,
     write_findings,
@@ -59,9 +60,9 @@ def protocols_figure(findings: list[dict], grid: str, budget_factor: int = 1):
     return fig
 
 
-def regime_figure(findings: list[dict]):
-    """Part B: vanilla/MAC samples to 0.9 J* (0.5 where neither reached 0.9) against τ_mix(uniform), one
-    marker per grid, one colour per formulation; triangles are bounds (one method never got there)."""
+def regime_figure(findings: list[dict], part: str = "B"):
+    """Part B (or B′): vanilla/MAC samples to 0.9 J* (0.5 where neither reached 0.9) against τ_mix(uniform),
+    one marker per grid, one colour per formulation; triangles are bounds (one method never got there)."""
     import plotly.graph_objects as go
 
     fig = new_figure()
@@ -71,7 +72,7 @@ def regime_figure(findings: list[dict]):
         "<": ("triangle-down", ": ▼ bound, MAC never got there"),
     }
     for form in FORMULATION_NAMES:
-        rows = [f for f in findings if f["part"] == "B" and f["formulation"] == form and f["ratio"] not in ("", "nan")]
+        rows = [f for f in findings if f["part"] == part and f["formulation"] == form and f["ratio"] not in ("", "nan")]
         for bound, (symbol, suffix) in kinds.items():
             pts = [f for f in rows if f["ratio_bound"] == bound]
             if not pts:
@@ -98,8 +99,10 @@ def regime_figure(findings: list[dict]):
                 )
             )
     fig.add_hline(y=1, line={"color": "#555", "dash": "dash"}, annotation_text="level")
+    budgets = sorted({int(f["budget"]) for f in findings if f["part"] == part})
+    per_run = f", {budgets[0]:,} samples per run" if len(budgets) == 1 else ""
     fig.update_layout(
-        title={"text": "Where MLMC pays: vanilla's samples to 0.9 J* over MAC's (above 1: MAC faster)"},
+        title={"text": f"Where MLMC pays: vanilla's samples to 0.9 J* over MAC's (above 1: MAC faster){per_run}"},
         xaxis={
             "title": {"text": "mixing time τ_mix of the uniform policy (steps, log)"},
             "type": "log",
@@ -117,27 +120,11 @@ def regime_figure(findings: list[dict]):
 
 def figures(findings: list[dict]) -> dict:
     """{file stem: figure} of the study."""
-    out = {"regime-map": regime_figure(findings)}
+    out = {"regime-map": regime_figure(findings), "regime-map-restart-3M": regime_figure(findings, "B′")}
     for grid in PAPER_GRIDS:
         out[f"{grid}-paper-budget"] = protocols_figure(findings, grid, 1)
         out[f"{grid}-5x-budget"] = protocols_figure(findings, grid, 5)
     return out
-
-
-def main(out: str, quick: bool = False, png_dir: str | None = None, findings_path: str = FINDINGS_CSV, **kw) -> dict:
-    """Run the study, write the findings table and (with `png_dir`) the figures as PNG; returns timings."""
-    t0 = time.perf_counter()
-    run_study(out, quick=quick, **kw)
-    wall = time.perf_counter() - t0
-    findings = summarise(read_rows(os.path.join(out, "sweep.csv")), read_rows(os.path.join(out, "regime", "sweep.csv")))
-    write_findings(findings, findings_path)
-    with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
-        fh.write(markdown_tables(read_findings(findings_path)))
-    if png_dir:
-        os.makedirs(png_dir, exist_ok=True)
-        for name, fig in figures(read_findings(findings_path)).items():
-            fig.write_image(os.path.join(png_dir, f"{name}.png"), width=1000, height=560, scale=1)
-    return {"wall_time": wall, "findings": len(findings)}
 
 
 # -- headlines (the Findings page's sentences, made from the table so they are true of it) ---------------
@@ -194,58 +181,584 @@ def headlines(findings: list[dict]) -> list[dict]:
     return out
 
 
-# -- tables for REPRODUCTION.md ---------------------------------------------------------------------------
+# -- REPRODUCTION.md: tables and prose, every number read from the findings table or the study's plan -------
+FIGURE_SIZE = {"width": 1000, "height": 560, "scale": 1}
+REPORT_MD = "REPRODUCTION.md"
+FIGURE_DIR = os.path.join("docs", "study")
+"""Where `study --report-only` writes by default (relative to the working directory: the repository's root)."""
+
+
 def _pm(row: dict, m: str) -> str:
     return f"{float(row[f'{m}_final']):.3f} ± {float(row[f'{m}_final_ci']):.3f}"
 
 
-def markdown_tables(findings: list[dict]) -> str:
-    """The findings as Markdown tables (part A per paper grid, part B the regime map)."""
-    out = []
-    for grid in PAPER_GRIDS:
-        rows = [f for f in findings if f["part"] == "A" and f["map"] == grid]
-        if not rows:
-            continue
-        budgets = sorted({int(f["budget"]) for f in rows})
-        out.append(f"**{grid}** (final J/J*, mean ± 95% interval over {rows[0]['seeds']} seeds; MAC "
-                   f"{rows[0]['mac_setting']}, vanilla {rows[0]['vanilla_setting']})\n")  # fmt: skip
-        head = "| protocol | formulation | " + " | ".join(
-            f"MAC @ {b:,} | vanilla @ {b:,} | verdict @ {b:,}" for b in budgets
-        )
-        out += [head + " |", "|" + "---|" * (2 + 3 * len(budgets))]
-        for protocol in PROTOCOL_NAMES:
-            for form in FORMULATION_NAMES:
-                cells = []
-                for b in budgets:
-                    f = next(
-                        (f for f in rows if (f["protocol"], f["formulation"], int(f["budget"])) == (protocol, form, b)),
-                        None,
-                    )
-                    if f is None:
-                        cells += ["", "", ""]
-                        continue
-                    lr = "" if protocol != "fair" else f" (step {float(f['mac_lr']):g})"
-                    lrv = "" if protocol != "fair" else f" (step {float(f['vanilla_lr']):g})"
-                    cells += [_pm(f, "mac") + lr, _pm(f, "vanilla") + lrv, f["verdict"]]
-                out.append(f"| {protocol} | {form} | " + " | ".join(cells) + " |")
-        out.append("")
-    rows = [f for f in findings if f["part"] == "B"]
-    if rows:
-        out.append(f"**Regime map** ({int(rows[0]['budget']):,} samples per run; best setting and step size per method "
-                   f"by the tuning run's area under J/J*; medians over {rows[0]['seeds']} fresh seeds)\n")  # fmt: skip
-        out.append("| grid | τ_mix(uniform) | formulation | best MAC | best vanilla | MAC final | vanilla final | "
-                   "MAC to 0.9 / 0.5 J* | vanilla to 0.9 / 0.5 J* | vanilla/MAC | verdict |")  # fmt: skip
-        out.append("|" + "---|" * 11)
-        for f in rows:
-            ratio = (
-                ""
-                if f["ratio"] in ("", "nan")
-                else f"{f['ratio_bound'].replace('=', '')}{float(f['ratio']):.3g} (to {f['ratio_level']}%)"
-            )
-            out.append(
-                f"| {f['map']} | {float(f['tau_mix_uniform']):.0f} | {f['formulation']} | {f['mac_setting']} @ "
-                f"{float(f['mac_lr']):g} | {f['vanilla_setting']} @ {float(f['vanilla_lr']):g} | {_pm(f, 'mac')} | "
-                f"{_pm(f, 'vanilla')} | {_samples(f['mac_to_90'])} / {_samples(f['mac_to_50'])} | "
-                f"{_samples(f['vanilla_to_90'])} / {_samples(f['vanilla_to_50'])} | {ratio} | {f['verdict']} |"
-            )
+def _short(x: float) -> str:
+    """A sample count in words: 3M, 1.59M, 301k."""
+    if x >= 1e9:
+        return f"{x / 1e9:.3g}G"
+    if x >= 1e6:
+        return f"{x / 1e6:.3g}M"
+    return f"{x / 1e3:.3g}k" if x >= 1e3 else f"{x:.0f}"
+
+
+def _grid(name: str) -> str:
+    return name.removeprefix("paper-").replace("x", "×") if name in PAPER_GRIDS else name
+
+
+def _join(items: list[str]) -> str:
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _rows(findings: list[dict], part: str, **match) -> list[dict]:
+    return [f for f in findings if f["part"] == part and all(f[k] == v for k, v in match.items())]
+
+
+def _budgets(findings: list[dict], grid: str) -> list[int]:
+    return sorted({int(f["budget"]) for f in _rows(findings, "A", map=grid)})
+
+
+def _a(findings: list[dict], grid: str, protocol: str, formulation: str, factor: int) -> dict | None:
+    """The part A finding at the paper's budget (`factor` 1) or the larger one (`factor` 5)."""
+    budgets = _budgets(findings, grid)
+    budget = budgets[0] if factor == 1 else budgets[-1]
+    rows = _rows(findings, "A", map=grid, protocol=protocol, formulation=formulation)
+    return next((f for f in rows if int(f["budget"]) == budget), None)
+
+
+def _cell(row: dict, with_grid: bool = True) -> str:
+    where = f"{_grid(row['map'])} at {_short(int(row['budget']))}: " if with_grid else ""
+    return f"{where}MAC {_pm(row, 'mac')} vs vanilla {_pm(row, 'vanilla')} J*, {row['verdict']}"
+
+
+def _cells(findings: list[dict], protocol: str, formulation: str, factors=(1, 5)) -> list[dict]:
+    out = [_a(findings, g, protocol, formulation, k) for k in factors for g in PAPER_GRIDS]
+    return [f for f in out if f is not None]
+
+
+def _tally(rows: list[dict]) -> str:
+    counts = {v: sum(1 for f in rows if f["verdict"] == v) for v in ("MAC ahead", "vanilla ahead", "level")}
+    if len(rows) and max(counts.values()) == len(rows):
+        return f"{next(v for v, n in counts.items() if n)} in all {len(rows)}"
+    return ", ".join(f"{v} in {n}" for v, n in counts.items() if n) + f" (of {len(rows)})"
+
+
+def _heading(rows: list[dict]) -> str:
+    """What the verdicts of some part A findings say about MAC, in a few words."""
+    ahead = [f for f in rows if f["verdict"] == "MAC ahead"]
+    if not ahead:
+        return "no edge for MAC"
+    later = [
+        next((g for g in rows if (g["map"], g["protocol"], g["formulation"]) == (f["map"], f["protocol"],
+              f["formulation"]) and int(g["budget"]) > int(f["budget"])), None)
+        for f in ahead
+    ]  # fmt: skip
+    if all(g is not None and g["verdict"] != "MAC ahead" for g in later):
+        return "an edge at the paper's budget that is gone at 5× it"
+    return f"MAC ahead in {len(ahead)} of {len(rows)}"
+
+
+def _regime_summary(rows: list[dict]) -> str:
+    """What a formulation's regime-map findings say, grid by grid: who reaches 0.9 J* (or 0.5) first."""
+    parts = []
+    faster = {"vanilla": [], "MAC": []}
+    for f in rows:
+        if f["ratio_bound"] == "=":
+            r = float(f["ratio"])
+            who, x = ("MAC", r) if r >= 1 else ("vanilla", 1 / r)
+            faster[who].append(f"{f['map']} ({x:.2g}× at {f['ratio_level']}% of J*)")
+    for who in ("vanilla", "MAC"):
+        if faster[who]:
+            parts.append(f"the best {who} gets there sooner on {_join(faster[who])}")
+    for bound, who in (("<", "vanilla"), (">", "MAC")):
+        only = [f for f in rows if f["ratio_bound"] == bound]
+        for level in ("90", "50"):
+            grids = [
+                f"{f['map']} ({_pm(f, 'mac')} vs {_pm(f, 'vanilla')} J*)" for f in only if f["ratio_level"] == level
+            ]
+            if grids:
+                parts.append(f"only {who} reaches {int(level) / 100:g} J* on {_join(grids)}")
+    neither = [f for f in rows if f["ratio_bound"] not in ("=", "<", ">")]
+    if neither:
+        items = [f"{f['map']} ({_pm(f, 'mac')} vs {_pm(f, 'vanilla')} J*, {f['verdict']})" for f in neither]
+        parts.append(f"neither reaches 0.5 J* on {_join(items)}")
+    return "; ".join(parts) + f"; verdicts on the final J/J*: {_tally(rows)}"
+
+
+def _uniform_ratio(grid: str) -> float:
+    """J/J* of the uniform policy on a paper grid (what a learner that never sees a reward keeps)."""
+    from mac_core.learning.config import TrainConfig
+    from mac_core.model.mdp import TabularMDP
+    from mac_core.truth import exact
+
+    mdp = TabularMDP.from_grid(TrainConfig(map=grid).grid_spec())
+    return exact.average_reward(mdp, exact.uniform_policy(mdp)) / exact.optimal_average_reward(mdp)[0]
+
+
+def part_a_table(findings: list[dict], grid: str) -> str:
+    rows = _rows(findings, "A", map=grid)
+    if not rows:
+        return ""
+    budgets = _budgets(findings, grid)
+    out = [
+        f"**{grid}** (final J/J*, mean ± 95% t-interval over {rows[0]['seeds']} seeds; MAC {rows[0]['mac_setting']}, "
+        f"vanilla {rows[0]['vanilla_setting']})\n",
+        "| protocol | formulation | "
+        + " | ".join(f"MAC @ {b:,} | vanilla @ {b:,} | verdict @ {b:,}" for b in budgets)
+        + " |",
+        "|" + "---|" * (2 + 3 * len(budgets)),
+    ]
+    for protocol in PROTOCOL_NAMES:
+        for form in FORMULATION_NAMES:
+            cells = []
+            for b in budgets:
+                f = next(
+                    (f for f in rows if (f["protocol"], f["formulation"], int(f["budget"])) == (protocol, form, b)),
+                    None,
+                )
+                if f is None:
+                    cells += ["", "", ""]
+                    continue
+                lr = "" if protocol != "fair" else f" (step {float(f['mac_lr']):g})"
+                lrv = "" if protocol != "fair" else f" (step {float(f['vanilla_lr']):g})"
+                cells += [_pm(f, "mac") + lr, _pm(f, "vanilla") + lrv, f["verdict"]]
+            out.append(f"| {protocol} | {form} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
+
+
+def regime_table(findings: list[dict], part: str = "B") -> str:
+    rows = _rows(findings, part)
+    if not rows:
+        return ""
+    out = [
+        f"**Regime map{'' if part == 'B' else ', part ' + part}** ({int(rows[0]['budget']):,} samples per run; best "
+        "setting and step size per method by the tuning run's area under J/J*; final J/J* as mean ± 95% t-interval, "
+        f"samples to 0.9 / 0.5 J* as the median, over {rows[0]['seeds']} fresh seeds)\n",
+        "| grid | τ_mix(uniform) | formulation | best MAC | best vanilla | MAC final | vanilla final | "
+        "MAC to 0.9 / 0.5 J* | vanilla to 0.9 / 0.5 J* | vanilla/MAC | verdict |",
+        "|" + "---|" * 11,
+    ]
+    for f in rows:
+        ratio = (
+            ""
+            if f["ratio"] in ("", "nan")
+            else f"{f['ratio_bound'].replace('=', '')}{float(f['ratio']):.3g} (to {f['ratio_level']}%)"
+        )
+        out.append(
+            f"| {f['map']} | {float(f['tau_mix_uniform']):.0f} | {f['formulation']} | {f['mac_setting']} @ "
+            f"{float(f['mac_lr']):g} | {f['vanilla_setting']} @ {float(f['vanilla_lr']):g} | {_pm(f, 'mac')} | "
+            f"{_pm(f, 'vanilla')} | {_samples(f['mac_to_90'])} / {_samples(f['mac_to_50'])} | "
+            f"{_samples(f['vanilla_to_90'])} / {_samples(f['vanilla_to_50'])} | {ratio} | {f['verdict']} |"
+        )
+    return "\n".join(out) + "\n"
+
+
+def markdown_tables(findings: list[dict]) -> str:
+    """The findings as Markdown tables (part A per paper grid, the regime map, part B′)."""
+    tables = [part_a_table(findings, g) for g in PAPER_GRIDS] + [regime_table(findings, p) for p in ("B", "B′")]
+    return "\n".join(t for t in tables if t)
+
+
+def _verdicts(findings: list[dict]) -> str:
+    ep = FORMULATIONS["episodes"]["episode_length"]
+    restart_b = _rows(findings, "B", formulation="restart")
+    restart_b3 = _rows(findings, "B′", formulation="restart")
+    out = ["## Verdicts, formulation by formulation", ""]
+
+    paper_c = _cells(findings, "paper", "continue")
+    fair_c = _cells(findings, "fair", "continue")
+    b_c = _rows(findings, "B", formulation="continue")
+    out.append(
+        f"- **Continue (the paper's formulation): {_heading(paper_c + fair_c)}.** With Algorithm 1 as written "
+        f"(protocol `paper`), the paper's own grids, step sizes, T_max and budgets: {'; '.join(map(_cell, paper_c))}. "
+        f"With each method at its own best step size (`fair`): {'; '.join(map(_cell, fair_c))}. On the regime map "
+        f"({_short(int(b_c[0]['budget']))} samples per run): {_regime_summary(b_c)}."
+    )
+    paper_e = _cells(findings, "paper", "episodes")
+    fair_e = _cells(findings, "fair", "episodes")
+    b_e = _rows(findings, "B", formulation="episodes")
+    out.append(
+        f"- **Episodes of {ep} (the authors' code): {_heading(paper_e + fair_e)}.** Protocol `paper`: "
+        f"{'; '.join(map(_cell, paper_e))}. `fair`: {'; '.join(map(_cell, fair_e))}. On the regime map: "
+        f"{_regime_summary(b_e)}."
+    )
+    authors = _cells(findings, "authors-code", "continue") + _cells(findings, "authors-code", "episodes")
+    fair_same = [_a(findings, f["map"], "fair", f["formulation"], 1 if f is _a(findings, f["map"], "authors-code",
+                 f["formulation"], 1) else 5) for f in authors]  # fmt: skip
+    text = (
+        f"- **The authors' optimisers (protocol `authors-code`: AdaGrad for MAC, plain SGD for vanilla): "
+        f"{_heading(authors)}.** Continue: {'; '.join(map(_cell, authors[: len(authors) // 2]))}. Episodes: "
+        f"{'; '.join(map(_cell, authors[len(authors) // 2 :]))}. Under `fair` (SGD for both) the same cells read: "
+        f"{_tally([f for f in fair_same if f])}."
+    )
+    if any(f["verdict"] == "MAC ahead" for f in authors) and not any(
+        f and f["verdict"] == "MAC ahead" for f in fair_same
+    ):
+        text += (
+            " Where MAC leads, the lead comes with the optimiser (AdaGrad's large first steps that then shrink), "
+            "not with MLMC: with one optimiser for both it is gone."
+        )
+    out.append(text)
+
+    restart_a = [f for f in _rows(findings, "A", formulation="restart")]
+    text = "- **Restart (every rollout at S): " + (
+        "MLMC pays, once T_max reaches the reward.** "
+        if any(f["verdict"] == "MAC ahead" for f in restart_b + restart_b3)
+        else "no edge for MAC.** "
+    )
+    far = [g for g, (t_max, _, _) in PAPER_GRIDS.items() if (_distance(g) or 0) > t_max]
+    if far:
+        text += (
+            f"At the paper's T_max ({_join([f'{PAPER_GRIDS[g][0]} on {_grid(g)}' for g in far])}) no rollout "
+            f"reaches the goal, {_join([str(_distance(g)) for g in far])} steps from S. "
+        )
+    stuck = [
+        g for g in far
+        if all(f["verdict"] == "level" and abs(float(f["mac_final"]) - _uniform_ratio(g)) < 0.0005
+               and abs(float(f["vanilla_final"]) - _uniform_ratio(g)) < 0.0005 for f in restart_a if f["map"] == g)
+    ]  # fmt: skip
+    if stuck:
+        values = _join([f"{_uniform_ratio(g):.3f} J* on {_grid(g)}" for g in stuck])
+        text += f"Both methods stay at the uniform policy's J ({values}) in every protocol and at both budgets. "
+    text += (
+        f"With T_max free (the regime map, {_short(int(restart_b[0]['budget']))} samples per run): "
+        f"{_regime_summary(restart_b)}. At {_short(int(restart_b3[0]['budget']))} samples per run (part B′): "
+        f"{_regime_summary(restart_b3)}."
+        if restart_b and restart_b3
+        else ""
+    )
+    out.append(text)
+
+    b = _rows(findings, "B")
+    slow = [g for g in dict.fromkeys(f["map"] for f in b) if all(not math.isfinite(_num(f["mac_to_50"]))
+            for f in b if f["map"] == g)]  # fmt: skip
+    if slow:
+        tau = min(float(f["tau_mix_uniform"]) for f in b if f["map"] in slow)
+        learnt = [f for f in b if f["map"] in slow and math.isfinite(_num(f["vanilla_to_50"]))]
+        exceptions = _join(
+            [f"vanilla {f['vanilla_setting']} on {f['map']} under *{f['formulation']}* ({float(f['vanilla_final']):.3f} "
+             f"J*)" for f in learnt]
+        ) if learnt else "none"  # fmt: skip
+        out.append(
+            f"- **Slow grids: the budget runs out first.** At {_short(int(b[0]['budget']))} samples per run, MAC "
+            f"reaches 0.5 J* in no formulation on {_join(slow)} (τ_mix of the uniform policy from {tau:.0f}); "
+            f"the runs there that reach 0.5 J*: {exceptions}. On these grids the regime map holds bounds, not ratios."
+        )
+    return "\n".join(out) + "\n"
+
+
+def _distance(grid: str) -> int | None:
+    from mac_core.learning.config import TrainConfig
+
+    return TrainConfig(map=grid).grid_spec().shortest_path()
+
+
+def _short_answer(findings: list[dict]) -> str:
+    ep = FORMULATIONS["episodes"]["episode_length"]
+    words = {
+        "continue": "with rollouts that *continue* the chain (the paper's formulation)",
+        "episodes": f"with the authors' episodes of {ep} samples",
+        "restart": "when *every rollout restarts at S*",
+    }
+    tallies = [f"{words[form]}: {_tally([f for f in findings if f['formulation'] == form])}" for form in words]
+    sooner = [
+        f for f in findings if f["part"] in ("B", "B′")
+        and (f["ratio_bound"] == ">" or (f["ratio_bound"] == "=" and float(f["ratio"]) >= 1))
+    ]  # fmt: skip
+    where = _join(
+        [f"{_grid(f['map'])} under *{f['formulation']}* at {_short(int(f['budget']))} samples per run" for f in sooner]
+    )
+    return (
+        "**Short answer.** MAC's edge depends on one line of Algorithm 1 — where a rollout starts. Verdicts over all "
+        f"findings: {'; '.join(tallies)}. A fixed rollout of N steps that starts at S never sees a reward more "
+        "than N steps from S, while MLMC's geometric tail does, at a cost of about log₂T_max samples per estimate. "
+        + (f"MAC reaches 0.9 J* before the best vanilla only on {where}." if sooner else "")
+    )
+
+
+def _what_was_run(findings: list[dict]) -> str:
+    from mac_core.experiments import study
+    from mac_core.experiments.sweep import RECORD_POINTS
+    from mac_core.learning.config import PAPER_STEP
+
+    ep = FORMULATIONS["episodes"]["episode_length"]
+    grids_a = _join(
+        [f"{_grid(g)} (T_max {t}, vanilla N {n}, {_short(b)} samples)" for g, (t, n, b) in PAPER_GRIDS.items()]
+    )
+    taus = [float(f["tau_mix_uniform"]) for f in _rows(findings, "B")]
+    seeds = f"{study.SEEDS_A[0]}–{study.SEEDS_A[-1]}"
+    steps = _join([f"{PAPER_STEP[g]:g} on {_grid(g)}" for g in PAPER_GRIDS])
+    return f"""## What was run
+
+`python -m mac_core study --out study --findings mac_core/data/findings.csv` runs the plan
+(`mac_core/experiments/study.py`) with the sweep engine (`mac_core/experiments/sweep.py`) and writes the
+findings table; `python -m mac_core study --report-only` then writes this file and its figures from that table
+without training. Every run: tabular softmax actor, tabular critic, constant step sizes, exact J recorded
+{RECORD_POINTS} times per run; J/J* with J* by relative value iteration.
+
+- **Formulations** (`rollout_start`, `episode_length`): *continue* — each rollout starts where the last ended
+  (the paper); *episodes* — rollouts follow one another within an episode that ends at the goal or after {ep}
+  samples, and a rollout is cut where its episode ends (the authors' `run_gridworld_env.py`); *restart* —
+  every rollout starts at S.
+- **Protocols** (`mac_core.learning.config.PROTOCOLS`): *paper* — Algorithm 1 as written (the unbiased level
+  rule, SGD, the paper's step size for both methods: {steps}); *authors-code* — levels redrawn until
+  2^j ≤ T_max, AdaGrad for MAC and SGD for vanilla, the paper's step sizes; *fair* — SGD for both, each
+  method (and each T_max or N) at its own best step size from one grid of values, chosen on tuning seeds by
+  the area under J/J*, reported on fresh seeds.
+- **Part A, the paper's grids**: {grids_a}, × {len(PROTOCOL_NAMES)} protocols × {len(FORMULATION_NAMES)}
+  formulations, at the paper's budget and 5× it, {len(study.SEEDS_A)} fresh seeds ({seeds}); fair step sizes
+  from {{{", ".join(f"{x:g}" for x in study.FAIR_LRS_A)}}}, tuned on seeds {_join([str(s) for s in study.TUNE_SEEDS])}
+  at the paper's budget.
+- **Part B, the regime map**: {len(study.REGIME_GRIDS)} grids whose τ_mix of the uniform policy spans
+  {min(taus):,.0f} to {max(taus):,.0f} ({_join(list(study.REGIME_GRIDS))}), MAC with T_max ∈
+  {{{", ".join(map(str, study.T_MAXES))}}} against vanilla with N ∈ {{{", ".join(map(str, study.VANILLA_NS))}}}, each
+  setting at its best step size from {{{", ".join(f"{x:g}" for x in study.LRS_B)}}} (tuned on seed
+  {_join([str(s) for s in study.TUNE_SEEDS_B])}), {len(study.SEEDS_B)} fresh seeds, {_short(study.BUDGET_B)} samples
+  per run, in each formulation. "Best MAC" and "best vanilla" are the settings with the highest tuning area
+  under J/J*.
+- **Part B′**: part B's restart formulation again at {_short(study.REGIME_RESTART_BUDGET)} samples per run
+  (same grids, settings, step sizes and seeds).
+"""
+
+
+def _cost() -> str:
+    from mac_core.experiments import study
+
+    size = study.plan_size(study.plan())
+    runs, samples = sum(n for n, _ in size.values()), sum(s for _, s in size.values())
+    parts = "; ".join(f"part {p}: {n:,} runs, {_short(s)} samples" for p, (n, s) in size.items())
+    return (
+        "## Cost\n\n"
+        f"The plan is {_short(samples)} samples in {runs:,} runs ({parts}). Each sweep row records its run's wall "
+        "time (`wall_time`); `python -m mac_core bench` gives the trainer's speed on a machine.\n"
+    )
+
+
+def _disagreement(findings: list[dict]) -> str:
+    from mac_core.experiments.sweep import RECORD_POINTS
+
+    first = []
+    for g in PAPER_GRIDS:
+        f = next((f for f in (_a(findings, g, "paper", "continue", k) for k in (1, 5)) if f and
+                  math.isfinite(_num(f["mac_to_90"])) and math.isfinite(_num(f["vanilla_to_90"]))), None)  # fmt: skip
+        if f:
+            lo, hi = sorted((_num(f["mac_to_90"]), _num(f["vanilla_to_90"])))
+            first.append(
+                f"on {_grid(g)} both methods first reach 0.9 J* at {_short(lo)}–{_short(hi)} samples (median over "
+                f"seeds, records every {_short(int(f['budget']) / RECORD_POINTS)})"
+            )
+    level = _cells(findings, "paper", "continue") + _cells(findings, "fair", "continue")
+    seeds = _rows(findings, "A")[0]["seeds"]
+    early = [
+        g for g in PAPER_GRIDS
+        if any(f and f["verdict"] == "MAC ahead" for f in _cells(findings, "authors-code", "continue", (1,))
+               + _cells(findings, "authors-code", "episodes", (1,)) if f["map"] == g)
+    ]  # fmt: skip
+    looks = (
+        f"Two things in the authors' code can make MAC look ahead at the paper's budget on {_join(map(_grid, early))}"
+        ", and neither is MLMC: "
+        if early
+        else "Two things in the authors' code differ from Algorithm 1, and neither is MLMC: "
+    )
+    return f"""## Where and why we disagree with the paper
+
+The paper reports MAC ahead of vanilla AC on both grids (its Figure 1). We reproduce its learning *rates*
+({"; ".join(first)}) but not the gap: under the paper's formulation (continuing rollouts), its step sizes,
+T_max and budgets, and again with each method at its best step size, the verdicts over {seeds} seeds are:
+{_tally(level)}. {looks}the optimisers differ (AdaGrad for MAC, SGD for vanilla), and their logged reward is
+1/steps-to-goal per episode, not the average reward. Where MLMC does help is the setting its motivation
+describes best: when the chain cannot be followed (every estimate starts afresh at S), a fixed horizon N is
+blind to rewards more than N steps away, while MLMC's random horizon reaches up to T_max at an average cost
+of log₂T_max samples.
+"""
+
+
+def _threats(findings: list[dict]) -> str:
+    from mac_core.experiments import study
+
+    b = _rows(findings, "B")
+    b3 = _rows(findings, "B′")
+    kept = ""
+    if b3:
+        decimals = max(len(f[k].partition(".")[2]) for f in b3 for k in ("mac_final", "vanilla_final"))
+        counts = "" if all(f["mac_collapsed"] for f in b3) else " and no collapse counts"
+        kept = f" Part B′'s findings keep means and intervals to {decimals} decimals{counts} (its sweep rows are not in the repository)."
+    return f"""## Threats to validity
+
+- **Tabular, not networks.** The authors' actor and critic are small MLPs on (row, col, goal row, goal col);
+  ours are tabular (one logit per state-action, one value per state). Function approximation couples states,
+  which may change how much a long rollout helps.
+- **The average-reward tracker.** The authors track η with an exponential average of each rollout's mean
+  reward; ours steps on the MLMC-combined (resp. averaged) f = r − η with the reward step size.
+- **Their logged "reward" is 1/steps-to-goal per episode**, not a long-run average; we plot exact J(θ)/J*,
+  which is what the theory speaks of. Curves in the two units are not comparable point for point.
+- **Budgets.** Part B uses {_short(int(b[0]["budget"]))} samples per run: on the slowest grids neither method
+  reaches 0.9 J*, and ratios there are taken at 0.5 J* or are bounds (▲/▼ in the figure).
+- **Step-size grids are coarse** ({len(study.LRS_B)} values in part B, {len(study.FAIR_LRS_A)} in part A), tuning
+  uses {len(study.TUNE_SEEDS_B)} seed in part B and {len(study.TUNE_SEEDS)} in part A, and the best setting is
+  chosen by the area under J/J*, which rewards early progress as well as the final value. A finer grid could
+  move individual ratios; it would not let a fixed N see rewards beyond N steps from S under *restart*.
+- **Seeds.** {_rows(findings, "A")[0]["seeds"]} fresh seeds in part A, {b[0]["seeds"]} in part B; the 95%
+  intervals are t-intervals over seeds. Verdicts say "level" whenever the intervals overlap.
+- **Bit-reproducibility.** The findings table was computed with an earlier random stream than the runs'
+  xoshiro256+ stream (docs/design.md §4.3): rerunning the plan gives statistically equivalent, not
+  bit-identical, rows.{kept}
+- **Collapse.** Large step sizes make some runs lock onto a loop with J ≈ 0; such runs are flagged
+  (`collapsed_at`) and counted in the averages (they are part of what a step size does).
+"""
+
+
+def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
+    """REPRODUCTION.md: the verdicts, the plan, the tables and figures, the disagreement with the paper and the
+    threats to validity. Every number in it is read from `findings` or from the study's plan."""
+    from mac_core.experiments import study
+
+    def img(stem: str, alt: str) -> str:
+        return f"![{alt}]({figure_dir}/{stem}.png)"
+
+    b3 = _rows(findings, "B′")
+    b3_size = study.plan_size([s for s in study.plan() if s["part"] == "B′"]).get("B′", (0, 0))
+    return _reflow(
+        [
+            "# Reproduction: does MLMC actor-critic beat vanilla actor-critic?",
+            "",
+            "Suttle et al. (ICML 2023) report that MAC, whose rollout length is random (2^j steps, level "
+            "j ~ Geom(1/2), capped by T_max), learns faster than a vanilla actor-critic with a fixed rollout "
+            "length on their 6×6 and 10×10 grids (their Figure 1). This study asks when that is true, with this "
+            "project's tabular learners and *exact* average reward J(θ) (no estimate of the learning curve is "
+            "involved: every point is J of the current policy, solved exactly). This file is written by "
+            "`python -m mac_core study --report-only` from the findings table `mac_core/data/findings.csv`.",
+            "",
+            _short_answer(findings),
+            "",
+            _verdicts(findings),
+            _what_was_run(findings),
+            _cost(),
+            "## Part A: the paper's grids",
+            "",
+            *(img(f"{g}-paper-budget", f"{_grid(g)} at the paper's budget") for g in PAPER_GRIDS),
+            *(img(f"{g}-5x-budget", f"{_grid(g)} at 5× the budget") for g in PAPER_GRIDS),
+            "",
+            *(part_a_table(findings, g) for g in PAPER_GRIDS),
+            "## Part B: where MLMC pays",
+            "",
+            img("regime-map", "Regime map"),
+            "",
+            regime_table(findings, "B"),
+            f"### Part B′: restart at {_short(int(b3[0]['budget']))} samples per run" if b3 else "",
+            "",
+            (
+                f"Part B's restart formulation again at {_short(int(b3[0]['budget']))} samples per run (same grids, "
+                f"settings, step sizes and seeds; {b3_size[0]:,} runs, {_short(b3_size[1])} samples; `study` runs it "
+                f"with part B, into `OUT/{study.REGIME_DIRS['B′']}`): {_regime_summary(b3)}."
+                if b3
+                else ""
+            ),
+            "",
+            img("regime-map-restart-3M", "Regime map, restart, part B′") if b3 else "",
+            "",
+            regime_table(findings, "B′"),
+            _disagreement(findings),
+            _threats(findings),
+        ]
+    )
+
+
+def _reflow(blocks: list[str], width: int = 110) -> str:
+    """Join the blocks and wrap their prose paragraphs and bullets at `width` (headings, images and tables as
+    they are)."""
+    import textwrap
+
+    out = []
+    for block in "\n".join(blocks).split("\n\n"):
+        lines = block.strip("\n").splitlines()
+        if not lines:
+            continue
+        if lines[0].startswith(("#", "|", "![")) or any(line.startswith("|") for line in lines):
+            out.append("\n".join(lines))
+            continue
+        items, current = [], []
+        for line in lines:
+            if line.startswith("- ") and current:
+                items.append(" ".join(current))
+                current = []
+            current.append(line.strip())
+        items.append(" ".join(current))
+        out.append(
+            "\n".join(
+                textwrap.fill(
+                    item, width, subsequent_indent="  " if item.startswith("- ") else "", break_on_hyphens=False
+                )
+                for item in items
+            )
+        )
+    return "\n\n".join(out) + "\n"
+
+
+def write_figures(findings: list[dict], png_dir: str) -> list[str]:
+    """The study's figures as PNG files in `png_dir` (plotly's `write_image`, which needs kaleido and a Chrome
+    or Chromium); returns the paths written."""
+    os.makedirs(png_dir, exist_ok=True)
+    paths = []
+    for name, fig in figures(findings).items():
+        paths.append(os.path.join(png_dir, f"{name}.png"))
+        fig.write_image(paths[-1], **FIGURE_SIZE)
+    return paths
+
+
+def write_report(findings_path: str = FINDINGS_CSV, report_path: str = REPORT_MD, png_dir: str | None = None) -> dict:
+    """`study --report-only`: REPRODUCTION.md (and, with `png_dir`, its figures) from a findings table, no
+    training. Figure links in the markdown point at `png_dir` (default docs/study) relative to the report."""
+    findings = read_findings(findings_path)
+    if not findings:
+        raise FileNotFoundError(f"--findings: no findings table at {findings_path}")
+    link_dir = os.path.relpath(os.path.abspath(png_dir or FIGURE_DIR), os.path.dirname(os.path.abspath(report_path)))
+    text = reproduction(findings, link_dir.replace(os.sep, "/"))
+    with open(report_path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    figures_written = write_figures(findings, png_dir) if png_dir else []
+    return {"report": report_path, "figures": figures_written}
+
+
+def main(out: str, quick: bool = False, png_dir: str | None = None, findings_path: str | None = None, **kw) -> dict:
+    """Run the study into `out`; write the findings table (default `out/findings.csv`), `out/tables.md` and
+    (with `png_dir`) the figures as PNG. Nothing is written outside `out` unless a path says so."""
+    from mac_core.experiments.study import read_study_rows
+
+    t0 = time.perf_counter()
+    run_study(out, quick=quick, **kw)
+    wall = time.perf_counter() - t0
+    rows = read_study_rows(out)
+    findings = summarise(rows["A"], rows["B"], rows["B′"])
+    findings_path = findings_path or os.path.join(out, "findings.csv")
+    write_findings(findings, findings_path)
+    with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
+        fh.write(markdown_tables(read_findings(findings_path)))
+    if png_dir:
+        write_figures(read_findings(findings_path), png_dir)
+    return {"wall_time": wall, "findings": len(findings), "findings_path": findings_path}
+
+
+def cli(args, parser) -> int:
+    """`python -m mac_core study`: a run (into --out) or, with --report-only, the report from the findings table."""
+    from mac_core.experiments.study import FINDINGS_CSV
+
+    if args.report_only:
+        png = None if args.no_png else (args.png or FIGURE_DIR)
+        try:
+            info = write_report(args.findings or FINDINGS_CSV, args.report, png)
+        except FileNotFoundError as e:
+            parser.error(str(e))
+        except (ImportError, ValueError, RuntimeError) as e:  # plotly's write_image without kaleido or a browser
+            print(f"study: wrote {args.report}; figures not written ({str(e).splitlines()[0]})", file=sys.stderr)
+            return 1
+        print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
+        return 0
+    if args.parts.strip("AB") or not args.parts:
+        parser.error(f"--parts: A, B or AB, got {args.parts!r}")
+    info = main(
+        args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings,
+        workers=args.workers, scheduler=args.scheduler, parts=args.parts,
+    )  # fmt: skip
+    print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
+    return 0
