@@ -1,6 +1,8 @@
 """The study's summary and the Findings page: verdicts, best settings, ratios and one-click configs."""
 
 import math
+import os
+import pathlib
 
 import pytest
 from streamlit.testing.v1 import AppTest
@@ -8,6 +10,8 @@ from streamlit.testing.v1 import AppTest
 from mac_core.experiments import study
 from mac_core.experiments.sweep import COLUMNS
 from mac_core.presentation import study_report
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _row(**kw):
@@ -74,12 +78,13 @@ def test_part_b_picks_each_methods_best_setting_on_the_tuning_runs_and_bounds_th
 def test_the_repository_findings_table_reads_and_draws():
     findings = study.read_findings()
     assert findings, "mac_core/data/findings.csv is missing: run python -m mac_core study"
-    assert {f["part"] for f in findings} == {"A", "B"}
+    assert {f["part"] for f in findings} == {"A", "B", "B′"}
     for f in findings:
         study.finding_config(f)  # every row opens
         assert study_report.sentence(f)
     figs = study_report.figures(findings)
     assert figs["regime-map"].layout.xaxis.title.text and figs["regime-map"].layout.yaxis.title.text
+    assert len(figs["regime-map-restart-3M"].data) >= 1  # part B′ has points
     assert len(study_report.headlines(findings)) >= 6
 
 
@@ -108,3 +113,159 @@ def test_findings_page_without_a_table_says_how_to_make_it(app_path, monkeypatch
     at.switch_page("app_pages/findings.py").run()
     assert not at.exception
     assert any("python -m mac_core study" in i.value for i in at.info)
+
+
+# -- REPRODUCTION.md is the report of the committed findings table ------------------------------------------
+def _findings_with(**changes):
+    """The committed findings with some fields of some rows changed: {(part, map, protocol, formulation,
+    budget): {field: value}}."""
+    out = []
+    for f in study.read_findings():
+        key = (f["part"], f["map"], f["protocol"], f["formulation"], int(f["budget"]))
+        out.append({**f, **changes.get("rows", {}).get(key, {})})
+    return out
+
+
+def test_reproduction_md_is_the_report_of_the_committed_findings(tmp_path, monkeypatch):
+    from mac_core.__main__ import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", "--report-only", "--no-png"]) == 0
+    written = (tmp_path / "REPRODUCTION.md").read_text(encoding="utf-8")
+    committed = (ROOT / "REPRODUCTION.md").read_text(encoding="utf-8")
+    assert written == committed, "REPRODUCTION.md is stale: run python -m mac_core study --report-only"
+
+
+def test_the_report_prose_follows_the_findings():
+    findings = study.read_findings()
+    text = study_report.reproduction(findings)
+    # every regime finding the prose cites by its two finals carries the verdict its table row has
+    for f in findings:
+        if f["part"] in ("B", "B′") and f["ratio_bound"] not in ("=", "<", ">"):
+            pm = f"{study_report._pm(f, 'mac')} vs {study_report._pm(f, 'vanilla')} J*, "
+            cited = [
+                v for v in ("MAC ahead", "vanilla ahead", "level") if f"{f['map']} ({pm}{v})" in " ".join(text.split())
+            ]
+            assert cited == [f["verdict"]], (f["part"], f["map"], f["formulation"], cited)
+    # change the data, and the prose changes with it: a made-up MAC lead on 6×6 at the paper's budget
+    key = ("A", "paper-6x6", "paper", "continue", 3_000_000)
+    changed = _findings_with(rows={key: {"mac_final": "0.9991", "mac_final_ci": "0.0001", "verdict": "MAC ahead"}})
+    text = " ".join(study_report.reproduction(changed).split())
+    assert "6×6 at 3M: MAC 0.999 ± 0.000 vs vanilla 0.985 ± 0.001 J*, MAC ahead" in text
+    assert "**Continue (the paper's formulation): an edge at the paper's budget that is gone at 5× it.**" in text
+    assert "level in all 8" not in text  # the disagreement section's tally of the continue cells moved too
+
+
+def test_part_b_prime_is_in_the_findings_table_and_its_text_agrees_with_its_table():
+    b3 = [f for f in study.read_findings() if f["part"] == "B′"]
+    assert {f["formulation"] for f in b3} == {"restart"} and len(b3) == len(study.REGIME_GRIDS)
+    table = study_report.regime_table(b3 + [], "B′")
+    four = next(f for f in b3 if f["map"] == "four-rooms")
+    row = next(line for line in table.splitlines() if line.startswith("| four-rooms |"))
+    assert row.endswith(f"| {four['verdict']} |")
+    text = " ".join(study_report.reproduction(study.read_findings()).split())
+    assert (
+        f"four-rooms ({study_report._pm(four, 'mac')} vs {study_report._pm(four, 'vanilla')} J*, {four['verdict']})"
+        in text
+    )
+    assert "neither learns" not in text
+    assert "medians over" not in text  # the tables' headers say which columns are means and which medians
+
+
+@pytest.mark.slow
+def test_quick_study_writes_only_under_out(tmp_path):
+    import hashlib
+    import subprocess
+    import sys
+
+    def snapshot():
+        files = subprocess.run(
+            ["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.split()
+        return {p: hashlib.sha256((ROOT / p).read_bytes()).hexdigest() for p in files if (ROOT / p).is_file()}
+
+    before = snapshot()
+    out = tmp_path / "q"
+    done = subprocess.run(
+        [sys.executable, "-m", "mac_core", "study", "--quick", "--out", str(out), "--workers", "1"],
+        cwd=ROOT, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert snapshot() == before, "study --quick changed a file of the repository"
+    findings = study.read_findings(str(out / "findings.csv"))
+    assert {f["part"] for f in findings} == {"A", "B", "B′"}
+    assert (out / "tables.md").is_file()
+    # the plan's count is what ran
+    size = study.plan_size(study.plan(quick=True))
+    for part, path in (
+        ("A", out / "sweep.csv"),
+        ("B", out / "regime" / "sweep.csv"),
+        ("B′", out / "regime-restart-3M" / "sweep.csv"),
+    ):
+        rows = study.read_rows(str(path))
+        assert (len(rows), sum(int(r["budget"]) for r in rows)) == size[part], part
+
+
+@pytest.mark.slow
+def test_the_built_wheel_carries_the_findings_and_the_findings_page_shows_them(tmp_path):
+    """Build the wheel from a copy of the package, install it in a fresh venv and open the Findings page there,
+    from a folder that holds the app but not the repository's mac_core."""
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+
+    src = tmp_path / "src"
+    shutil.copytree(ROOT / "mac_core", src / "mac_core", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    built = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(src), "-w", str(tmp_path / "dist")],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert built.returncode == 0, built.stderr[-2000:]
+    (wheel,) = (tmp_path / "dist").glob("mac_lab-*.whl")
+    assert "mac_core/data/findings.csv" in zipfile.ZipFile(wheel).namelist()
+
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True, timeout=300)
+    python = str(venv / "bin" / "python")
+    subprocess.run([python, "-m", "pip", "install", "-q", "--no-deps", str(wheel)], check=True, timeout=300)
+
+    app = tmp_path / "app"
+    shutil.copytree(ROOT / "app_pages", app / "app_pages", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "ui", app / "ui", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "app.py", app / "app.py")
+    script = """
+import mac_core, sys
+from streamlit.testing.v1 import AppTest
+from mac_core.experiments import study
+from mac_core.presentation import study_report
+assert "site-packages" in mac_core.__file__, mac_core.__file__
+at = AppTest.from_file("app.py", default_timeout=120)
+at.run()
+at.switch_page("app_pages/findings.py").run()
+assert not at.exception, at.exception
+shown = [m.value for m in at.markdown]
+heads = study_report.headlines(study.read_findings())
+assert heads and all(study_report.sentence(h) in shown for h in heads), "a headline is missing"
+assert not [i.value for i in at.info], "the page says it has no findings table"
+print(len(heads), mac_core.__file__)
+"""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    ran = subprocess.run([python, "-c", script], cwd=app, capture_output=True, text=True, timeout=600, env=env)
+    assert ran.returncode == 0, ran.stdout[-1000:] + ran.stderr[-3000:]
+    assert str(venv) in ran.stdout
+
+
+@pytest.mark.slow
+def test_report_only_draws_the_figures_the_report_links(tmp_path):
+    import re
+
+    from PIL import Image
+
+    info = study_report.write_report(study.FINDINGS_CSV, str(tmp_path / "R.md"), str(tmp_path / "png"))
+    linked = re.findall(r"\]\(png/([\w-]+\.png)\)", (tmp_path / "R.md").read_text(encoding="utf-8"))
+    assert sorted(linked) == sorted(os.path.basename(p) for p in info["figures"])
+    for path in info["figures"]:
+        assert Image.open(path).size == (study_report.FIGURE_SIZE["width"], study_report.FIGURE_SIZE["height"])

@@ -118,17 +118,22 @@ def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
 
 def plan_size(steps: list[dict]) -> dict:
     """part -> (runs, samples) of a plan: tuning runs (every step size × tuning seed) and report runs (each
-    setting at its one best step size × the fresh seeds), counted without training."""
+    setting at its one best step size × the fresh seeds), counted without building the runs (the plan's
+    options hold no duplicates to fold)."""
+
+    def count(options: dict, seeds, budgets) -> tuple[int, int]:
+        n = math.prod(len(v) for k, v in options.items() if k != "budget") * len(seeds)
+        return n * len(budgets), n * sum(budgets)
+
     out = {}
     for step in steps:
         if step["kind"] == "sweep":
-            runs = expand(step["options"], step["seeds"], protocol=step["protocol"])
+            parts = [count(step["options"], step["seeds"], step["options"]["budget"])]
         else:
-            runs = expand({**step["options"], "lr": list(step["lrs"])}, step["tune_seeds"], protocol="fair")
-            budgets = step["report_budgets"] or step["options"]["budget"]
-            runs += expand({**step["options"], "budget": list(budgets)}, step["seeds"], protocol="fair")
+            tune = count({**step["options"], "lr": step["lrs"]}, step["tune_seeds"], step["options"]["budget"])
+            parts = [tune, count(step["options"], step["seeds"], step["report_budgets"] or step["options"]["budget"])]
         n, samples = out.get(step["part"], (0, 0))
-        out[step["part"]] = (n + len(runs), samples + sum(int(r["config"]["budget"]) for r in runs))
+        out[step["part"]] = (n + sum(p[0] for p in parts), samples + sum(p[1] for p in parts))
     return out
 
 

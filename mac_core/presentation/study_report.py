@@ -412,13 +412,14 @@ def _verdicts(findings: list[dict]) -> str:
             f"At the paper's T_max ({_join([f'{PAPER_GRIDS[g][0]} on {_grid(g)}' for g in far])}) no rollout "
             f"reaches the goal, {_join([str(_distance(g)) for g in far])} steps from S. "
         )
+    uniform = {g: _uniform_ratio(g) for g in far}
     stuck = [
         g for g in far
-        if all(f["verdict"] == "level" and abs(float(f["mac_final"]) - _uniform_ratio(g)) < 0.0005
-               and abs(float(f["vanilla_final"]) - _uniform_ratio(g)) < 0.0005 for f in restart_a if f["map"] == g)
+        if all(f["verdict"] == "level" and abs(float(f["mac_final"]) - uniform[g]) < 0.0005
+               and abs(float(f["vanilla_final"]) - uniform[g]) < 0.0005 for f in restart_a if f["map"] == g)
     ]  # fmt: skip
     if stuck:
-        values = _join([f"{_uniform_ratio(g):.3f} J* on {_grid(g)}" for g in stuck])
+        values = _join([f"{uniform[g]:.3f} J* on {_grid(g)}" for g in stuck])
         text += f"Both methods stay at the uniform policy's J ({values}) in every protocol and at both budgets. "
     text += (
         f"With T_max free (the regime map, {_short(int(restart_b[0]['budget']))} samples per run): "
