@@ -1,17 +1,16 @@
 """The reproduction study: does MAC beat vanilla actor-critic, and where? (`python -m mac_core study`)
 
-Two parts, both run with the sweep engine into one `sweep.csv`:
+The plan (`plan`), run with the sweep engine:
 
-- **A. The paper's grids.** 6×6 (T_max 8, 3M samples) and 10×10 (T_max 16, 4M), vanilla at the paper's N
-  (3 and 4), under the three protocols (`paper`, `authors-code`, `fair`) × the three formulations
-  (`continue`, `episodes` of 200, `restart`), at the paper's budget and 5× it, on 5 fresh seeds.
-- **B. The regime map.** 8 grids whose uniform-policy mixing time spans 23 to 3,265; MAC with
-  T_max ∈ {16, 64, 256, 1024} against vanilla with N ∈ {1, 4, 16, 64, 256}, each setting at its own best
-  step size (the `fair` protocol: tuned on 1 seed over 3 step sizes, reported on 3 fresh seeds), in each
-  formulation, 1M samples per run.
+- **A. The paper's grids**, each at its T_max, vanilla N and budget (`PAPER_GRIDS`), under the three protocols
+  × the three formulations, at the paper's budget and 5× it, on `SEEDS_A`.
+- **B. The regime map**: `REGIME_GRIDS`, MAC at each of `T_MAXES` against vanilla at each of `VANILLA_NS`, each
+  setting at its own best step size (the `fair` protocol over `LRS_B`), in each formulation, `BUDGET_B` samples
+  per run; and **B′**, its restart formulation again at `REGIME_RESTART_BUDGET`.
 
-`summarise(rows)` turns the rows into the findings table (`FINDINGS_CSV`, kept in the repository and read by
-the app's Findings page); `figures(findings)` draws it.
+`summarise` turns the sweep rows into the findings table (`FINDINGS_CSV`, kept in the repository, shipped in
+the wheel and read by the app's Findings page). Everything that writes text or figures from it is in
+`mac_core.presentation.study_report`.
 """
 
 from __future__ import annotations

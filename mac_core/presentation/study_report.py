@@ -668,6 +668,7 @@ def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
 def _reflow(blocks: list[str], width: int = 110) -> str:
     """Join the blocks and wrap their prose paragraphs and bullets at `width` (headings, images and tables as
     they are)."""
+    import re
     import textwrap
 
     out = []
@@ -685,14 +686,13 @@ def _reflow(blocks: list[str], width: int = 110) -> str:
                 current = []
             current.append(line.strip())
         items.append(" ".join(current))
-        out.append(
-            "\n".join(
-                textwrap.fill(
-                    item, width, subsequent_indent="  " if item.startswith("- ") else "", break_on_hyphens=False
-                )
-                for item in items
-            )
+        # a code span is never broken: its spaces are held as U+0000 while wrapping
+        items = [re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", "\0"), item) for item in items]
+        filled = (
+            textwrap.fill(item, width, subsequent_indent="  " if item.startswith("- ") else "", break_on_hyphens=False)
+            for item in items
         )
+        out.append("\n".join(filled).replace("\0", " "))
     return "\n\n".join(out) + "\n"
 
 
