@@ -3,7 +3,7 @@
 The plan (`plan`), run with the sweep engine:
 
 - **A. The paper's grids**, each at its T_max, vanilla N and budget (`PAPER_GRIDS`), under the three protocols
-  × the three formulations, at the paper's budget and 5× it, on `SEEDS_A`.
+  × the three formulations, at the paper's budget and `LONG_BUDGET` times it, on `SEEDS_A`.
 - **B. The regime map**: `REGIME_GRIDS`, MAC at each of `T_MAXES` against vanilla at each of `VANILLA_NS`, each
   setting at its own best step size (the `fair` protocol over `LRS_B`), in each formulation, `BUDGET_B` samples
   per run; and **B′**, its restart formulation again at `REGIME_RESTART_BUDGET`.
@@ -42,6 +42,8 @@ FINDINGS_CSV = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", 
 
 PAPER_GRIDS = {"paper-6x6": (8, 3, 3_000_000), "paper-10x10": (16, 4, 4_000_000)}
 """grid -> (T_max, vanilla N, the paper's budget)."""
+LONG_BUDGET = 5
+"""Part A runs at the paper's budget and at this many times it."""
 PROTOCOL_NAMES = ("paper", "authors-code", "fair")
 FORMULATION_NAMES = tuple(FORMULATIONS)
 SEEDS_A = (0, 1, 2, 3, 4)
@@ -86,7 +88,7 @@ def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
             "t_max": [t_max],
             "vanilla_rollout": [n],
             "formulation": list(FORMULATION_NAMES),
-            "budget": [budget // div, 5 * budget // div],
+            "budget": [budget // div, LONG_BUDGET * budget // div],
         }
         for protocol in PROTOCOL_NAMES:
             step = {"part": "A", "options": options, "seeds": seeds_a, "protocol": protocol, "dir": ""}

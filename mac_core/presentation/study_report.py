@@ -11,6 +11,7 @@ from mac_core.experiments.study import (
     FINDINGS_CSV,
     FORMULATION_NAMES,
     FORMULATIONS,
+    LONG_BUDGET,
     PAPER_GRIDS,
     PROTOCOL_NAMES,
     _num,
@@ -254,7 +255,7 @@ def _heading(rows: list[dict]) -> str:
         for f in ahead
     ]  # fmt: skip
     if all(g is not None and g["verdict"] != "MAC ahead" for g in later):
-        return "an edge at the paper's budget that is gone at 5× it"
+        return f"an edge at the paper's budget that is gone at {LONG_BUDGET}× it"
     return f"MAC ahead in {len(ahead)} of {len(rows)}"
 
 
@@ -507,7 +508,7 @@ without training. Every run: tabular softmax actor, tabular critic, constant ste
   method (and each T_max or N) at its own best step size from one grid of values, chosen on tuning seeds by
   the area under J/J*, reported on fresh seeds.
 - **Part A, the paper's grids**: {grids_a}, × {len(PROTOCOL_NAMES)} protocols × {len(FORMULATION_NAMES)}
-  formulations, at the paper's budget and 5× it, {len(study.SEEDS_A)} fresh seeds ({seeds}); fair step sizes
+  formulations, at the paper's budget and {study.LONG_BUDGET}× it, {len(study.SEEDS_A)} fresh seeds ({seeds}); fair step sizes
   from {{{", ".join(f"{x:g}" for x in study.FAIR_LRS_A)}}}, tuned on seeds {_join([str(s) for s in study.TUNE_SEEDS])}
   at the paper's budget.
 - **Part B, the regime map**: {len(study.REGIME_GRIDS)} grids whose τ_mix of the uniform policy spans
@@ -638,7 +639,7 @@ def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
             "## Part A: the paper's grids",
             "",
             *(img(f"{g}-paper-budget", f"{_grid(g)} at the paper's budget") for g in PAPER_GRIDS),
-            *(img(f"{g}-5x-budget", f"{_grid(g)} at 5× the budget") for g in PAPER_GRIDS),
+            *(img(f"{g}-5x-budget", f"{_grid(g)} at {LONG_BUDGET}× the budget") for g in PAPER_GRIDS),
             "",
             *(part_a_table(findings, g) for g in PAPER_GRIDS),
             "## Part B: where MLMC pays",
