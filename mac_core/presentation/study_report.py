@@ -480,8 +480,8 @@ def _short_answer(findings: list[dict]) -> str:
 
 def _what_was_run(findings: list[dict]) -> str:
     from mac_core.experiments import study
+    from mac_core.experiments.protocols import PAPER_STEP
     from mac_core.experiments.sweep import RECORD_POINTS
-    from mac_core.learning.config import PAPER_STEP
 
     ep = FORMULATIONS["episodes"]["episode_length"]
     grids_a = _join(
