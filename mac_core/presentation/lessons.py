@@ -427,6 +427,13 @@ def _ratios(step: Step) -> tuple[np.ndarray, np.ndarray, float]:
     return r.final("mac") / r.j_star, r.final("vanilla") / r.j_star, r.j_star
 
 
+def _updates(step: Step, method: str) -> np.ndarray:
+    """The iterations (updates) each seed of `method` made by its last record."""
+    t = train_run(step).table()
+    sel = t["method"] == method
+    return np.array([t["iterations"][sel & (t["seed"] == s)][-1] for s in np.unique(t["seed"][sel])])
+
+
 def _uniform_ratio(step: Step) -> float:
     mdp = TabularMDP.from_grid(step.grid)
     return exact.average_reward(mdp, exact.uniform_policy(mdp)) / exact.optimal_average_reward(mdp)[0]
@@ -495,13 +502,14 @@ def _check_restart_10(step: Step) -> list[Finding]:
 def _check_long_vanilla(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
     u = _uniform_ratio(step)
-    mean_n = estimators.expected_rollout_length("paper", step.train.t_max)
+    mac_updates, van_updates = _updates(step, "mac"), _updates(step, "vanilla")
+    mean_n = step.train.budget / mac_updates  # each seed's samples per update
     return [
         _f("vanilla moves off the uniform policy", van.min() > u * 1.01, (van, u)),
         _f("… but ends at most 0.03 J*", van.max() <= 0.03, van),
         _f("MAC between 0.7 and 0.9 J* on every seed", 0.7 <= mac.min() and mac.max() <= 0.9, mac),
-        _f("2M samples are 31,250 updates of N = 64", step.train.budget // _vanilla_n(step) == 31_250, _vanilla_n(step)),
-        _f("MAC's mean rollout ≈ 8 samples (250,000 updates)", round(mean_n) == 8 and round(step.train.budget / mean_n, -4) == 250_000, mean_n),
+        _f("vanilla made 31,250 updates of 64 samples on every seed", np.all(np.abs(van_updates - 31_250) <= 1), van_updates),
+        _f("MAC's rollouts averaged about 8 samples (about 250,000 updates)", np.all(np.abs(mean_n - 8) < 0.5), mean_n),
         _verdict_reads(step, "mac"),
     ]  # fmt: skip
 
