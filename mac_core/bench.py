@@ -1,21 +1,28 @@
 """Benchmarks that print figures (docs/design.md §6: commands, not timed assertions). `python -m mac_core bench`.
 
 - samples/s of the readable learner (`learners.run`) and the compiled kernel (`kernels.run_fast`) on
-  paper-10x10, T_max 16, tabular, constant-step SGD, MAC and vanilla (wall and CPU time: this machine is shared);
-- `train()` of today against `train()` of `LEGACY_COMMIT` (the code before issue 9), in this process,
-  alternately, best of 3, and against the prototype figures of issue 9;
+  paper-10x10, T_max 16, tabular, constant-step SGD, MAC and vanilla (wall and CPU time);
+- `train()`: one run of 10M samples with the exact metrics recorded, best of 3;
+- the Trainer: 2 methods × 5 seeds on 1 and 2 threads;
 - numba: first compile in a fresh cache directory (a subprocess with NUMBA_CACHE_DIR), then start-up with
   that cache;
-- one recorded metrics point (J, ‖∇J‖, critic error: `metrics.Recorder`, sparse) on open grids of 100, 400,
-  900 and 3,600 states against the dense path it replaced, the fitted growth exponents, τ_mix's own cost,
-  and how long a Python thread is held up while records run in another (the GIL);
-- exact diagnostics on a 30×30 open grid: J and ∇J (`exact.diagnose`), τ_mix (`exact.mixing_time`), best of 3.
+- one recorded metrics point (J, ‖∇J‖, critic error: `recorder.Recorder`, sparse) on open grids of 100, 400,
+  900 and 3,600 states against two dense solves, the fitted growth exponents, τ_mix's own cost, and how fast
+  a Python thread runs while records run in another (the GIL);
+- exact diagnostics on a 30×30 open grid: J and ∇J (`exact.diagnose`), τ_mix (`exact.mixing_time`), J*.
+
+`--markdown [PATH]` also writes the figures, each with the command that measures it and the machine, to
+PATH (default docs/benchmarks.md); `--classroom` adds a class on one server (`tests/load/harness.py`, from
+a checkout with Chromium and Playwright).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import pathlib
+import platform
 import subprocess
 import sys
 import tempfile
@@ -23,15 +30,12 @@ import time
 
 import numpy as np
 
-LEGACY_COMMIT = "6fc1f70a44fa7f2245d07ecb684979bd9982a2ff"
-"""The code before the kernel rewrite (issue 9): `train()` of this commit is the baseline of the comparison."""
-PROTOTYPE = (17.8, 26.9)
-"""M samples/s of the prototype kernel (issue 9; loaded and quiet machine), for reference."""
-
 _WARMUP = (
     "import time; t0 = time.perf_counter(); import mac_core.learning.kernels as k; t1 = time.perf_counter(); "
     "k.warmup(); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
 )
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HARNESS = ROOT / "tests" / "load" / "harness.py"
 
 
 def _time_reference(mdp, cfg, phi, samples):
@@ -62,80 +66,24 @@ def _time_fast(mdp, cfg, phi, samples, rounds=3):
     return wall, cpu
 
 
-def load_legacy(commit: str = LEGACY_COMMIT):
-    """`mac_core` as it was at `commit`, importable as the package `mac_core_legacy` (extracted with
-    `git archive` into the temp directory once; numba caches its compiled code there). None, with the
-    reason printed, if this is not a git checkout."""
-    import importlib
-
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    base = os.path.join(tempfile.gettempdir(), f"mac-lab-legacy-{commit[:12]}")
-    pkg = os.path.join(base, "mac_core_legacy")
-    if not os.path.isdir(pkg):
-        try:
-            tar = subprocess.run(
-                ["git", "-C", root, "archive", commit, "mac_core"], capture_output=True, check=True
-            ).stdout
-        except (OSError, subprocess.CalledProcessError) as e:
-            print(f"  (no legacy comparison: cannot read commit {commit[:12]} with git: {e})")
-            return None
-        tmp = tempfile.mkdtemp(dir=tempfile.gettempdir())
-        subprocess.run(["tar", "-x", "-C", tmp], input=tar, check=True)
-        os.makedirs(base, exist_ok=True)
-        os.replace(os.path.join(tmp, "mac_core"), pkg)
-    if base not in sys.path:
-        sys.path.insert(0, base)
-    return importlib.import_module("mac_core_legacy.trainer")
-
-
-def _time_train(module, config_cls, fields: dict) -> tuple[float, float]:
-    """(samples per wall second, samples per CPU second) of `train(config)` of one code version."""
-    cfg = config_cls(**fields)
-    w0, c0 = time.perf_counter(), time.thread_time()
-    res = module.train(cfg)
-    wall, cpu = time.perf_counter() - w0, time.thread_time() - c0
-    n = int(res.table()["samples"].max())
-    return n / wall, n / cpu
-
-
-def train_comparison(budget: int = 10_000_000, rounds: int = 3, out=print) -> dict:
-    """`train()` today against `train()` of `LEGACY_COMMIT`, alternately in this process, best of `rounds`:
-    paper-10x10, T_max 16, constant-step SGD, one seed, exact metrics recorded 500 times (τ_mix 40)."""
-    from mac_core.learning import trainer as new
+def time_train(budget: int = 10_000_000, rounds: int = 3) -> dict:
+    """{method: (samples per wall second, per CPU second)} of `train()`, best of `rounds`: paper-10x10,
+    T_max 16, constant-step SGD, one seed, the exact metrics recorded 500 times (τ_mix 40 times)."""
     from mac_core.learning.config import TrainConfig
-    from mac_core.truth.libm import numba_binding
+    from mac_core.learning.trainer import train
 
-    legacy = load_legacy()
     res = {}
-    if legacy is None:
-        return res
-    from mac_core_legacy.config import TrainConfig as LegacyConfig
-
-    out(
-        f"  train(): paper-10x10, T_max 16, constant SGD, 1 seed × {budget / 1e6:g}M samples, 500 records "
-        f"(40 with τ_mix); best of {rounds}, old and new alternately (old = {LEGACY_COMMIT[:7]})"
-    )
     for method in ("mac", "vanilla"):
         fields = dict(map="paper-10x10", method=method, t_max=16, seeds=(0,), budget=budget)
-        with numba_binding():  # the old code as it ran: its compiled code loads with numba's C math binding
-            legacy.train(LegacyConfig(**{**fields, "budget": 1_000}))  # (and compiles outside the timing)
-        new.train(TrainConfig(**{**fields, "budget": 1_000}))
-        best = {"old": (0.0, 0.0), "new": (0.0, 0.0)}
+        train(TrainConfig(**{**fields, "budget": 1_000}))  # compiled / loaded outside the timing
+        wall, cpu = 0.0, 0.0
         for _ in range(rounds):
-            for name, mod, cls in (("old", legacy, LegacyConfig), ("new", new, TrainConfig)):
-                wall, cpu = _time_train(mod, cls, fields)
-                best[name] = (max(best[name][0], wall), max(best[name][1], cpu))
-        (ow, oc), (nw, nc) = best["old"], best["new"]
-        res[method] = dict(old_wall=ow, old_cpu=oc, new_wall=nw, new_cpu=nc)
-        out(
-            f"    {method:8s} old {oc / 1e6:5.2f} M/s CPU ({ow / 1e6:5.2f} wall) | new {nc / 1e6:5.2f} M/s CPU "
-            f"({nw / 1e6:5.2f} wall) | ×{nc / oc:.2f} CPU, ×{nw / ow:.2f} wall"
-        )
-    lo, hi = PROTOTYPE
-    out(
-        f"    prototype kernel (issue 9, other runs): {lo}-{hi} M samples/s; new MAC train() "
-        f"= {res['mac']['new_cpu'] / 1e6 / hi:.2f}-{res['mac']['new_cpu'] / 1e6 / lo:.2f}× of it (CPU time)"
-    )
+            w0, c0 = time.perf_counter(), time.thread_time()
+            r = train(TrainConfig(**fields))
+            w, c = time.perf_counter() - w0, time.thread_time() - c0
+            n = int(r.table()["samples"].max())
+            wall, cpu = max(wall, n / w), max(cpu, n / c)
+        res[method] = (wall, cpu)
     return res
 
 
@@ -181,7 +129,7 @@ def run(
     res = {}
     mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
     phi = features(mdp, "tabular")
-    out(f"MAC Lab bench — paper-10x10, T_max 16, tabular, constant SGD; {os.cpu_count()} CPU(s)")
+    out(f"MAC Lab bench — paper-10x10, T_max 16, tabular, constant SGD; {machine()}")
     if compile_:
         (w1, i1, c1), (w2, i2, c2) = _compile_times()
         res.update(compile_s=c1, cached_startup_s=c2, import_s=i2)
@@ -198,7 +146,13 @@ def run(
             f"  {method:8s} readable {ref / 1e3:7.1f} k samples/s | kernel {wall / 1e6:6.2f} M samples/s wall, "
             f"{cpu / 1e6:6.2f} M/s CPU ({1e9 / cpu:5.1f} ns/sample) | speed-up ×{wall / ref:,.0f}"
         )
-    res["train"] = train_comparison(train_budget, out=out)
+    res["train"] = time_train(train_budget)
+    res["train_budget"] = train_budget
+    for method, (wall, cpu) in res["train"].items():
+        out(
+            f"  train(), {method:8s} 1 seed × {train_budget / 1e6:g}M samples, 500 records: "
+            f"{cpu / 1e6:5.2f} M samples/s CPU ({wall / 1e6:5.2f} wall), best of 3"
+        )
     res.update(_time_trainer(out))
     res.update(time_records(out))
     big = TabularMDP.from_grid(empty_grid(30))
@@ -217,6 +171,158 @@ def run(
     res.update(J_30x30_s=J_s, grad_30x30_s=g_s, jstar_30x30_s=star_s)
     out(f"    J alone {J_s * 1e3:.1f} ms, ∇J alone {g_s * 1e3:.1f} ms, J* (RVI) {star_s * 1e3:.1f} ms")
     return res
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo, else what `platform` says, else "unknown CPU"."""
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name") and ":" in line:
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown CPU"
+
+
+def machine() -> str:
+    """The machine the figures are measured on: cores, CPU model, OS, Python."""
+    return (
+        f"{os.cpu_count()} core(s), {cpu_model()}; {platform.system()} {platform.machine()}, "
+        f"Python {platform.python_version()}"
+    )
+
+
+def classroom(sessions: tuple[int, ...] = (1, 10), seconds: float = 20.0, out=print) -> dict:
+    """{K: the load harness's figures} for K browser sessions training at once against one app server
+    (`tests/load/harness.py --json`, each in its own process). Needs a checkout with Chromium and Playwright."""
+    if not HARNESS.is_file():
+        raise RuntimeError(f"--classroom needs a checkout of MAC Lab ({HARNESS.relative_to(ROOT)} is not there)")
+    res = {}
+    for k in sessions:
+        cmd = [sys.executable, str(HARNESS), "--sessions", str(k), "--seconds", f"{seconds:g}", "--json"]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        if done.returncode != 0:
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise RuntimeError(f"the load harness failed with {k} session(s): {tail[0]}")
+        res[k] = json.loads(done.stdout.strip().splitlines()[-1])
+        r = res[k]
+        out(
+            f"  class of {k}: Train p50 {_p(r['train_effect'], 0.5):.1f} s, Pause p50 {_p(r['pause_effect'], 0.5):.1f}"
+            f" s, server {r['cpu_server']:.2f} cores, Chromium {r['cpu_browser']:.2f}, RSS {r['rss_train_mb']:.0f} MB"
+        )
+    return res
+
+
+def _p(values, q: float) -> float:
+    """The nearest-rank percentile q of `values` (the load harness's rule)."""
+    v = sorted(values)
+    return v[max(0, min(len(v) - 1, int(np.ceil(q * len(v))) - 1))]
+
+
+def markdown(res: dict, command: str, classroom_res: dict | None = None, classroom_seconds: float = 20.0) -> str:
+    """docs/benchmarks.md: every figure of `res` (from `run`) with the command that measures it and the machine."""
+    ms = lambda s: f"{s * 1e3:.2f} ms" if s < 0.01 else f"{s * 1e3:.0f} ms" if s < 1 else f"{s:.2f} s"  # noqa: E731
+    lines = [
+        "# MAC Lab — benchmarks",
+        "",
+        f"Written by `{command}`; rerun it to measure your machine. Compare figures as ratios of one run:",
+        "absolute figures depend on the machine and on what else runs on it.",
+        "",
+        f"**Machine:** {machine()}.",
+        "",
+        "## The learners",
+        "",
+        "paper-10x10, T_max 16, tabular features, constant-step SGD; CPU time of the thread that runs it.",
+        "",
+        "| what | MAC | vanilla | measured by |",
+        "|---|---|---|---|",
+    ]
+    cmd = f"`{command.replace(' --markdown', '').split(' --classroom')[0]}`"
+    r = {m: res[m] for m in ("mac", "vanilla")}
+    lines.append(
+        f"| readable learner (`learners.run`), samples/s | {r['mac']['reference'] / 1e3:,.1f} k | "
+        f"{r['vanilla']['reference'] / 1e3:,.1f} k | {cmd} |"
+    )
+    lines.append(
+        "| compiled kernel (`kernels.run_fast`), samples/s of CPU time | "
+        + " | ".join(f"{r[m]['fast_cpu'] / 1e6:.1f} M ({1e9 / r[m]['fast_cpu']:.0f} ns a sample)" for m in r)
+        + f" | {cmd} |"
+    )
+    lines.append(
+        f"| `train()`, one seed × {res['train_budget'] / 1e6:g}M samples, the exact metrics recorded 500 times "
+        "(τ_mix 40), samples/s of CPU time | "
+        + " | ".join(f"{res['train'][m][1] / 1e6:.1f} M" for m in ("mac", "vanilla"))
+        + f" | {cmd} |"
+    )
+    lines += [
+        "",
+        "| what | figure | measured by |",
+        "|---|---|---|",
+    ]
+    for t in (1, 2):
+        lines.append(
+            f"| Trainer, 2 methods × 5 seeds × 2M samples on paper-10x10, 500 records a run, {t} thread(s) | "
+            f"{res[f'trainer_{t}_threads'] / 1e6:.1f} M samples/s in total | {cmd} |"
+        )
+    if "compile_s" in res:
+        lines.append(f"| numba: first compile of the kernels (fresh cache) | {res['compile_s']:.1f} s | {cmd} |")
+        lines.append(f"| numba: start-up with the cache | {res['cached_startup_s']:.2f} s | {cmd} |")
+    lines += [
+        "",
+        "## The exact metrics",
+        "",
+        "One recorded point (J, ‖∇J‖, critic error) for a random softmax policy on open grids, tabular features,",
+        "best of 5: the sparse recorder (`truth/recorder.py`) against two dense solves; τ_mix's own cost where",
+        f"it is recorded. All measured by {cmd}.",
+        "",
+        "| states | sparse record | dense solves | τ_mix |",
+        "|---|---|---|---|",
+    ]
+    for S in res["record_states"]:
+        dense = res.get(f"dense_record_{S}_s")
+        tau = res.get(f"tau_{S}_s")
+        lines.append(
+            f"| {S:,} | {ms(res[f'record_{S}_s'])} | {ms(dense) if dense else 'not run'} | "
+            f"{ms(tau) if tau is not None else 'not computed'} |"
+        )
+    lines += [
+        "",
+        f"Growth: the sparse record ~ S^{res['record_growth']:.2f}, the dense solves ~ "
+        f"S^{res['dense_record_growth']:.2f}. A Python thread runs at {res['python_rate_beside_records']:.0%} "
+        "of its speed alone beside a thread recording the largest grid (the records release the GIL).",
+        "",
+        f"Exact diagnostics on a 30×30 open grid (900 states), uniform policy, best of 3 ({cmd}): J "
+        f"{ms(res['J_30x30_s'])}, ∇J {ms(res['grad_30x30_s'])}, J and ∇J together (`exact.diagnose`) "
+        f"{ms(res['diagnose_30x30_s'])}, τ_mix {ms(res['mixing_30x30_s'])} (τ_mix = {res['tau_30x30']}), "
+        f"J* {ms(res['jstar_30x30_s'])}.",
+    ]
+    if classroom_res:
+        lines += _classroom_markdown(classroom_res, classroom_seconds)
+    return "\n".join(lines) + "\n"
+
+
+def _classroom_markdown(res: dict, seconds: float) -> list[str]:
+    lines = [
+        "",
+        "## A class on one server",
+        "",
+        "K browser sessions (one headless Chromium on the same machine) train paper-10x10 with both methods × 5",
+        f"seeds at once against one app server, watched for {seconds:g} s; times from each page's own clock",
+        "(p50 / p95 over sessions, nearest rank). In a class each page's browser cost falls on its student's",
+        "machine; here every page's shares the server's cores.",
+        "",
+        "| K | Train click-to-effect | Pause click-to-effect | longest frozen readout | samples/s in total "
+        "| server RSS idle → training | server CPU | Chromium CPU | measured by |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for k, r in sorted(res.items(), key=lambda kv: int(kv[0])):
+        q = lambda name, r=r: f"{_p(r[name], 0.5):.1f} / {_p(r[name], 0.95):.1f} s"  # noqa: E731
+        lines.append(
+            f"| {k} | {q('train_effect')} | {q('pause_effect')} | {q('freeze')} | {r['samples_per_s'] / 1e6:.2f} M | "
+            f"{r['rss_idle_mb']:.0f} → {r['rss_train_mb']:.0f} MB | {r['cpu_server']:.2f} cores | "
+            f"{r['cpu_browser']:.2f} cores | `python tests/load/harness.py --sessions {k} --seconds {seconds:g}` |"
+        )
+    return lines
 
 
 def _time_trainer(out) -> dict:
@@ -241,9 +347,9 @@ def _time_trainer(out) -> dict:
 
 
 def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
-    """Cost of one record (J, ‖∇J‖, critic error) by the sparse recorder and by the old dense one, on open
+    """Cost of one record (J, ‖∇J‖, critic error) by the sparse recorder and by two dense solves, on open
     grids, for a random softmax policy and tabular features; growth exponents fitted by least squares on
-    log cost against log S; τ_mix's cost where it is recorded; the longest stall of a Python thread."""
+    log cost against log S; τ_mix's cost where it is recorded; how fast a Python thread runs beside records."""
     import math
 
     from mac_core.model.features import features
@@ -253,7 +359,7 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
 
     rng = np.random.default_rng(0)
     metrics.Recorder(TabularMDP.from_grid(empty_grid(2)), np.eye(3))(np.zeros((3, 5)), np.zeros(3), False, 0)
-    sizes, sparse_s, dense_sizes, dense_s = [], [], [], []
+    sizes, sparse_s, dense_sizes, dense_s, res = [], [], [], [], {}
     out("  one recorded point (J, ‖∇J‖, critic error), random policy, tabular features, best of 5:")
     for n in sides:
         mdp = TabularMDP.from_grid(empty_grid(n))
@@ -274,11 +380,13 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
             t_old = _best_of(lambda m=mdp, th=theta, p=phi, om=omega: metrics.dense_record_metrics(m, th, p, om), 3)
             dense_sizes.append(S)
             dense_s.append(t_old)
+            res[f"dense_record_{S}_s"] = t_old
             line += f" | dense {t_old * 1e3:8.2f} ms | ×{t_old / t_new:5.1f}"
         else:
             line += " | dense not run (its P[S, A, S'] alone is 518 MB)"
         if S <= metrics.TAU_MAX_STATES:
             t_tau = _best_of(lambda rec=rec, th=theta, om=omega: rec(th, om, True, 10_000), 2) - t_new
+            res[f"tau_{S}_s"] = t_tau
             line += f" | τ_mix +{t_tau * 1e3:7.1f} ms"
         else:
             line += f" | τ_mix not computed (> {metrics.TAU_MAX_STATES} states)"
@@ -297,7 +405,8 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
         f"    GIL: a Python thread runs at {beside_records:.0%} of its speed alone beside a thread recording "
         f"S = {sizes[-1]} (beside a pure-Python thread: {beside_python:.0%})"
     )
-    res = {f"record_{S}_s": t for S, t in zip(sizes, sparse_s, strict=True)}
+    res.update({f"record_{S}_s": t for S, t in zip(sizes, sparse_s, strict=True)})
+    res["record_states"] = sizes
     res.update(record_growth=k_new, dense_record_growth=k_old, python_rate_beside_records=beside_records)
     if not math.isfinite(k_new):
         raise RuntimeError("could not fit the growth exponent")
@@ -333,16 +442,50 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=5_000_000, help="samples per fast run, best of 3 (default 5M)")
     p.add_argument("--reference-samples", type=int, default=100_000, help="samples per reference run (default 100k)")
     p.add_argument("--no-compile", action="store_true", help="skip the numba compile / start-up measurement")
+    p.add_argument("--train-budget", type=int, default=10_000_000, help="samples per train() run (default 10M)")
     p.add_argument(
-        "--train-budget", type=int, default=10_000_000, help="samples per train() run of the old/new comparison"
+        "--markdown",
+        nargs="?",
+        const="docs/benchmarks.md",
+        metavar="PATH",
+        help="also write the figures as markdown to PATH (default docs/benchmarks.md)",
+    )
+    p.add_argument(
+        "--classroom",
+        action="store_true",
+        help="also run a class of 1 and of 10 browser sessions against one app server (tests/load/harness.py; "
+        "needs a checkout with Chromium and Playwright)",
     )
     a = p.parse_args(argv)
-    run(
+    for name in ("samples", "reference_samples", "train_budget"):
+        if getattr(a, name) < 1_000:
+            p.error(f"--{name.replace('_', '-')} must be at least 1000, got {getattr(a, name)}")
+    if a.markdown is not None:
+        target = pathlib.Path(a.markdown)
+        if not target.parent.is_dir():
+            p.error(f"--markdown: the folder {target.parent} does not exist")
+    res = run(
         samples=a.samples,
         reference_samples=a.reference_samples,
         compile_=not a.no_compile,
         train_budget=a.train_budget,
     )
+    room = None
+    if a.classroom:
+        try:
+            room = classroom()
+        except RuntimeError as e:
+            print(f"python -m mac_core bench: {e}", file=sys.stderr)
+            return 2
+    if a.markdown is not None:
+        command = "python -m mac_core bench --markdown" + (" --classroom" if a.classroom else "")
+        for name, default in (("samples", 5_000_000), ("reference_samples", 100_000), ("train_budget", 10_000_000)):
+            if getattr(a, name) != default:
+                command += f" --{name.replace('_', '-')} {getattr(a, name)}"
+        if a.no_compile:
+            command += " --no-compile"
+        target.write_text(markdown(res, command, room), encoding="utf-8")
+        print(f"wrote {target}")
     return 0
 
 

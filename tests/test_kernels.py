@@ -200,20 +200,16 @@ def _py_exp(v):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="numba's own C math binding is kept off Linux")
-def test_compiled_exp_is_glibc_core_with_python_bits_and_the_old_binding_can_be_lent_back():
+def test_compiled_exp_is_glibc_core_with_python_bits():
     """The kernel's exp is bound by `libm.bind_c_math` (glibc's core, not numba's route through its helper
-    library to the compatibility wrapper), gives math.exp's bits, and `numba_binding` lends the old binding
-    back for a block (for timing old code) and restores ours."""
+    library to the compatibility wrapper) and gives math.exp's bits."""
     import llvmlite.binding as ll
     from numba import _helperlib
 
-    from mac_core.truth.libm import _exp_address, numba_binding
+    from mac_core.truth.libm import _exp_address
 
     ours = _exp_address()
     assert _helperlib.c_helpers["exp"] != ours
-    assert ll.address_of_symbol("exp") == ours
-    with numba_binding():
-        assert ll.address_of_symbol("exp") == _helperlib.c_helpers["exp"]
     assert ll.address_of_symbol("exp") == ours
     # the softmax's arguments (<= 0), and the whole range with its overflow and underflow ends
     x = np.concatenate([-np.random.default_rng(0).exponential(3.0, 200_000), np.linspace(-800, 800, 100_001)])

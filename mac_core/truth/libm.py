@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import ctypes.util
 import functools
 import sys
 
 import llvmlite.binding as ll
-from numba import _helperlib
 from numba.core import externals
 from numba.core.registry import cpu_target
 
@@ -50,17 +48,3 @@ def bind_c_math() -> tuple[str, ...]:
     externals.c_math_functions.install(cpu_target.target_context)  # numba's binding first, then ours over it
     ll.add_symbol("exp", addr)
     return ("exp",)
-
-
-@contextlib.contextmanager
-def numba_binding():
-    """Compiled code loaded inside this block binds numba's own C math (as without `bind_c_math`): for timing
-    an old version of the code as it ran (`bench.train_comparison`)."""
-    names = bind_c_math()
-    for name in names:
-        ll.add_symbol(name, _helperlib.c_helpers[name])
-    try:
-        yield
-    finally:
-        for name in names:
-            ll.add_symbol(name, _exp_address())

@@ -1,6 +1,6 @@
 """K browser sessions training at once against one app server on loopback, measured from the pages.
 
-    python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5] [--server-trace]   # the figures
+    python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5] [--server-trace] [--json]
 
 `tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
 
@@ -20,6 +20,7 @@ presses Train, is watched, presses Pause, then Reset, then closes. Measured with
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import pathlib
 import sys
@@ -320,6 +321,9 @@ if __name__ == "__main__":
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
     ap.add_argument("--server-trace", action="store_true",
                     help="also time, inside the server, each rerun request's pickup and first element sent (servertrace/)")  # fmt: skip
+    ap.add_argument(
+        "--json", action="store_true", help="print the figures as one line of JSON (for `bench --classroom`)"
+    )
     ap.add_argument("--browser-nice", type=int, default=0,
                     help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere")  # fmt: skip
     args = ap.parse_args()
@@ -335,7 +339,8 @@ if __name__ == "__main__":
     with sync_playwright() as pw, serve(env=env, log_name="load-streamlit.log") as (url, proc):
         browser = launch(pw)
         try:
-            print(summary(run_load(browser, url, proc, args.sessions, args.seconds, args.browser_nice)), flush=True)
+            figures = run_load(browser, url, proc, args.sessions, args.seconds, args.browser_nice)
+            print(json.dumps(figures) if args.json else summary(figures), flush=True)
         finally:
             browser.close()
             if args.server_trace:

@@ -1,4 +1,4 @@
-"""README's "A bigger class", on loopback: two app processes behind nginx with docs/hosting/nginx-mac-lab.conf.
+"""docs/serving.md's "A bigger class", on loopback: two app processes behind nginx with docs/hosting/nginx-mac-lab.conf.
 
 Skips without nginx (`apt-get install nginx-light`); CI does not install it. A browser session opens the app
 through the proxy, trains and pauses (the websocket passes the proxy), and a second session does the same.
