@@ -1,4 +1,4 @@
-"""Bad input everywhere (issue 10): every entry of BAD_INPUTS is driven through the app under AppTest.
+"""Bad input everywhere: every entry of BAD_INPUTS is driven through the app under AppTest.
 
 Each asserts that the page shows a message naming the setting and its rule, shows no exception, keeps
 the last good state (the grid in use, the Train page's URL) and leaves a running training untouched (the
@@ -246,7 +246,7 @@ BAD_INPUTS = [
         env={"MACLAB_MAX_UPLOAD_KB": "1"},
     ),
 ]
-"""The bad inputs (issue 10 asks for at least 30)."""
+"""The bad inputs (at least 30, of every kind: builder, Train page, links, uploads)."""
 
 
 def test_the_list_is_long_enough_and_covers_every_kind():

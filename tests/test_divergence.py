@@ -1,4 +1,4 @@
-"""Runs never die with a traceback (issue 10): every step size the controls or a link accept either trains
+"""Runs never die with a traceback : every step size the controls or a link accept either trains
 or stops its run with a reason naming what diverged and when; the recorded metrics stay finite."""
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ def _label(cfg):
 
 
 def _assert_same(a: S.LearnerState, b: S.LearnerState):
-    """Bit for bit (stricter than the issue's 1e-12): the reference fixes the floating-point order."""
+    """Bit for bit (stricter than agreement to 1e-12): the reference fixes the floating-point order."""
     for name in ("theta", "omega", "actor_accum", "critic_accum", "rng"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     for name in ("eta", "h_sq_sum", "reward_sum"):

@@ -98,7 +98,7 @@ def test_recorded_metrics_equal_exact_for_deterministic_and_several_class_polici
         tau = exact.mixing_time(mdp, exact.softmax(theta), cap=10_000)
         assert got[3] == (math.inf if tau is None else tau), label
     stay = cases["stay everywhere (every state its own closed class)"]
-    assert rec(stay, omega, False, 0)[0] == 0.0  # issue 10: θ[:, 0] = 800 stays at S forever, J = 0
+    assert rec(stay, omega, False, 0)[0] == 0.0  # θ[:, 0] = 800 stays at S forever, J = 0
 
 
 def test_several_closed_classes_go_to_exact_and_one_closed_class_stays_on_the_fast_path():
@@ -148,7 +148,7 @@ def test_recorded_gradient_norm_matches_finite_differences_of_the_recorded_J():
 
 
 @pytest.mark.parametrize("name", ["paper-10x10", "bottleneck", "two-rooms"])
-def test_sparse_recorder_agrees_with_the_dense_one_it_replaced(name):
+def test_sparse_recorder_agrees_with_the_dense_one(name):
     mdp = TabularMDP.from_grid(PRESETS[name])
     phi = features(mdp, "tabular")
     rec = metrics.Recorder(mdp, phi)

@@ -1,4 +1,4 @@
-"""Security (issue 10): uploads are parsed as text/JSON with size, depth and schema limits, never
+"""Security: uploads are parsed as text/JSON with size, depth and schema limits, never
 evaluated or unpickled; no user input names a path on the server; nothing phones home; the server binds
 where the host says."""
 

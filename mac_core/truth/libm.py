@@ -36,7 +36,7 @@ def bind_c_math() -> tuple[str, ...]:
     """Bind compiled code's `exp` to glibc's core; returns the names bound, () where numba's binding stays
     (the first call binds, later ones only return).
 
-    numba binds C math through its helper library, which was linked against an old glibc, so each `exp` went
+    numba binds C math through its helper library, which was linked against an old glibc, so each `exp` would go
     through that library's jump table into glibc's compatibility wrapper, which only sets errno around the
     same core: ~9% of the kernel's time, whose softmax calls `exp` about three times a sample
     (docs/design.md §8). The bits are those of Python's `math.exp` (`tests/test_kernels.py`). The modules

@@ -596,7 +596,7 @@ def record_metrics(
     return Recorder(mdp, phi)(theta, omega, with_tau, cap)
 
 
-# -- the dense recorder it replaced (two dense solves, S³) ----------------------------------------------
+# -- the dense recorder (two dense solves, S³): what the sparse one is checked and timed against --------
 @njit(cache=True, nogil=True)
 def _mixing(P, d, eps, cap):
     """`exact.mixing_time` in float64: squaring brackets τ, a binary search over the powers finishes it.
@@ -647,8 +647,8 @@ def _mixing(P, d, eps, cap):
 
 @njit(cache=True, nogil=True)
 def _dense_metrics(P, R, reach, theta, phi, omega):
-    """(ok, J, ‖∇J‖, critic error, P_π restricted, d restricted) by two dense solves: the recorder before
-    the sparse one, kept for `bench` (old against new, same run) and for the agreement tests."""
+    """(ok, J, ‖∇J‖, critic error, P_π restricted, d restricted) by two dense solves, kept for
+    `bench` (dense against sparse, same run) and for the agreement tests."""
     n_s, n_a = theta.shape
     n = reach.size
     pi = _softmax_rows(theta, np.arange(n_s))
@@ -699,10 +699,10 @@ def _dense_metrics(P, R, reach, theta, phi, omega):
 
 
 def dense_record_metrics(mdp, theta, phi, omega) -> tuple[float, float, float] | None:
-    """(J, ‖∇J‖, critic error) by the old dense path (None where it cannot solve); for `bench` and tests."""
+    """(J, ‖∇J‖, critic error) by two dense solves (None where it cannot solve); for `bench` and tests."""
     reach = np.flatnonzero(mdp.reachable)
     try:
-        phi = np.ascontiguousarray(phi, dtype=np.float64)  # as it was: one-hot features held as np.eye
+        phi = np.ascontiguousarray(phi, dtype=np.float64)  # one-hot features held as a dense np.eye
         ok, J, g, crit, _, _ = _dense_metrics(mdp.P, mdp.R, reach, theta, phi, omega)
     except Exception:  # numba's solve raises on a singular matrix
         return None

@@ -1,4 +1,4 @@
-"""Bad input that only a real browser can give (issue 10): clicks on the grid chart that would break the
+"""Bad input that only a real browser can give: clicks on the grid chart that would break the
 map, numbers typed past a widget's bounds (the browser refuses them before they reach the server), and a
 hostile upload through the real file picker. Each shows a message naming the setting and the rule, no
 exception, and leaves the grid and the URL as they were. The whole session never talks to another host."""

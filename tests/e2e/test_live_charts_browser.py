@@ -1,7 +1,7 @@
 """While training, the live charts are never left hidden. Streamlit 1.68 remounts a plotly chart whose figure
 changed and keeps the fresh one `visibility: hidden` until it has measured its container; on a busy browser
-the main J chart and the grids were hidden in many polls (about half, on a loaded 2-core machine), or for good.
-ui/style.py shows them at once; this polls the real page while it trains."""
+that leaves the main J chart and the grids hidden in many polls, or for good. ui/style.py shows them at once;
+this polls the real page while it trains."""
 
 from __future__ import annotations
 

@@ -1,12 +1,12 @@
 """The load test: K sessions (one Chromium) train paper-10x10 with both methods at once on one server.
 
-K = $LOAD_SESSIONS (3 by default, as in CI; the issue's figure is K = 10: `LOAD_SESSIONS=10 python -m pytest
-tests/load -s`, or `python tests/load/harness.py --sessions 10` for the figures alone). It asserts what a class
+K = $LOAD_SESSIONS (3 by default, as in CI; a class of ten: `LOAD_SESSIONS=10 python -m pytest tests/load -s`,
+or `python tests/load/harness.py --sessions 10` for the figures alone). It asserts what a class
 would notice: every click takes effect, every readout keeps moving, no page breaks or reconnects, and the
 server's threads return to their idle count once the sessions close. The click-to-effect and freeze bounds
 are $LOAD_MAX_EFFECT / $LOAD_MAX_FREEZE seconds (60 s by default: a shared machine is not a benchmark; the
-issue's targets, 2 s and 3 s at K = 10, are for the harness on a quiet machine: LOAD_SESSIONS=10
-LOAD_MAX_EFFECT=2 LOAD_MAX_FREEZE=3).
+targets for a class, 2 s and 3 s at K = 10, are for a quiet machine: LOAD_SESSIONS=10 LOAD_MAX_EFFECT=2
+LOAD_MAX_FREEZE=3).
 """
 
 from __future__ import annotations
