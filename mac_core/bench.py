@@ -322,6 +322,23 @@ def _classroom_markdown(res: dict, seconds: float) -> list[str]:
             f"{r['rss_idle_mb']:.0f} → {r['rss_train_mb']:.0f} MB | {r['cpu_server']:.2f} cores | "
             f"{r['cpu_browser']:.2f} cores | `python tests/load/harness.py --sessions {k} --seconds {seconds:g}` |"
         )
+    by_k = {int(k): r for k, r in res.items()}
+    if 1 in by_k:
+        lines += [
+            "",
+            f"What a student's machine spends: one training page keeps its browser at {by_k[1]['cpu_browser']:.2f} "
+            "cores (K = 1).",
+        ]
+    big = max(by_k)
+    if big > 1:
+        r = by_k[big]
+        per = (r["rss_train_mb"] - r["rss_idle_mb"]) / big
+        lines += [
+            "",
+            f"What the server holds: {big} trainings at once in {r['rss_train_mb']:.0f} MB ({per:.0f} MB a training "
+            f"above idle), {r['samples_per_s'] / 1e6:.2f} M samples/s in total, its own CPU {r['cpu_server']:.2f} "
+            f"cores (K = {big}).",
+        ]
     return lines
 
 

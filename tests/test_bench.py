@@ -64,6 +64,11 @@ def test_markdown_gives_every_figure_with_its_command_and_the_machine():
     assert "by `python -m mac_core bench`" in md  # the records' and the exact diagnostics' paragraphs
     assert "| 10 | 8.0 / 12.0 s | 3.0 / 6.0 s | 15.0 / 23.0 s | 0.85 M | 251 → 278 MB | 0.45 cores | 1.50 cores |" in md
     assert "`python tests/load/harness.py --sessions 10 --seconds 20` |" in md
+    assert "10 trainings at once in 278 MB (3 MB a training above idle), 0.85 M samples/s" in md
+    assert "one training page keeps its browser" not in md  # no class of 1 measured: nothing said about it
+    one = {**CLASS[10], "cpu_browser": 0.65}
+    md = bench.markdown(FIGURES, "python -m mac_core bench --markdown", {"1": one, "10": CLASS[10]})  # JSON keys
+    assert "one training page keeps its browser at 0.65 cores (K = 1)" in md
     assert not re.search(r"\b20\d\d-\d\d-\d\d\b|issue|session \d", md)  # no dates, no history
 
 
