@@ -192,25 +192,27 @@ def machine() -> str:
     )
 
 
-def classroom(sessions: tuple[int, ...] = (1, 10), seconds: float = 20.0, out=print) -> dict:
-    """{K: the load harness's figures} for K browser sessions training at once against one app server
-    (`tests/load/harness.py --json`, each in its own process). Needs a checkout with Chromium and Playwright."""
+def classroom(sessions: tuple[int, ...] = (1, 10), seconds: float = 20.0, out=print) -> tuple[dict, dict]:
+    """({K: the load harness's figures}, {K: why it failed}) for K browser sessions training at once against one
+    app server (`tests/load/harness.py --json`, each K in its own process). Needs a checkout with Chromium and
+    Playwright (else RuntimeError)."""
     if not HARNESS.is_file():
         raise RuntimeError(f"--classroom needs a checkout of MAC Lab ({HARNESS.relative_to(ROOT)} is not there)")
-    res = {}
+    res, failed = {}, {}
     for k in sessions:
         cmd = [sys.executable, str(HARNESS), "--sessions", str(k), "--seconds", f"{seconds:g}", "--json"]
         done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         if done.returncode != 0:
             tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
-            raise RuntimeError(f"the load harness failed with {k} session(s): {tail[0]}")
-        res[k] = json.loads(done.stdout.strip().splitlines()[-1])
-        r = res[k]
+            failed[k] = tail[0]
+            out(f"  class of {k}: the load harness failed: {tail[0]}")
+            continue
+        res[k] = r = json.loads(done.stdout.strip().splitlines()[-1])
         out(
             f"  class of {k}: Train p50 {_p(r['train_effect'], 0.5):.1f} s, Pause p50 {_p(r['pause_effect'], 0.5):.1f}"
             f" s, server {r['cpu_server']:.2f} cores, Chromium {r['cpu_browser']:.2f}, RSS {r['rss_train_mb']:.0f} MB"
         )
-    return res
+    return res, failed
 
 
 def _p(values, q: float) -> float:
@@ -219,8 +221,15 @@ def _p(values, q: float) -> float:
     return v[max(0, min(len(v) - 1, int(np.ceil(q * len(v))) - 1))]
 
 
-def markdown(res: dict, command: str, classroom_res: dict | None = None, classroom_seconds: float = 20.0) -> str:
-    """docs/benchmarks.md: every figure of `res` (from `run`) with the command that measures it and the machine."""
+def markdown(
+    res: dict,
+    command: str,
+    classroom_res: dict | None = None,
+    classroom_seconds: float = 20.0,
+    measured_by: str = "python -m mac_core bench",
+) -> str:
+    """docs/benchmarks.md: every figure of `res` (from `run`) with the command that measures it (`measured_by`;
+    the class's, the load harness) and the machine; `command` is the one that writes the file."""
     ms = lambda s: f"{s * 1e3:.2f} ms" if s < 0.01 else f"{s * 1e3:.0f} ms" if s < 1 else f"{s:.2f} s"  # noqa: E731
     lines = [
         "# MAC Lab — benchmarks",
@@ -237,7 +246,7 @@ def markdown(res: dict, command: str, classroom_res: dict | None = None, classro
         "| what | MAC | vanilla | measured by |",
         "|---|---|---|---|",
     ]
-    cmd = f"`{command.replace(' --markdown', '').split(' --classroom')[0]}`"
+    cmd = f"`{measured_by}`"
     r = {m: res[m] for m in ("mac", "vanilla")}
     lines.append(
         f"| readable learner (`learners.run`), samples/s | {r['mac']['reference'] / 1e3:,.1f} k | "
@@ -473,7 +482,17 @@ def main(argv=None) -> int:
         help="also run a class of 1 and of 10 browser sessions against one app server (tests/load/harness.py; "
         "needs a checkout with Chromium and Playwright)",
     )
+    p.add_argument(
+        "--classroom-sessions",
+        type=int,
+        nargs="+",
+        default=[1, 10],
+        metavar="K",
+        help="the classes --classroom runs (default 1 10)",
+    )
     a = p.parse_args(argv)
+    if any(k < 1 for k in a.classroom_sessions):
+        p.error(f"--classroom-sessions: each K must be at least 1, got {a.classroom_sessions}")
     for name in ("samples", "reference_samples", "train_budget"):
         if getattr(a, name) < 1_000:
             p.error(f"--{name.replace('_', '-')} must be at least 1000, got {getattr(a, name)}")
@@ -487,23 +506,28 @@ def main(argv=None) -> int:
         compile_=not a.no_compile,
         train_budget=a.train_budget,
     )
-    room = None
+    room, failed = None, {}
     if a.classroom:
         try:
-            room = classroom()
+            room, failed = classroom(tuple(a.classroom_sessions))
         except RuntimeError as e:
             print(f"python -m mac_core bench: {e}", file=sys.stderr)
             return 2
     if a.markdown is not None:
+        options = "".join(
+            f" --{name.replace('_', '-')} {getattr(a, name)}"
+            for name, default in (("samples", 5_000_000), ("reference_samples", 100_000), ("train_budget", 10_000_000))
+            if getattr(a, name) != default
+        ) + (" --no-compile" if a.no_compile else "")
         command = "python -m mac_core bench --markdown" + (" --classroom" if a.classroom else "")
-        for name, default in (("samples", 5_000_000), ("reference_samples", 100_000), ("train_budget", 10_000_000)):
-            if getattr(a, name) != default:
-                command += f" --{name.replace('_', '-')} {getattr(a, name)}"
-        if a.no_compile:
-            command += " --no-compile"
-        target.write_text(markdown(res, command, room), encoding="utf-8")
+        if a.classroom and a.classroom_sessions != [1, 10]:
+            command += " --classroom-sessions " + " ".join(map(str, a.classroom_sessions))
+        text = markdown(res, command + options, room, measured_by="python -m mac_core bench" + options)
+        target.write_text(text, encoding="utf-8")
         print(f"wrote {target}")
-    return 0
+    for k, why in failed.items():
+        print(f"python -m mac_core bench: the class of {k} was not measured ({why}); run it again", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
