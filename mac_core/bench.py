@@ -270,7 +270,7 @@ def markdown(
     ]
     for t in (1, 2):
         lines.append(
-            f"| Trainer, 2 methods × 5 seeds × 2M samples on paper-10x10, 500 records a run, {t} thread(s) | "
+            f"| Trainer, 2 methods × 5 seeds × 2M samples on paper-10x10, 500 records a run, {t} thread{'s' if t > 1 else ''} | "
             f"{res[f'trainer_{t}_threads'] / 1e6:.1f} M samples/s in total | {cmd} |"
         )
     if "compile_s" in res:
@@ -318,7 +318,7 @@ def _classroom_markdown(res: dict, seconds: float) -> list[str]:
         "K browser sessions (one headless Chromium on the same machine) train paper-10x10 with both methods × 5",
         f"seeds at once against one app server, watched for {seconds:g} s; times from each page's own clock",
         "(p50 / p95 over sessions, nearest rank). In a class each page's browser cost falls on its student's",
-        "machine; here every page's shares the server's cores.",
+        "machine; here every page's browser shares the server's cores.",
         "",
         "| K | Train click-to-effect | Pause click-to-effect | longest frozen readout | samples/s in total "
         "| server RSS idle → training | server CPU | Chromium CPU | measured by |",
