@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import ctypes.util
 import functools
@@ -36,7 +35,7 @@ def bind_c_math() -> tuple[str, ...]:
     """Bind compiled code's `exp` to glibc's core; returns the names bound, () where numba's binding stays
     (the first call binds, later ones only return).
 
-    numba binds C math through its helper library, which was linked against an old glibc, so each `exp` went
+    numba binds C math through its helper library, which was linked against an old glibc, so each `exp` would go
     through that library's jump table into glibc's compatibility wrapper, which only sets errno around the
     same core: ~9% of the kernel's time, whose softmax calls `exp` about three times a sample
     (docs/design.md §8). The bits are those of Python's `math.exp` (`tests/test_kernels.py`). The modules
@@ -69,19 +68,3 @@ def same_bits_as_math_exp(addr: int, n: int = 20_001) -> bool:
         if cexp(x) != want:
             return False
     return True
-
-
-@contextlib.contextmanager
-def numba_binding():
-    """Compiled code loaded inside this block binds numba's own C math (as without `bind_c_math`): for timing
-    an old version of the code as it ran (`bench.train_comparison`)."""
-    from numba import _helperlib
-
-    names = bind_c_math()
-    for name in names:
-        ll.add_symbol(name, _helperlib.c_helpers[name])
-    try:
-        yield
-    finally:
-        for name in names:
-            ll.add_symbol(name, _exp_address())
