@@ -135,7 +135,7 @@ def run(
         res.update(compile_s=c1, cached_startup_s=c2, import_s=i2)
         out(f"  numba first compile (fresh cache)   {c1:7.2f} s   (subprocess wall {w1:.2f} s)")
         out(
-            f"  start-up with the cache             {c2:7.2f} s   (import mac_core.learning.kernels {i2:.2f} s, wall {w2:.2f} s)"
+            f"  start-up with the cache             {c2:7.2f} s   (import mac_core.learning.trainer {i2:.2f} s, wall {w2:.2f} s)"
         )
     for method in ("mac", "vanilla"):
         cfg = LearnerConfig.paper("paper-10x10", method=method)
@@ -372,6 +372,21 @@ def _time_trainer(out) -> dict:
     return out_
 
 
+def _dense_solves(mdp, theta) -> None:
+    """d and V of the softmax policy θ by two dense solves of S×S systems (what a record would cost without
+    the sparse LU): (I − P_πᵀ) d = 0 with Σd = 1, then (I − P_π + 1dᵀ) V = r_π − J."""
+    from mac_core.truth import exact
+
+    P, r = exact.policy_chain(mdp, exact.softmax(theta))
+    n = len(r)
+    M = np.eye(n) - P.T
+    M[-1, :] = 1.0
+    rhs = np.zeros(n)
+    rhs[-1] = 1.0
+    d = np.linalg.solve(M, rhs)
+    np.linalg.solve(np.eye(n) - P + d[None, :], r - d @ r)
+
+
 def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
     """Cost of one record (J, ‖∇J‖, critic error) by the sparse recorder and by two dense solves, on open
     grids, for a random softmax policy and tabular features; growth exponents fitted by least squares on
@@ -402,8 +417,7 @@ def time_records(out=print, sides=(10, 20, 30, 60), dense_up_to=900) -> dict:
         sparse_s.append(t_new)
         line = f"    S = {S:5d}: sparse {t_new * 1e3:7.2f} ms (once per MDP: {setup * 1e3:5.1f} ms)"
         if S <= dense_up_to:
-            metrics.dense_record_metrics(mdp, theta, phi, omega)
-            t_old = _best_of(lambda m=mdp, th=theta, p=phi, om=omega: metrics.dense_record_metrics(m, th, p, om), 3)
+            t_old = _best_of(lambda m=mdp, th=theta: _dense_solves(m, th), 3)
             dense_sizes.append(S)
             dense_s.append(t_old)
             res[f"dense_record_{S}_s"] = t_old

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from dense_recorder import dense_record_metrics
 
 from mac_core import PRESETS, GridSpec, TabularMDP
 from mac_core.experiments import mixing
@@ -159,7 +160,7 @@ def test_sparse_recorder_agrees_with_the_dense_one(name):
         theta = scale * rng.normal(size=(mdp.n_states, mdp.n_actions))
         omega = rng.normal(size=mdp.n_states)
         new = rec(theta, omega, False, 0)[:3]
-        old = metrics.dense_record_metrics(mdp, theta, phi, omega)
+        old = dense_record_metrics(mdp, theta, phi, omega)
         np.testing.assert_allclose(new, old, rtol=1e-8, atol=1e-13)
     assert rec.fallbacks == 0
 
