@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import pathlib
 
 import pytest
 from streamlit.testing.v1 import AppTest
@@ -122,3 +123,11 @@ def test_one_whole_number_reader_for_host_variables_and_links():
     for bad in ("abc", "1500.5", "inf", "nan", "", "1e400"):
         with pytest.raises(ValueError, match="is not a whole number"):
             whole_number(bad)
+
+
+def test_the_docs_caps_table_is_the_one_the_code_writes():
+    from mac_core.serving.limits import CAPS, Limits, caps_markdown
+
+    assert set(CAPS) == {f.name for f in __import__("dataclasses").fields(Limits)}
+    doc = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "serving.md").read_text(encoding="utf-8")
+    assert caps_markdown() in doc, "docs/serving.md's caps table is stale: paste limits.caps_markdown() there"

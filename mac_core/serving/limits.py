@@ -45,7 +45,13 @@ CAPS = {
     "budget": Cap("MACLAB_MAX_BUDGET", "samples per run", 1_000, MAX_BUDGET),
     "seeds": Cap("MACLAB_MAX_SEEDS", "seeds per training", 1, MAX_SEEDS),
     "record_points": Cap("MACLAB_MAX_RECORD_POINTS", "record points per run", 20, MAX_RECORD_POINTS),
-    "upload_kb": Cap("MACLAB_MAX_UPLOAD_KB", "size of an uploaded map or grid, kB", 1, 1_000, MAX_UPLOAD_BYTES // 1000),
+    "upload_kb": Cap(
+        "MACLAB_MAX_UPLOAD_KB",
+        "size of an uploaded map or grid, kB (Streamlit's own `server.maxUploadSize` stops uploads at 1 MB)",
+        1,
+        1_000,
+        MAX_UPLOAD_BYTES // 1000,
+    ),
     "trainings": Cap(
         "MACLAB_MAX_TRAININGS",
         "trainings at once on this server; a session over it is told to wait and press Train again",
@@ -170,10 +176,10 @@ BOUNDS = {name: (cap.low, cap.ceiling) for name, cap in CAPS.items()}
 
 def caps_markdown() -> str:
     """The caps as a Markdown table (docs/serving.md holds it; a test keeps the two equal)."""
-    rows = ["| variable | cap | default | ceiling |", "|---|---|---|---|"]
+    rows = ["| variable | caps | at least | default | ceiling |", "|---|---|---|---|---|"]
     for cap in CAPS.values():
         default = cap.default_text or f"{cap.value:,}"
-        rows.append(f"| `{cap.variable}` | {cap.what} | {default} | {cap.ceiling:,} |")
+        rows.append(f"| `{cap.variable}` | {cap.what} | {cap.low:,} | {default} | {cap.ceiling:,} |")
     return "\n".join(rows) + "\n"
 
 
