@@ -68,8 +68,11 @@ rows = [
 st.dataframe(rows, width="stretch", hide_index=True, key="findings_table")
 labels = [f"{f['part']} · {f['map']} · {f['protocol']} · {f['formulation']} · {int(f['budget']):,}" for f in findings]
 pick = st.selectbox(
-    "Open a finding", range(len(findings)), format_func=labels.__getitem__, key="findings_pick",
+    "Open a finding",
+    range(len(findings)),
+    format_func=labels.__getitem__,
+    key="findings_pick",
     help="Any row of the table, side by side in Train & compare.",
-)  # fmt: skip
+)
 if st.button("Open in Train & compare", key="findings_open_pick", type="primary"):
     tu.open_in_train(study.finding_config(findings[pick]))

@@ -22,8 +22,15 @@ st.markdown(
     "and says what to watch. Lesson 1 is about mixing: what τ_mix measures, why bottlenecks and sticky cells mix "
     "slowly, and what sharpening a policy does to it."
 )
-if st.button("Start lesson 1: mixing", key="home_lesson1", icon=":material/school:", type="primary",
-             on_click=lessons.go_to, args=(0, 0), help="Opens the Lessons page at lesson 1, step 1."):  # fmt: skip
+if st.button(
+    "Start lesson 1: mixing",
+    key="home_lesson1",
+    icon=":material/school:",
+    type="primary",
+    on_click=lessons.go_to,
+    args=(0, 0),
+    help="Opens the Lessons page at lesson 1, step 1.",
+):
     st.switch_page(lessons.LESSONS_PAGE)
 
 st.subheader("Pages")

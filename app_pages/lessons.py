@@ -25,15 +25,24 @@ st.selectbox(
 lesson = LESSONS[i]
 step = lesson.steps[k]
 st.markdown(lesson.goal)
-st.markdown("\n".join(f"{n + 1}. " + (f"**{s.title}** ← you are here" if n == k else s.title)
-                      for n, s in enumerate(lesson.steps)))  # fmt: skip
+st.markdown(
+    "\n".join(
+        f"{n + 1}. " + (f"**{s.title}** ← you are here" if n == k else s.title) for n, s in enumerate(lesson.steps)
+    )
+)
 
 with st.container(border=True, key="lesson_step"):
     st.subheader(f"Step {k + 1} of {len(lesson.steps)}: {step.title}")
     st.markdown(step.setup)
-    if st.button(f"Set it up: open {ul.PAGE_NAMES[step.page]}", key="lesson_run", type="primary",
-                 icon=":material/play_arrow:", on_click=ul.prepare, args=(step,),
-                 help="Sets the grid and the page's controls for this step, then opens the page."):  # fmt: skip
+    if st.button(
+        f"Set it up: open {ul.PAGE_NAMES[step.page]}",
+        key="lesson_run",
+        type="primary",
+        icon=":material/play_arrow:",
+        on_click=ul.prepare,
+        args=(step,),
+        help="Sets the grid and the page's controls for this step, then opens the page.",
+    ):
         ul.open_page(step)
     st.markdown(f"**What to watch.** {step.watch}")
 
@@ -41,12 +50,22 @@ c1, c2, _ = st.columns([1, 1, 4])
 if c1.button("Previous", key="lesson_prev", disabled=k == 0, icon=":material/chevron_left:", width="stretch"):
     ul.go_to(i, k - 1)
     st.rerun()
-if c2.button("Next", key="lesson_next", disabled=k + 1 == len(lesson.steps), icon=":material/chevron_right:",
-             width="stretch", help="The next step (its setup is one click away)."):  # fmt: skip
+if c2.button(
+    "Next",
+    key="lesson_next",
+    disabled=k + 1 == len(lesson.steps),
+    icon=":material/chevron_right:",
+    width="stretch",
+    help="The next step (its setup is one click away).",
+):
     ul.go_to(i, k + 1)
     st.rerun()
 if k + 1 == len(lesson.steps) and i + 1 < len(LESSONS):
-    if st.button(f"Next lesson: {LESSONS[i + 1].title}", key="lesson_next_lesson", icon=":material/school:",
-                 help="The next lesson, from its first step."):  # fmt: skip
+    if st.button(
+        f"Next lesson: {LESSONS[i + 1].title}",
+        key="lesson_next_lesson",
+        icon=":material/school:",
+        help="The next lesson, from its first step.",
+    ):
         ul.go_to(i + 1, 0)
         st.rerun()

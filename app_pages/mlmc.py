@@ -40,8 +40,16 @@ with c1:
         }.get,
         help="Which fixed policy the estimators are tested on.",
     )
-    beta = st.slider("β (sharpness)", 0.0, 8.0, 3.0, 0.5, key="lab_beta", disabled=kind != "sharpened",
-                     help="Logit β on the actions along a shortest path to the goal (0: uniform). On an open grid τ_mix first falls, then climbs as β grows (see the Mixing explorer).")  # fmt: skip
+    beta = st.slider(
+        "β (sharpness)",
+        0.0,
+        8.0,
+        3.0,
+        0.5,
+        key="lab_beta",
+        disabled=kind != "sharpened",
+        help="Logit β on the actions along a shortest path to the goal (0: uniform). On an open grid τ_mix first falls, then climbs as β grows (see the Mixing explorer).",
+    )
 with c2:
     start_kind = st.radio(
         "Rollouts start from",
@@ -50,11 +58,21 @@ with c2:
         format_func={"stationary": "the stationary law d_θ", "start": "the start cell S"}.get,
         help="From d_θ every estimator of J is unbiased; from S a short rollout has not mixed yet and is biased.",
     )
-    t_top = st.select_slider("Largest T_max", [2**k for k in range(1, 9)], value=64, key="lab_tmax",
-                             help="T_max runs over the powers of two from 2 to this.")  # fmt: skip
+    t_top = st.select_slider(
+        "Largest T_max",
+        [2**k for k in range(1, 9)],
+        value=64,
+        key="lab_tmax",
+        help="T_max runs over the powers of two from 2 to this.",
+    )
 with c3:
-    n = st.select_slider("Estimates per point", [250, 500, 1000, 2000, 5000, 10000], value=1000, key="lab_n",
-                         help="More estimates: less sampling noise, longer wait.")  # fmt: skip
+    n = st.select_slider(
+        "Estimates per point",
+        [250, 500, 1000, 2000, 5000, 10000],
+        value=1000,
+        key="lab_n",
+        help="More estimates: less sampling noise, longer wait.",
+    )
     seed = st.number_input("Seed", 0, 2**31 - 1, 0, key="lab_seed", help="Same seed, same estimates.")
 
 theta = np.zeros((mdp.n_states, mdp.n_actions))
@@ -76,8 +94,12 @@ start = "stationary" if start_kind == "stationary" else mdp.start_state
 t_maxes = lab.t_max_range(t_top)
 inputs = (spec.to_json(), theta.tobytes(), start, tuple(t_maxes), n, seed)
 
-if st.button("Run the comparison", key="lab_run_button", type="primary",
-             help="Draws the estimates; takes a few seconds on big grids."):  # fmt: skip
+if st.button(
+    "Run the comparison",
+    key="lab_run_button",
+    type="primary",
+    help="Draws the estimates; takes a few seconds on big grids.",
+):
     with st.spinner("Drawing estimates…"):
         st.session_state["lab_result"] = (inputs, policy_note, *lab.comparison(mdp, theta, t_top, n, seed, start=start))
 result = st.session_state.get("lab_result")
@@ -98,21 +120,43 @@ if done_inputs[2] != "stationary" and far["level"] < 0.5 * far["J"]:
     )
 
 g1, g2 = st.columns(2)
-g1.plotly_chart(P.styled(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True)),
-                width="stretch", key="lab_bias")  # fmt: skip
-g2.plotly_chart(P.styled(figures.lab_figure(sweep, "grad_variance", "Variance E‖ĝ − E ĝ‖²", "variance")),
-                width="stretch", key="lab_var")  # fmt: skip
+g1.plotly_chart(
+    P.styled(figures.lab_figure(sweep, "grad_bias", "Bias ‖E ĝ − ∇J‖ (dotted: noise floor)", "bias", noise=True)),
+    width="stretch",
+    key="lab_bias",
+)
+g2.plotly_chart(
+    P.styled(figures.lab_figure(sweep, "grad_variance", "Variance E‖ĝ − E ĝ‖²", "variance")),
+    width="stretch",
+    key="lab_var",
+)
 g3, g4 = st.columns(2)
-g3.plotly_chart(P.styled(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", "mean rollout length", log_y=False)),
-                width="stretch", key="lab_cost")  # fmt: skip
+g3.plotly_chart(
+    P.styled(figures.lab_figure(sweep, "cost", "Cost: samples per estimate", "mean rollout length", log_y=False)),
+    width="stretch",
+    key="lab_cost",
+)
 with g4:
-    t_show = st.select_slider("T_max for the level law", t_maxes, value=t_maxes[-1], key="lab_t_show",
-                              help="Shows the law of the level j (and so of the rollout length N) at this T_max.")  # fmt: skip
-    variant = st.radio("Variant", ["paper", "reference-code"], horizontal=True, key="lab_variant",
-                       help="Which MLMC level rule to draw.")  # fmt: skip
+    t_show = st.select_slider(
+        "T_max for the level law",
+        t_maxes,
+        value=t_maxes[-1],
+        key="lab_t_show",
+        help="Shows the law of the level j (and so of the rollout length N) at this T_max.",
+    )
+    variant = st.radio(
+        "Variant",
+        ["paper", "reference-code"],
+        horizontal=True,
+        key="lab_variant",
+        help="Which MLMC level rule to draw.",
+    )
     levels = estimators.sample_levels(np.random.default_rng(seed).random(n), variant, t_show)
-    st.plotly_chart(P.styled(figures.level_figure(t_show, estimators.level_probabilities(variant, t_show), levels, variant)),
-                    width="stretch", key="lab_levels")  # fmt: skip
+    st.plotly_chart(
+        P.styled(figures.level_figure(t_show, estimators.level_probabilities(variant, t_show), levels, variant)),
+        width="stretch",
+        key="lab_levels",
+    )
 
 st.subheader("Proposition 3.1, seen exactly")
 st.markdown(

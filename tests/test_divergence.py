@@ -45,16 +45,30 @@ def _finite_table(tr: Trainer) -> bool:
 @pytest.mark.parametrize("setting", SETTINGS, ids="-".join)
 def test_largest_step_sizes_train_or_stop_with_a_reason(setting, lrs):
     method, opt, sched, feat = setting
-    cfg = TrainConfig(map="paper-6x6", method=method, optimizer=opt, schedule=sched, features=feat,
-                      lr_actor=lrs[0], lr_critic=lrs[1], lr_reward=lrs[2], seeds=(0, 1), budget=50_000,
-                      record_points=20, tau_points=5)  # fmt: skip
+    cfg = TrainConfig(
+        map="paper-6x6",
+        method=method,
+        optimizer=opt,
+        schedule=sched,
+        features=feat,
+        lr_actor=lrs[0],
+        lr_critic=lrs[1],
+        lr_reward=lrs[2],
+        seeds=(0, 1),
+        budget=50_000,
+        record_points=20,
+        tau_points=5,
+    )
     tr = Trainer(cfg)
     tr.advance(50_000)
     assert tr.done and _finite_table(tr)
     for run in tr.runs:
         if run.stop_reason:
-            m = re.fullmatch(r"the (reward tracker η|critic ω|actor θ)(?: and the (?:critic ω|actor θ))* diverged at "
-                             r"sample ([\d,]+): .*keeps it bounded", run.stop_reason)  # fmt: skip
+            m = re.fullmatch(
+                r"the (reward tracker η|critic ω|actor θ)(?: and the (?:critic ω|actor θ))* diverged at "
+                r"sample ([\d,]+): .*keeps it bounded",
+                run.stop_reason,
+            )
             assert m, run.stop_reason
             assert int(m.group(2).replace(",", "")) == run.state.samples
             assert run.records.columns["samples"][-1] <= run.state.samples
@@ -89,8 +103,17 @@ def test_diverged_parts_names_each_part():
 
 def test_a_diverging_run_shows_its_reason_on_the_page_and_no_nan_on_a_chart(app_path):
     at = AppTest.from_file(app_path, default_timeout=60)
-    at.query_params.update({"map": "paper-6x6", "lr_actor": "1000", "lr_critic": "1000", "lr_reward": "1000",
-                            "seeds": "2", "budget": "100000", "record_points": "20"})  # fmt: skip
+    at.query_params.update(
+        {
+            "map": "paper-6x6",
+            "lr_actor": "1000",
+            "lr_critic": "1000",
+            "lr_reward": "1000",
+            "seeds": "2",
+            "budget": "100000",
+            "record_points": "20",
+        }
+    )
     at.run()
     at.switch_page("app_pages/train.py").run()
     assert not at.warning, [w.value for w in at.warning]  # the link's step sizes are accepted

@@ -119,9 +119,18 @@ def test_restart_lets_mac_learn_where_vanilla_cannot():
     """The reproduction's headline on 6×6, at a budget a test affords: restarting at S, MAC (T_max 16) passes
     0.9 J* within 1M samples while vanilla (N = 4) stays exactly at the uniform policy's J."""
     cfg = TrainConfig(
-        map="paper-6x6", rollout_start="restart", t_max=16, vanilla_rollout=4, lr_actor=0.05, lr_critic=0.05,
-        lr_reward=0.05, budget=1_000_000, seeds=(0, 1), record_points=20, tau_points=0,
-    )  # fmt: skip
+        map="paper-6x6",
+        rollout_start="restart",
+        t_max=16,
+        vanilla_rollout=4,
+        lr_actor=0.05,
+        lr_critic=0.05,
+        lr_reward=0.05,
+        budget=1_000_000,
+        seeds=(0, 1),
+        record_points=20,
+        tau_points=0,
+    )
     res = train(cfg)
     j_uniform = exact.average_reward(SIX, exact.uniform_policy(SIX))
     assert np.all(res.final("mac") > 0.9 * res.j_star)

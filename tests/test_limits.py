@@ -35,8 +35,14 @@ def test_the_training_slots_variable():
 
 
 def test_a_host_lowers_caps_with_environment_variables(caplog):
-    env = {"MACLAB_MAX_BUDGET": "5e7", "MACLAB_MAX_SEEDS": "3", "MACLAB_MAX_GRID_SIDE": "12",
-           "MACLAB_MAX_RECORD_POINTS": "1_000", "MACLAB_MAX_UPLOAD_KB": "50", "MACLAB_MAX_TRAININGS": "4"}  # fmt: skip
+    env = {
+        "MACLAB_MAX_BUDGET": "5e7",
+        "MACLAB_MAX_SEEDS": "3",
+        "MACLAB_MAX_GRID_SIDE": "12",
+        "MACLAB_MAX_RECORD_POINTS": "1_000",
+        "MACLAB_MAX_UPLOAD_KB": "50",
+        "MACLAB_MAX_TRAININGS": "4",
+    }
     lim = Limits.from_env(env)
     assert lim == Limits(grid_side=12, budget=50_000_000, seeds=3, record_points=1000, upload_kb=50, trainings=4)
     with caplog.at_level(logging.WARNING):

@@ -17,10 +17,22 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 def _row(**kw):
     row = {k: "" for k in COLUMNS}
     row.update(
-        map="paper-6x6", tau_mix_uniform="23.0", j_star="0.1", protocol="paper", phase="report",
-        rollout_start="continue", episode_length="0", optimizer="sgd", schedule="constant", budget="1000000",
-        lr_actor="0.01", auc_j_ratio="0.5", samples_to_50="", samples_to_90="", collapsed_at="",
-    )  # fmt: skip
+        map="paper-6x6",
+        tau_mix_uniform="23.0",
+        j_star="0.1",
+        protocol="paper",
+        phase="report",
+        rollout_start="continue",
+        episode_length="0",
+        optimizer="sgd",
+        schedule="constant",
+        budget="1000000",
+        lr_actor="0.01",
+        auc_j_ratio="0.5",
+        samples_to_50="",
+        samples_to_90="",
+        collapsed_at="",
+    )
     row.update({k: str(v) for k, v in kw.items()})
     row["lr_critic"] = row["lr_reward"] = row["lr_actor"]
     row["seed"] = row["seed"] or "0"
@@ -188,8 +200,11 @@ def test_quick_study_writes_only_under_out(tmp_path):
     out = tmp_path / "q"
     done = subprocess.run(
         [sys.executable, "-m", "mac_core", "study", "--quick", "--out", str(out), "--workers", "1"],
-        cwd=ROOT, capture_output=True, text=True, timeout=900,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert snapshot() == before, "study --quick changed a file of the repository"
     findings = study.read_findings(str(out / "findings.csv"))
@@ -221,8 +236,10 @@ def test_the_built_wheel_carries_the_findings_and_the_findings_page_shows_them(t
         shutil.copy(ROOT / name, src / name)
     built = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(src), "-w", str(tmp_path / "dist")],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert built.returncode == 0, built.stderr[-2000:]
     (wheel,) = (tmp_path / "dist").glob("mac_lab-*.whl")
     assert "mac_core/data/findings.csv" in zipfile.ZipFile(wheel).namelist()

@@ -110,9 +110,18 @@ def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
                 "budget": [budget // div],
             }
             steps.append(
-                {"part": part, "kind": "fair", "options": options, "seeds": seeds_b, "protocol": "fair",
-                 "lrs": LRS_B, "tune_seeds": TUNE_SEEDS_B, "report_budgets": None, "dir": REGIME_DIRS[part]}
-            )  # fmt: skip
+                {
+                    "part": part,
+                    "kind": "fair",
+                    "options": options,
+                    "seeds": seeds_b,
+                    "protocol": "fair",
+                    "lrs": LRS_B,
+                    "tune_seeds": TUNE_SEEDS_B,
+                    "report_budgets": None,
+                    "dir": REGIME_DIRS[part],
+                }
+            )
     return steps
 
 
@@ -154,9 +163,14 @@ def _run_steps(steps: list[dict], out: str, **kw) -> list[dict]:
         where = os.path.join(out, step["dir"])
         if step["kind"] == "fair":
             rows += run_fair(
-                step["options"], step["lrs"], step["tune_seeds"], step["seeds"], where,
-                report_budgets=step["report_budgets"], **kw,
-            )  # fmt: skip
+                step["options"],
+                step["lrs"],
+                step["tune_seeds"],
+                step["seeds"],
+                where,
+                report_budgets=step["report_budgets"],
+                **kw,
+            )
         else:
             runs = expand(step["options"], step["seeds"], protocol=step["protocol"])
             rows += run_sweep(runs, where, desc=f"{step['options']['map'][0]} {step['protocol']}", **kw)
@@ -313,11 +327,33 @@ def _config_json(mac: dict, vanilla: dict, budget: int) -> str:
 
 
 FINDING_COLUMNS = (
-    "part", "map", "tau_mix_uniform", "protocol", "formulation", "budget", "seeds",
-    "mac_setting", "mac_lr", "mac_final", "mac_final_ci", "mac_to_90", "mac_to_50", "mac_collapsed",
-    "vanilla_setting", "vanilla_lr", "vanilla_final", "vanilla_final_ci", "vanilla_to_90", "vanilla_to_50",
-    "vanilla_collapsed", "ratio", "ratio_bound", "ratio_level", "verdict", "config",
-)  # fmt: skip
+    "part",
+    "map",
+    "tau_mix_uniform",
+    "protocol",
+    "formulation",
+    "budget",
+    "seeds",
+    "mac_setting",
+    "mac_lr",
+    "mac_final",
+    "mac_final_ci",
+    "mac_to_90",
+    "mac_to_50",
+    "mac_collapsed",
+    "vanilla_setting",
+    "vanilla_lr",
+    "vanilla_final",
+    "vanilla_final_ci",
+    "vanilla_to_90",
+    "vanilla_to_50",
+    "vanilla_collapsed",
+    "ratio",
+    "ratio_bound",
+    "ratio_level",
+    "verdict",
+    "config",
+)
 
 
 def write_findings(findings: list[dict], path: str = FINDINGS_CSV) -> None:

@@ -103,8 +103,14 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
             estimates[m] = estimate(values, m)
     if len(methods) == 1:
         only = estimates.get(methods[0])
-        return Verdict(int(at), estimates, "single", f"only {LABELS[methods[0]]} is training: nothing to compare"
-                       + ("" if only is None else f" ({unit} = {only.text()})"), unit)  # fmt: skip
+        return Verdict(
+            int(at),
+            estimates,
+            "single",
+            f"only {LABELS[methods[0]]} is training: nothing to compare"
+            + ("" if only is None else f" ({unit} = {only.text()})"),
+            unit,
+        )
     mac, van = estimates.get("mac"), estimates.get("vanilla")
     outcome = "none"
     if mac is not None and van is not None:

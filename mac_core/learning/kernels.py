@@ -694,18 +694,33 @@ def run_fast(
         state.rng,
     )
     scalars = Scalars(
-        float(state.eta), float(state.h_sq_sum), float(state.reward_sum), int(state.state), int(state.t),
-        int(state.samples), int(state.episode_samples), int(state.last_path_len), 0,
-    )  # fmt: skip
+        float(state.eta),
+        float(state.h_sq_sum),
+        float(state.reward_sum),
+        int(state.state),
+        int(state.t),
+        int(state.samples),
+        int(state.episode_samples),
+        int(state.last_path_len),
+        0,
+    )
     t0 = state.t
     if stops is None:
         stops, snaps = np.empty(0, dtype=np.int64), snapshots(0, state)
     else:
         snaps.samples[: stops.size] = -1
     out = _kernel(
-        work.model, work.settings, work.scratch, arrays, scalars, int(max_samples), int(max_iters), stops, snaps,
+        work.model,
+        work.settings,
+        work.scratch,
+        arrays,
+        scalars,
+        int(max_samples),
+        int(max_iters),
+        stops,
+        snaps,
         (0,) * mdp.n_actions,
-    )  # fmt: skip
+    )
     state.eta, state.h_sq_sum, state.reward_sum = out.eta, out.h_sq_sum, out.reward_sum
     state.state, state.t, state.samples = int(out.cur), int(out.t), int(out.samples)
     state.episode_samples, state.last_path_len, state.status = (

@@ -56,8 +56,15 @@ class Point(NamedTuple):
     @classmethod
     def copy(cls, snaps, j: int, wall: float) -> Point:
         """Slot j of a run's `kernels.Snapshots`."""
-        return cls(snaps.theta[j], snaps.omega[j], float(snaps.eta[j]), float(snaps.reward_sum[j]),
-                   int(snaps.samples[j]), int(snaps.t[j]), wall)  # fmt: skip
+        return cls(
+            snaps.theta[j],
+            snaps.omega[j],
+            float(snaps.eta[j]),
+            float(snaps.reward_sum[j]),
+            int(snaps.samples[j]),
+            int(snaps.t[j]),
+            wall,
+        )
 
 
 def _finite(name: str, value: float) -> bool:
@@ -101,8 +108,11 @@ class Records:
         return ""
 
     def to_dict(self) -> dict:
-        return {"records": {k: list(v) for k, v in self.columns.items()}, "collapsed_at": self.collapsed_at,
-                "peak_ratio": self.peak_ratio}  # fmt: skip
+        return {
+            "records": {k: list(v) for k, v in self.columns.items()},
+            "collapsed_at": self.collapsed_at,
+            "peak_ratio": self.peak_ratio,
+        }
 
     @classmethod
     def from_dict(cls, saved: dict) -> Records:

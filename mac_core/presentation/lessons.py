@@ -276,11 +276,19 @@ def _check_from_start(step: Step) -> list[Finding]:
     return [
         _f("average of T_max: bias 0.0053 at T_max 2", round(level[0], 4) == 0.0053, level[0]),
         _f("… below 0.0001 at T_max 256", t[-1] == 256 and level[-1] < 1e-4, level[-1]),
-        _f("MLMC within 1.5× its noise floor from T_max 32 on", np.all((mlmc / mlmc_noise)[t >= 32] <= 1.5), mlmc / mlmc_noise),
+        _f(
+            "MLMC within 1.5× its noise floor from T_max 32 on",
+            np.all((mlmc / mlmc_noise)[t >= 32] <= 1.5),
+            mlmc / mlmc_noise,
+        ),
         _f("MLMC's bias at T_max 2 above 3× its noise floor", mlmc[0] > 3 * mlmc_noise[0], mlmc[0] / mlmc_noise[0]),
         _f("fixed N = log₂T_max, at most 8", np.array_equal(fixed_n, np.log2(t)), fixed_n),
-        _f("fixed-N bias > 10× its noise floor at T_max 256", fixed[-1] > 10 * fixed_noise[-1], fixed[-1] / fixed_noise[-1]),
-    ]  # fmt: skip
+        _f(
+            "fixed-N bias > 10× its noise floor at T_max 256",
+            fixed[-1] > 10 * fixed_noise[-1],
+            fixed[-1] / fixed_noise[-1],
+        ),
+    ]
 
 
 def _check_cost(step: Step) -> list[Finding]:
@@ -315,14 +323,23 @@ def _check_prop31(step: Step) -> list[Finding]:
     gap_paper = max(abs(m["paper"] - m["level"]) for m in means.values())
     return [
         _f("E[MLMC paper] = E[average of T_max] at every T_max", gap_paper < 1e-12, gap_paper),
-        _f("reference code: 0.031957 against 0.030958 at T_max 32",
-           (round(means[32]["reference-code"], 6), round(means[32]["level"], 6)) == (0.031957, 0.030958), means[32]),
-        _f("every expectation is 0 up to T_max 16", all(abs(v) < 1e-15 for t, m in means.items() if t <= 16
-                                                         for k, v in m.items() if k != "J"), "exact"),
+        _f(
+            "reference code: 0.031957 against 0.030958 at T_max 32",
+            (round(means[32]["reference-code"], 6), round(means[32]["level"], 6)) == (0.031957, 0.030958),
+            means[32],
+        ),
+        _f(
+            "every expectation is 0 up to T_max 16",
+            all(abs(v) < 1e-15 for t, m in means.items() if t <= 16 for k, v in m.items() if k != "J"),
+            "exact",
+        ),
         _f("the goal is 18 steps from S", step.grid.shortest_path() == 18, step.grid.shortest_path()),
-        _f("uniform policy from S: the average of 64 samples expects 0.00013 against J = 0.0013",
-           (round(uniform["level"], 5), round(uniform["J"], 4)) == (0.00013, 0.0013), uniform),
-    ]  # fmt: skip
+        _f(
+            "uniform policy from S: the average of 64 samples expects 0.00013 against J = 0.0013",
+            (round(uniform["level"], 5), round(uniform["J"], 4)) == (0.00013, 0.0013),
+            uniform,
+        ),
+    ]
 
 
 MLMC = Lesson(
@@ -400,9 +417,18 @@ MLMC = Lesson(
 # -- lesson 3: the paper's claim --------------------------------------------------------------------------------
 def _train_config(map_: str, t_max: int, lr: float, budget: int, rollout_start: str, **kw) -> TrainConfig:
     return TrainConfig(
-        map=map_, method="both", t_max=t_max, lr_actor=lr, lr_critic=lr, lr_reward=lr, budget=budget,
-        rollout_start=rollout_start, seeds=(0, 1, 2), record_points=100, **kw,
-    )  # fmt: skip
+        map=map_,
+        method="both",
+        t_max=t_max,
+        lr_actor=lr,
+        lr_critic=lr,
+        lr_reward=lr,
+        budget=budget,
+        rollout_start=rollout_start,
+        seeds=(0, 1, 2),
+        record_points=100,
+        **kw,
+    )
 
 
 def _train_step(title: str, setup: str, watch: str, train: TrainConfig, check) -> Step:
@@ -482,10 +508,14 @@ def _check_restart_6(step: Step) -> list[Finding]:
         _vanilla_flat_at_uniform(step),
         _f("0.047 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.047, _uniform_ratio(step)),
         _f("MAC ≥ 0.95 J* on every seed", mac.min() >= 0.95, mac),
-        _f("the goal is 10 steps from S, vanilla's rollouts 4", (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4), "path"),
+        _f(
+            "the goal is 10 steps from S, vanilla's rollouts 4",
+            (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4),
+            "path",
+        ),
         _f("one MAC rollout in 16 has 16 samples", p[-1] == 1 / 16 and estimators.max_rollout(16) == 16, p),
         _verdict_reads(step, "mac"),
-    ]  # fmt: skip
+    ]
 
 
 def _check_restart_10(step: Step) -> list[Finding]:
@@ -494,9 +524,13 @@ def _check_restart_10(step: Step) -> list[Finding]:
         _f("MAC between 0.7 and 0.9 J* on every seed", 0.7 <= mac.min() and mac.max() <= 0.9, mac),
         _vanilla_flat_at_uniform(step),
         _f("0.024 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.024, _uniform_ratio(step)),
-        _f("vanilla's N = 8 (auto), the goal 18 steps from S", (_vanilla_n(step), step.grid.shortest_path()) == (8, 18), "N"),
+        _f(
+            "vanilla's N = 8 (auto), the goal 18 steps from S",
+            (_vanilla_n(step), step.grid.shortest_path()) == (8, 18),
+            "N",
+        ),
         _verdict_reads(step, "mac"),
-    ]  # fmt: skip
+    ]
 
 
 def _check_long_vanilla(step: Step) -> list[Finding]:
@@ -508,10 +542,14 @@ def _check_long_vanilla(step: Step) -> list[Finding]:
         _f("vanilla moves off the uniform policy", van.min() > u * 1.01, (van, u)),
         _f("… but ends at most 0.03 J*", van.max() <= 0.03, van),
         _f("MAC between 0.7 and 0.9 J* on every seed", 0.7 <= mac.min() and mac.max() <= 0.9, mac),
-        _f("vanilla made 31,250 updates of 64 samples on every seed", np.all(np.abs(van_updates - 31_250) <= 1), van_updates),
+        _f(
+            "vanilla made 31,250 updates of 64 samples on every seed",
+            np.all(np.abs(van_updates - 31_250) <= 1),
+            van_updates,
+        ),
         _f("MAC's rollouts averaged about 8 samples (about 250,000 updates)", np.all(np.abs(mean_n - 8) < 0.5), mean_n),
         _verdict_reads(step, "mac"),
-    ]  # fmt: skip
+    ]
 
 
 def _check_continue_10(step: Step) -> list[Finding]:

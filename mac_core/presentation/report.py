@@ -47,8 +47,11 @@ def _grid_note(config: TrainConfig) -> str:
     if any(p == spec for p in PRESETS.values()):
         return ""
     base = type(spec)(rows=spec.rows)
-    extra = [f"{k} = {getattr(spec, k):g}" for k in ("slip", "goal_reward", "trap_reward", "stick")
-             if getattr(spec, k) != getattr(base, k)]  # fmt: skip
+    extra = [
+        f"{k} = {getattr(spec, k):g}"
+        for k in ("slip", "goal_reward", "trap_reward", "stick")
+        if getattr(spec, k) != getattr(base, k)
+    ]
     if not extra:
         return ""
     return (

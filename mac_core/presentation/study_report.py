@@ -89,7 +89,7 @@ def regime_figure(findings: list[dict], part: str = "B"):
                         "size": 13,
                         "symbol": symbol,
                         "line": {"width": 1, "color": "#222"},
-                    },  # fmt: skip
+                    },
                     text=[
                         f"{f['map']}: {f['formulation']}<br>MAC {f['mac_setting']} (step {f['mac_lr']}) vs vanilla "
                         f"{f['vanilla_setting']} (step {f['vanilla_lr']})<br>ratio {f['ratio_bound']} "
@@ -108,12 +108,12 @@ def regime_figure(findings: list[dict], part: str = "B"):
             "title": {"text": "mixing time τ_mix of the uniform policy (steps, log)"},
             "type": "log",
             "tickvals": [20, 50, 100, 200, 500, 1000, 2000, 5000],
-        },  # fmt: skip
+        },
         yaxis={
             "title": {"text": "vanilla / MAC samples to 0.9 J* (0.5 J*), log"},
             "type": "log",
             "tickvals": [0.01, 0.03, 0.1, 0.3, 1, 3, 10, 30, 100],
-        },  # fmt: skip
+        },
         legend={"title": {"text": "formulation"}},
     )
     return fig
@@ -250,10 +250,17 @@ def _heading(rows: list[dict]) -> str:
     if not ahead:
         return "no edge for MAC"
     later = [
-        next((g for g in rows if (g["map"], g["protocol"], g["formulation"]) == (f["map"], f["protocol"],
-              f["formulation"]) and int(g["budget"]) > int(f["budget"])), None)
+        next(
+            (
+                g
+                for g in rows
+                if (g["map"], g["protocol"], g["formulation"]) == (f["map"], f["protocol"], f["formulation"])
+                and int(g["budget"]) > int(f["budget"])
+            ),
+            None,
+        )
         for f in ahead
-    ]  # fmt: skip
+    ]
     if all(g is not None and g["verdict"] != "MAC ahead" for g in later):
         return f"an edge at the paper's budget that is gone at {LONG_BUDGET}× it"
     return f"MAC ahead in {len(ahead)} of {len(rows)}"
@@ -384,8 +391,16 @@ def _verdicts(findings: list[dict]) -> str:
         f"{_regime_summary(b_e)}."
     )
     authors = _cells(findings, "authors-code", "continue") + _cells(findings, "authors-code", "episodes")
-    fair_same = [_a(findings, f["map"], "fair", f["formulation"], 1 if f is _a(findings, f["map"], "authors-code",
-                 f["formulation"], 1) else 5) for f in authors]  # fmt: skip
+    fair_same = [
+        _a(
+            findings,
+            f["map"],
+            "fair",
+            f["formulation"],
+            1 if f is _a(findings, f["map"], "authors-code", f["formulation"], 1) else 5,
+        )
+        for f in authors
+    ]
     text = (
         f"- **The authors' optimisers (protocol `authors-code`: AdaGrad for MAC, plain SGD for vanilla): "
         f"{_heading(authors)}.** Continue: {'; '.join(map(_cell, authors[: len(authors) // 2]))}. Episodes: "
@@ -415,10 +430,16 @@ def _verdicts(findings: list[dict]) -> str:
         )
     uniform = {g: _uniform_ratio(g) for g in far}
     stuck = [
-        g for g in far
-        if all(f["verdict"] == "level" and abs(float(f["mac_final"]) - uniform[g]) < 0.0005
-               and abs(float(f["vanilla_final"]) - uniform[g]) < 0.0005 for f in restart_a if f["map"] == g)
-    ]  # fmt: skip
+        g
+        for g in far
+        if all(
+            f["verdict"] == "level"
+            and abs(float(f["mac_final"]) - uniform[g]) < 0.0005
+            and abs(float(f["vanilla_final"]) - uniform[g]) < 0.0005
+            for f in restart_a
+            if f["map"] == g
+        )
+    ]
     if stuck:
         values = _join([f"{uniform[g]:.3f} J* on {_grid(g)}" for g in stuck])
         text += f"Both methods stay at the uniform policy's J ({values}) in every protocol and at both budgets. "
@@ -432,15 +453,25 @@ def _verdicts(findings: list[dict]) -> str:
     out.append(text)
 
     b = _rows(findings, "B")
-    slow = [g for g in dict.fromkeys(f["map"] for f in b) if all(not math.isfinite(_num(f["mac_to_50"]))
-            for f in b if f["map"] == g)]  # fmt: skip
+    slow = [
+        g
+        for g in dict.fromkeys(f["map"] for f in b)
+        if all(not math.isfinite(_num(f["mac_to_50"])) for f in b if f["map"] == g)
+    ]
     if slow:
         tau = min(float(f["tau_mix_uniform"]) for f in b if f["map"] in slow)
         learnt = [f for f in b if f["map"] in slow and math.isfinite(_num(f["vanilla_to_50"]))]
-        exceptions = _join(
-            [f"vanilla {f['vanilla_setting']} on {f['map']} under *{f['formulation']}* ({float(f['vanilla_final']):.3f} "
-             f"J*)" for f in learnt]
-        ) if learnt else "none"  # fmt: skip
+        exceptions = (
+            _join(
+                [
+                    f"vanilla {f['vanilla_setting']} on {f['map']} under *{f['formulation']}* ({float(f['vanilla_final']):.3f} "
+                    f"J*)"
+                    for f in learnt
+                ]
+            )
+            if learnt
+            else "none"
+        )
         out.append(
             f"- **Slow grids: the budget runs out first.** At {_short(int(b[0]['budget']))} samples per run, MAC "
             f"reaches 0.5 J* in no formulation on {_join(slow)} (τ_mix of the uniform policy from {tau:.0f}); "
@@ -464,9 +495,11 @@ def _short_answer(findings: list[dict]) -> str:
     }
     tallies = [f"{words[form]}: {_tally([f for f in findings if f['formulation'] == form])}" for form in words]
     sooner = [
-        f for f in findings if f["part"] in ("B", "B′")
+        f
+        for f in findings
+        if f["part"] in ("B", "B′")
         and (f["ratio_bound"] == ">" or (f["ratio_bound"] == "=" and float(f["ratio"]) >= 1))
-    ]  # fmt: skip
+    ]
     where = _join(
         [f"{_grid(f['map'])} under *{f['formulation']}* at {_short(int(f['budget']))} samples per run" for f in sooner]
     )
@@ -541,8 +574,14 @@ def _disagreement(findings: list[dict]) -> str:
 
     first = []
     for g in PAPER_GRIDS:
-        f = next((f for f in (_a(findings, g, "paper", "continue", k) for k in (1, 5)) if f and
-                  math.isfinite(_num(f["mac_to_90"])) and math.isfinite(_num(f["vanilla_to_90"]))), None)  # fmt: skip
+        f = next(
+            (
+                f
+                for f in (_a(findings, g, "paper", "continue", k) for k in (1, 5))
+                if f and math.isfinite(_num(f["mac_to_90"])) and math.isfinite(_num(f["vanilla_to_90"]))
+            ),
+            None,
+        )
         if f:
             lo, hi = sorted((_num(f["mac_to_90"]), _num(f["vanilla_to_90"])))
             first.append(
@@ -552,10 +591,15 @@ def _disagreement(findings: list[dict]) -> str:
     level = _cells(findings, "paper", "continue") + _cells(findings, "fair", "continue")
     seeds = _rows(findings, "A")[0]["seeds"]
     early = [
-        g for g in PAPER_GRIDS
-        if any(f and f["verdict"] == "MAC ahead" for f in _cells(findings, "authors-code", "continue", (1,))
-               + _cells(findings, "authors-code", "episodes", (1,)) if f["map"] == g)
-    ]  # fmt: skip
+        g
+        for g in PAPER_GRIDS
+        if any(
+            f and f["verdict"] == "MAC ahead"
+            for f in _cells(findings, "authors-code", "continue", (1,))
+            + _cells(findings, "authors-code", "episodes", (1,))
+            if f["map"] == g
+        )
+    ]
     looks = (
         f"Two things in the authors' code can make MAC look ahead at the paper's budget on {_join(map(_grid, early))}"
         ", and neither is MLMC: "
@@ -759,8 +803,13 @@ def cli(args, parser) -> int:
     if args.parts.strip("AB") or not args.parts:
         parser.error(f"--parts: A, B or AB, got {args.parts!r}")
     info = main(
-        args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings,
-        workers=args.workers, scheduler=args.scheduler, parts=args.parts,
-    )  # fmt: skip
+        args.out,
+        quick=args.quick,
+        png_dir=args.png,
+        findings_path=args.findings,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        parts=args.parts,
+    )
     print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
     return 0

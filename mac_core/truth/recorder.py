@@ -340,9 +340,20 @@ class Recorder:
 
     def _fast(self, theta, omega, with_tau, cap):
         status, J, g, crit, data, d = _record(
-            theta, omega, self.reach, self.prob, self.nxt, self.R, self.tabular, self._phi,
-            self.ptr, self.idx, self.slot, self.rank, *self.lu,
-        )  # fmt: skip
+            theta,
+            omega,
+            self.reach,
+            self.prob,
+            self.nxt,
+            self.R,
+            self.tabular,
+            self._phi,
+            self.ptr,
+            self.idx,
+            self.slot,
+            self.rank,
+            *self.lu,
+        )
         if status:
             return None
         tau = None
