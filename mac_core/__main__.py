@@ -73,18 +73,74 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output folder (sweep.csv goes there)")
     parser.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address, e.g. tcp://host:8786")
+    parser.add_argument(
+        "--ship-package",
+        action="store_true",
+        help="with --scheduler: upload this checkout's mac_core to workers that lack it (see docs/cluster.md)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _fail(parser: argparse.ArgumentParser, message: str, status: int = 2) -> int:
+    """One line on stderr (no usage, no traceback) and the exit status."""
+    print(f"{parser.prog}: error: {' '.join(message.split())}", file=sys.stderr)
+    return status
+
+
+def _folder_problem(option: str, path: str) -> str:
+    """Why `path` cannot be the output folder `option` names ("" if it can: it exists or was made, and a
+    file can be written there)."""
+    import tempfile
+
+    if os.path.exists(path) and not os.path.isdir(path):
+        return f"{option} {path}: is a file, not a folder"
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as e:
+        return f"{option} {path}: cannot write there ({e.strerror})"
+    return ""
+
+
+def _file_problem(option: str, path: str) -> str:
+    """Why the file `path` cannot be written ("" if it can): its folder must exist and take a file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        return f"{option} {path}: is a folder, not a file"
+    if not os.path.isdir(folder):
+        return f"{option} {path}: the folder {folder} does not exist"
+    problem = _folder_problem(option, folder)
+    return problem.replace(f"{option} {folder}", f"{option} {path}") if problem else ""
+
+
+def _interrupted(parser: argparse.ArgumentParser, e: KeyboardInterrupt, out: str) -> int:
+    from mac_core.experiments.sweep import Interrupted
+
+    done = f"{e.done} of {e.total} runs of this sweep done" if isinstance(e, Interrupted) else "stopped"
+    print(
+        f"{parser.prog}: interrupted: {done}; the finished rows are kept in {out}; "
+        "run the same command again to resume",
+        file=sys.stderr,
+    )
+    return 130
+
+
 def _sweep(args, parser) -> int:
-    from mac_core.experiments.sweep import CONFIG_OPTIONS, expand, run_fair, run_sweep
+    from mac_core.experiments.sweep import CONFIG_OPTIONS, SweepError, expand, run_fair, run_sweep
 
     options = {name: getattr(args, name) for name in CONFIG_OPTIONS if getattr(args, name) is not None}
     if args.lr is not None:
         options["lr"] = args.lr
     if args.formulation is not None:
         options["formulation"] = args.formulation
+    if args.workers is not None and args.workers < 1:
+        return _fail(parser, f"--workers {args.workers}: must be 1 or more")
+    problem = _folder_problem("--out", args.out)
+    if problem:
+        return _fail(parser, problem)
     kw = dict(workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    kw["ship_package"] = args.ship_package
     t0 = time.perf_counter()
     rows = []
     try:
@@ -98,6 +154,10 @@ def _sweep(args, parser) -> int:
                 rows += run_sweep(expand(options, args.seeds, protocol=protocol), args.out, desc=protocol, **kw)
     except ConfigError as e:
         parser.error(str(e))
+    except SweepError as e:
+        return _fail(parser, f"--{e.option} {e}")
+    except KeyboardInterrupt as e:
+        return _interrupted(parser, e, os.path.join(args.out, "sweep.csv"))
     print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s; rows in {os.path.join(args.out, 'sweep.csv')}")
     return 0
 
@@ -208,12 +268,28 @@ def main(argv=None) -> int:
         return _sweep(args, p_sweep)
     if args.command == "study":
         from mac_core.experiments.study import FINDINGS_CSV
+        from mac_core.experiments.sweep import SweepError
         from mac_core.presentation.study_report import main as study_main
 
-        info = study_main(
-            args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
-            workers=args.workers, scheduler=args.scheduler, parts=args.parts,
-        )  # fmt: skip
+        problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
+        problem = problem or (args.findings and _file_problem("--findings", args.findings))
+        if args.workers is not None and args.workers < 1:
+            problem = problem or f"--workers {args.workers}: must be 1 or more"
+        if problem:
+            return _fail(p_study, problem)
+        try:
+            info = study_main(
+                args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
+                workers=args.workers, scheduler=args.scheduler, parts=args.parts,
+            )  # fmt: skip
+        except SweepError as e:
+            return _fail(p_study, f"--{e.option} {e}")
+        except KeyboardInterrupt as e:
+            return _interrupted(p_study, e, args.out)
+        except OSError as e:
+            return _fail(
+                p_study, f"--out {args.out}: cannot write ({e.strerror}: {e.filename}); finished rows are kept"
+            )
         print(f"study: {info['findings']} findings; sweeps took {info['wall_time']:.0f} s")
         return 0
 
@@ -238,10 +314,22 @@ def main(argv=None) -> int:
             title = f"Paper Figure 1{args.experiment[-1]}: {grid} grid, T_max {config.t_max}, lr {config.lr_actor}"
     except ConfigError as e:
         parser.error(str(e))
+    command = p_train if args.command == "train" else p_rep
+    problem = _folder_problem("--out", args.out)
+    if problem:
+        return _fail(command, problem)
     t0 = time.perf_counter()
-    results = train(config, progress=_Progress(name))
+    try:
+        results = train(config, progress=_Progress(name))
+    except KeyboardInterrupt:
+        print(file=sys.stderr)
+        print(f"{command.prog}: interrupted: nothing written; run the command again to start over", file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
-    _write(results, args.out, name, title)
+    try:
+        _write(results, args.out, name, title)
+    except OSError as e:
+        return _fail(command, f"--out {args.out}: cannot write {e.filename or name} ({e.strerror})", status=1)
     print(
         f"{name}: {config.budget:,} samples × {len(config.seeds)} seeds × {len(config.methods)} methods in {wall:.1f} s"
     )

@@ -12,11 +12,13 @@ area under J/J*, then reported on fresh seeds.
 from __future__ import annotations
 
 import csv
+import errno
 import hashlib
 import itertools
 import json
 import math
 import os
+import signal
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import fields
@@ -221,15 +223,180 @@ def _init_worker() -> None:
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
 
 
 # -- many runs ------------------------------------------------------------------------------------------------
+class SweepError(Exception):
+    """A sweep cannot start or go on; `option` is the CLI option the message is about ("out", "scheduler")."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(message)
+        self.option = option
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a sweep: `done` of `total` runs have their row in `path` (the rest run on a resume)."""
+
+    def __init__(self, done: int, total: int, path: str):
+        super().__init__(f"{done} of {total} runs done")
+        self.done, self.total, self.path = done, total, path
+
+
+SYNC_SECONDS = 2.0
+"""A row is on disk (fsynced) at most this long after it was written."""
+
+
 def read_rows(path: str) -> list[dict]:
-    """The rows of a sweep.csv (as strings), [] if there is none."""
+    """The rows of a sweep.csv (as strings), [] if there is none. A line that does not have every column (a
+    row cut short by a crash) is not a row."""
     if not os.path.isfile(path):
         return []
     with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
+        rows = list(csv.DictReader(fh))
+    return [r for r in rows if None not in r and None not in r.values()]
+
+
+def repair(path: str) -> str:
+    """Set aside the lines of a sweep.csv that are not whole rows (a line cut short by a crash mid-write,
+    or a row without every column) into `path + ".torn"`, keeping the whole rows in place; returns what
+    was done ("" when the file was whole)."""
+    if not os.path.isfile(path):
+        return ""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if not data:
+        return ""
+    lines = data.split(b"\n")
+    tail = lines.pop()  # b"" when the file ends with a newline
+    header, bad, good = None, [], []
+    for line in lines:
+        if header is None:
+            header = line
+            good.append(line)
+            continue
+        fields_ = next(csv.reader([line.decode("utf-8", "replace")]), [])
+        (good if len(fields_) == len(COLUMNS) else bad).append(line)
+    if tail:
+        bad.append(tail)
+    if header is not None and header.decode("utf-8", "replace").strip() != ",".join(COLUMNS):
+        raise SweepError("out", f"{path}: not a sweep.csv of this version (its columns differ); give another --out")
+    if not bad:
+        return ""
+    side = path + ".torn"
+    with open(side, "ab") as fh:
+        fh.write(b"".join(line + b"\n" for line in bad))
+    tmp = path + ".tmp"
+    with open(tmp, "wb") as fh:
+        fh.write(b"".join(line + b"\n" for line in good))
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    what = (
+        "its last line was cut short (a crash mid-write?)"
+        if tail and len(bad) == 1
+        else f"{len(bad)} lines were not whole rows"
+    )
+    return f"{path}: {what}; set aside in {side}, those runs are trained again"
+
+
+class _RowLog:
+    """sweep.csv opened for appending: each row goes out in one write of one whole line, and is fsynced
+    within `SYNC_SECONDS` (a timer syncs the last rows of a quiet spell)."""
+
+    def __init__(self, path: str):
+        import threading
+
+        new = not os.path.isfile(path) or os.path.getsize(path) == 0
+        self.fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self.lock = threading.Lock()
+        self.synced, self.timer = 0.0, None
+        if new:
+            self._write(",".join(COLUMNS) + "\r\n")
+            self.sync()
+
+    def _write(self, line: str) -> None:
+        data = line.encode("utf-8")
+        while data:  # os.write writes a whole line at once, short of a full disk (which raises)
+            data = data[os.write(self.fd, data) :]
+
+    def append(self, row: dict) -> None:
+        import io
+        import threading
+        import time
+
+        buf = io.StringIO()
+        csv.DictWriter(buf, fieldnames=COLUMNS).writerow(row)
+        with self.lock:
+            self._write(buf.getvalue())
+            if time.monotonic() - self.synced >= SYNC_SECONDS:
+                self._sync()
+            elif self.timer is None:
+                self.timer = threading.Timer(SYNC_SECONDS, self.sync)
+                self.timer.daemon = True
+                self.timer.start()
+
+    def _sync(self) -> None:
+        import time
+
+        os.fsync(self.fd)
+        self.synced = time.monotonic()
+
+    def sync(self) -> None:
+        with self.lock:
+            self.timer = None
+            if self.fd >= 0:
+                self._sync()
+
+    def close(self) -> None:
+        with self.lock:
+            if self.timer is not None:
+                self.timer.cancel()
+                self.timer = None
+            if self.fd >= 0:
+                try:
+                    os.fsync(self.fd)
+                finally:
+                    os.close(self.fd)
+                    self.fd = -1
+
+
+class _FolderLock:
+    """One sweep at a time per sweep.csv: an exclusive `flock` on `path + ".lock"`, which the system drops
+    when its process ends however it ends (a lock file left by a dead sweep does not block). The file says
+    who holds it, for the message the next sweep gives."""
+
+    def __init__(self, path: str):
+        self.path = path + ".lock"
+        self.fd = -1
+
+    def __enter__(self):
+        import fcntl
+        import socket
+        import sys
+        import time
+
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "a process that has not said"
+            os.close(fd)
+            raise SweepError(
+                "out",
+                f"{os.path.dirname(self.path) or '.'}: another sweep is writing there ({holder}); "
+                "wait for it to finish, or give another --out",
+            ) from None
+        os.ftruncate(fd, 0)
+        who = f"pid {os.getpid()} on {socket.gethostname()}, since {time.strftime('%H:%M:%S')}: "
+        who += " ".join(sys.argv[:1] + sys.argv[1:])[:300]
+        os.pwrite(fd, who.encode("utf-8"), 0)
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        os.close(self.fd)  # closing releases the flock
+        self.fd = -1
 
 
 def run_sweep(
@@ -240,27 +407,57 @@ def run_sweep(
     progress: bool = True,
     desc: str = "sweep",
     pool=None,
+    ship_package: bool = False,
 ) -> list[dict]:
     """Train the runs whose row is not yet in `out/sweep.csv`, appending each row as it finishes; returns
     every row of this sweep (finished before or now). `workers` processes (default: every local core), or
-    the Dask distributed cluster at `scheduler` (e.g. "tcp://10.0.0.5:8786"), or an executor `pool` that the
-    caller keeps open across several sweeps (`local_pool`)."""
-    os.makedirs(out, exist_ok=True)
+    the Dask distributed cluster at `scheduler` (e.g. "tcp://10.0.0.5:8786"; with `ship_package` this
+    checkout of mac_core is uploaded to its workers), or an executor `pool` that the caller keeps open
+    across several sweeps (`local_pool`).
+
+    Nothing finished is lost: a line cut short by a crash is set aside (`repair`), each row is written whole
+    and fsynced within `SYNC_SECONDS`, a second sweep into the same folder is refused (`SweepError`), a run
+    that raises gets a row whose `stop_reason` says so, and Ctrl-C stops the workers and raises
+    `Interrupted` with the count of runs done."""
+    import sys
+
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise SweepError("out", f"{out}: is a file, not a folder")
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        raise SweepError("out", f"{out}: cannot create the folder ({e.strerror})") from None
     path = os.path.join(out, "sweep.csv")
+    try:
+        with _FolderLock(path):
+            note = repair(path)
+            if note:
+                print(note, file=sys.stderr)
+            return _append_rows(runs, path, workers, scheduler, progress, desc, pool, ship_package)
+    except OSError as e:
+        if isinstance(e, PermissionError) or e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES):
+            kept = len(read_rows(path))
+            raise SweepError(
+                "out", f"{out}: cannot write there ({e.strerror}); the {kept} rows written so far are kept"
+            ) from None
+        raise
+
+
+def _append_rows(runs, path, workers, scheduler, progress, desc, pool, ship_package) -> list[dict]:
     done = {r["run_id"]: r for r in read_rows(path)}
     todo = [r for r in runs if r["run_id"] not in done]
-    new_file = not os.path.isfile(path)
-    with open(path, "a", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
-        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
-        for row in _execute(todo, workers, scheduler, pool):
-            writer.writerow(row)
-            fh.flush()
+    log = _RowLog(path)
+    bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
+    try:
+        for row in _execute(todo, workers, scheduler, pool, ship_package):
+            log.append(row)
             done[row["run_id"]] = {k: str(v) for k, v in row.items()}
             bar.update(1)
+    except KeyboardInterrupt:
+        raise Interrupted(sum(r["run_id"] in done for r in runs), len(runs), path) from None
+    finally:
         bar.close()
+        log.close()
     return [done[r["run_id"]] for r in runs]
 
 
@@ -269,33 +466,71 @@ def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_init_worker)
 
 
-def _execute(todo: list[dict], workers: int | None, scheduler: str | None, pool=None):
+def run_or_error(run: dict) -> dict:
+    """`run_one`, or for a run that raises, its row with the error as `stop_reason` (the sweep goes on)."""
+    try:
+        return run_one(run)
+    except Exception as e:  # noqa: BLE001 - any failure of one run is recorded in its row
+        return error_row(run, e)
+
+
+def error_row(run: dict, err: BaseException) -> dict:
+    """The row of a run that failed with `err`: its settings, no results, `stop_reason` "error: ..."."""
+    try:
+        row = {**_describe(run), "phase": run["phase"], "seed": run["config"]["seeds"][0]}
+        row.update({k: run["config"][k] for k in ("lr_actor", "lr_critic", "lr_reward")})
+    except Exception:  # noqa: BLE001 - the settings themselves may be what fails
+        row = {"map": run.get("map_name", ""), "protocol": run.get("protocol", ""), "phase": run.get("phase", "")}
+    message = " ".join(f"{type(err).__name__}: {err}".split())[:300]
+    return {**{k: "" for k in COLUMNS}, **row, "stop_reason": f"error: {message}", "run_id": run["run_id"]}
+
+
+def _stop_processes(pool: ProcessPoolExecutor) -> None:
+    """Kill a pool's worker processes at once (Ctrl-C): `shutdown` would wait for the runs they are on."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):  # no public way before Python 3.14
+        proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _on_pool(pool: ProcessPoolExecutor, todo: list[dict]):
+    futures = [pool.submit(run_or_error, run) for run in todo]
+    try:
+        for fut in as_completed(futures):
+            yield fut.result()
+    except BaseException:
+        _stop_processes(pool)
+        raise
+
+
+def _execute(todo: list[dict], workers: int | None, scheduler: str | None, pool=None, ship_package: bool = False):
     """Yield the rows of `todo` as they finish (longest runs first, so the cores stay busy to the end)."""
     if not todo:
         return
     todo = sorted(todo, key=lambda r: -r["config"]["budget"])
     if pool is not None:
-        for fut in as_completed([pool.submit(run_one, run) for run in todo]):
-            yield fut.result()
+        yield from _on_pool(pool, todo)
         return
     if scheduler:
-        from distributed import Client
         from distributed import as_completed as dask_completed
 
-        with Client(scheduler) as client:
-            futures = client.map(run_one, todo, pure=False)
+        from mac_core.experiments.cluster import connect
+
+        with connect(scheduler, ship_package) as client:
+            futures = client.map(run_or_error, todo, pure=False)
+            runs = dict(zip((f.key for f in futures), todo, strict=True))
             for fut in dask_completed(futures):
-                yield fut.result()
+                try:
+                    yield fut.result()
+                except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the run took its workers down
+                    yield error_row(runs[fut.key], e)
         return
     workers = workers or os.cpu_count() or 1
     if workers == 1:
         for run in todo:
-            yield run_one(run)
+            yield run_or_error(run)
         return
-    with local_pool(workers) as pool:
-        futures = [pool.submit(run_one, run) for run in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
+    with local_pool(workers) as own:
+        yield from _on_pool(own, todo)
 
 
 def _group_key(row: dict, with_budget: bool = True) -> tuple:
