@@ -86,9 +86,28 @@ def fix_hint(numba_version: str) -> str:
     )
 
 
+def _stamp_sources(stamps: dict) -> int:
+    """On a worker: give the shipped mac_core's .py files the modification times they have here (numba's
+    cache of the compiled kernels, shipped beside them, is valid only for sources of the same stamp).
+    Self-contained, run through `_portable`; returns how many files it stamped."""
+    import importlib.util
+    import os
+
+    spec = importlib.util.find_spec("mac_core")  # found, not imported: nothing is compiled yet
+    root = os.path.dirname(spec.origin)
+    n = 0
+    for rel, mtime in stamps.items():
+        full = os.path.join(root, *rel.split("/"))
+        if os.path.isfile(full):
+            os.utime(full, ns=(mtime, mtime))
+            n += 1
+    return n
+
+
 def ship(client) -> None:
     """Upload this checkout's mac_core to every worker (a Dask `UploadDirectory` plugin: each worker's nanny
-    unpacks it, puts it first on the path and restarts its worker), then wait for the workers to return."""
+    unpacks it, puts it first on the path and restarts its worker), with numba's cache of its compiled
+    code, then wait for the workers to return. (A worker that joins later compiles on its first run.)"""
     import shutil
     import tempfile
 
@@ -98,11 +117,19 @@ def ship(client) -> None:
 
     n = len(client.scheduler_info()["workers"])
     src = os.path.dirname(os.path.abspath(mac_core.__file__))
+    stamps = {}
+    for folder, subfolders, files in os.walk(src):
+        subfolders[:] = [d for d in subfolders if d != "__pycache__"]
+        for name in files:
+            if name.endswith(".py"):
+                full = os.path.join(folder, name)
+                stamps[os.path.relpath(full, src).replace(os.sep, "/")] = os.stat(full).st_mtime_ns
     with tempfile.TemporaryDirectory() as tmp:
         root = os.path.join(tmp, "mac-lab-package")
-        shutil.copytree(src, os.path.join(root, "mac_core"), ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(src, os.path.join(root, "mac_core"), ignore=shutil.ignore_patterns("*.pyc"))
         client.register_plugin(UploadDirectory(root, update_path=True, restart_workers=True))
     client.wait_for_workers(n, timeout=60)
+    client.run(_portable(_stamp_sources), stamps)
 
 
 @contextmanager
@@ -115,7 +142,7 @@ def connect(address: str, ship_package: bool = False, timeout: float = CONNECT_S
     from mac_core.experiments.sweep import SweepError
 
     try:
-        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
+        client = Client(address, timeout=f"{timeout}s")
     except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError for a malformed address, ...
         reason = " ".join(str(e).split())[:200] or type(e).__name__
         raise SweepError(

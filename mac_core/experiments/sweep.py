@@ -444,20 +444,28 @@ def run_sweep(
 
 
 def _append_rows(runs, path, workers, scheduler, progress, desc, pool, ship_package) -> list[dict]:
+    from contextlib import ExitStack
+
     done = {r["run_id"]: r for r in read_rows(path)}
     todo = [r for r in runs if r["run_id"] not in done]
-    log = _RowLog(path)
-    bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
-    try:
-        for row in _execute(todo, workers, scheduler, pool, ship_package):
-            log.append(row)
-            done[row["run_id"]] = {k: str(v) for k, v in row.items()}
-            bar.update(1)
-    except KeyboardInterrupt:
-        raise Interrupted(sum(r["run_id"] in done for r in runs), len(runs), path) from None
-    finally:
-        bar.close()
-        log.close()
+    with ExitStack() as stack:
+        client = None
+        if scheduler and todo:  # connected and checked before anything is written or shown
+            from mac_core.experiments.cluster import connect
+
+            client = stack.enter_context(connect(scheduler, ship_package))
+        log = _RowLog(path)
+        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc=desc, unit="run", disable=not progress)
+        try:
+            for row in _execute(todo, workers, client, pool):
+                log.append(row)
+                done[row["run_id"]] = {k: str(v) for k, v in row.items()}
+                bar.update(1)
+        except KeyboardInterrupt:
+            raise Interrupted(sum(r["run_id"] in done for r in runs), len(runs), path) from None
+        finally:
+            bar.close()
+            log.close()
     return [done[r["run_id"]] for r in runs]
 
 
@@ -502,27 +510,25 @@ def _on_pool(pool: ProcessPoolExecutor, todo: list[dict]):
         raise
 
 
-def _execute(todo: list[dict], workers: int | None, scheduler: str | None, pool=None, ship_package: bool = False):
-    """Yield the rows of `todo` as they finish (longest runs first, so the cores stay busy to the end)."""
+def _execute(todo: list[dict], workers: int | None, client=None, pool=None):
+    """Yield the rows of `todo` as they finish (longest runs first, so the cores stay busy to the end), on
+    the Dask `client`'s cluster, the executor `pool`, or `workers` local processes."""
     if not todo:
         return
     todo = sorted(todo, key=lambda r: -r["config"]["budget"])
     if pool is not None:
         yield from _on_pool(pool, todo)
         return
-    if scheduler:
+    if client is not None:
         from distributed import as_completed as dask_completed
 
-        from mac_core.experiments.cluster import connect
-
-        with connect(scheduler, ship_package) as client:
-            futures = client.map(run_or_error, todo, pure=False)
-            runs = dict(zip((f.key for f in futures), todo, strict=True))
-            for fut in dask_completed(futures):
-                try:
-                    yield fut.result()
-                except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the run took its workers down
-                    yield error_row(runs[fut.key], e)
+        futures = client.map(run_or_error, todo, pure=False)
+        runs = dict(zip((f.key for f in futures), todo, strict=True))
+        for fut in dask_completed(futures):
+            try:
+                yield fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the run took its workers down
+                yield error_row(runs[fut.key], e)
         return
     workers = workers or os.cpu_count() or 1
     if workers == 1:
