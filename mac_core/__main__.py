@@ -114,6 +114,37 @@ def _file_problem(option: str, path: str) -> str:
     return problem.replace(f"{option} {folder}", f"{option} {path}") if problem else ""
 
 
+def _saved_config(path: str) -> TrainConfig | None:
+    """The config saved in `path` (a config JSON or a saved training, older versions too: each field it
+    lacks is said on stderr), or None after a one-line error."""
+    import json
+
+    from mac_core.learning.trainer import Trainer
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+        notes: list[str] = []
+        data = json.loads(text)
+        if isinstance(data, dict) and "format" in data:
+            config = Trainer.saved_config(text, notes)
+        else:
+            config = TrainConfig.from_dict(data, notes)
+    except OSError as e:
+        print(f"python -m mac_core train: error: --config {path}: cannot read it ({e.strerror})", file=sys.stderr)
+        return None
+    except json.JSONDecodeError as e:
+        print(f"python -m mac_core train: error: --config {path}: not a saved config (not JSON: {e})", file=sys.stderr)
+        return None
+    except (ValueError, ConfigError) as e:
+        message = " ".join(str(e).split())
+        print(f"python -m mac_core train: error: --config {path}: {message}", file=sys.stderr)
+        return None
+    for note in notes:
+        print(f"note: --config {path}: {note}", file=sys.stderr)
+    return config
+
+
 def _interrupted(parser: argparse.ArgumentParser, e: KeyboardInterrupt, out: str) -> int:
     from mac_core.experiments.sweep import Interrupted
 
@@ -227,6 +258,11 @@ def main(argv=None) -> int:
         default=None,
         help="apply a named protocol's settings first (see mac_core.learning.config.PROTOCOLS); other options override it",
     )
+    p_train.add_argument(
+        "--config",
+        default=None,
+        help="start from a saved config (a NAME.config.json, or a saved training); the other options override it",
+    )
     p_train.add_argument("--out", default="out", help="output folder (default: out)")
     p_train.add_argument("--name", default="train", help="file name stem (default: train)")
 
@@ -298,6 +334,10 @@ def main(argv=None) -> int:
     try:
         if args.command == "train":
             base = TrainConfig()
+            if args.config:
+                base = _saved_config(args.config)
+                if base is None:
+                    return 2
             if args.protocol:
                 base = protocol_config(base.replace(map=args.map or base.map), args.protocol)
             config = _config_from_args(args, base)

@@ -237,13 +237,24 @@ class TrainConfig(LearnerConfig):
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
+    def from_dict(cls, d: dict, notes: list[str] | None = None) -> TrainConfig:
+        """The config `to_dict` wrote. A field the dict lacks (it was saved before the field existed) takes
+        its default; with a `notes` list, one note per such field is appended to it."""
         if not isinstance(d, dict):
             raise ConfigError("config: expected a JSON object")
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
             raise ConfigError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(names))})")
+        if notes is not None:
+            defaults = cls()
+            for f in fields(cls):
+                if f.name not in d:
+                    default = getattr(defaults, f.name)
+                    notes.append(
+                        f"{f.name}: not in the saved config (saved before this setting existed); "
+                        f"its default {default!r} is used"
+                    )
         d = dict(d)
         if isinstance(d.get("map"), dict):
             try:
@@ -258,9 +269,10 @@ class TrainConfig(LearnerConfig):
         return json.dumps(self.to_dict(), indent=1)
 
     @classmethod
-    def from_json(cls, text: str) -> TrainConfig:
+    def from_json(cls, text: str, notes: list[str] | None = None) -> TrainConfig:
+        """The config `to_json` wrote (older files too: see `from_dict` for `notes`)."""
         try:
-            return cls.from_dict(json.loads(text))
+            return cls.from_dict(json.loads(text), notes)
         except json.JSONDecodeError as e:
             raise ConfigError(f"config: not valid JSON ({e})") from None
 

@@ -28,7 +28,7 @@ from mac_core.truth import exact
 from mac_core.truth.recorder import TAU_MAX_STATES, Recorder
 
 from . import learners
-from .config import LearnerConfig, TrainConfig
+from .config import ConfigError, LearnerConfig, TrainConfig
 from .kernels import run_fast, snapshots, workspace
 from .learner_state import EXPLODE, LearnerState, check_shapes, init_state
 from .learners import draw_initial
@@ -405,6 +405,18 @@ class Trainer:
             data["mdp"] = self.mdp.to_dict()
         return json.dumps(data)
 
+    @staticmethod
+    def saved_config(text: str, notes: list[str] | None = None) -> TrainConfig:
+        """The config of a saved training of any format (older ones too; see `TrainConfig.from_dict` for
+        `notes`), to start it again when its runs cannot be resumed."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"config: not valid JSON ({e})") from None
+        if not isinstance(data, dict) or not isinstance(data.get("config"), dict):
+            raise ConfigError("config: not a saved MAC Lab training (no config in it)")
+        return TrainConfig.from_dict(data["config"], notes)
+
     @classmethod
     def from_json(cls, text: str) -> Trainer:
         data = json.loads(text)
@@ -413,7 +425,8 @@ class Trainer:
             if isinstance(fmt, str) and fmt.startswith("mac-lab-trainer/"):
                 raise ValueError(
                     f"this training was saved by an older MAC Lab ({fmt}; this one reads {FORMAT}): "
-                    "its random streams cannot be resumed; start it again from its config"
+                    "its random streams cannot be resumed; start it again from its config "
+                    "(`saved_config`, or `python -m mac_core train --config FILE`)"
                 )
             raise ValueError(f"not a saved MAC Lab training (missing format {FORMAT!r})")
         mdp = TabularMDP.from_dict(data["mdp"]) if "mdp" in data else None

@@ -37,6 +37,12 @@ LINK_FIELDS = (
 )
 """What a link carries besides `map`, the grid parameters and `seeds`: the TrainConfig fields that have a
 widget of the same key on the Train page."""
+VERSION_KEY = "v"
+"""The link key of the link format's version: links without it were written before `LINK_VERSION` 2."""
+LINK_VERSION = 2
+ADDED = {2: ("lr_vanilla", "rollout_start", "episode_length")}
+"""Link fields by the link version that first carried them (a link of an older version lacks them: they take
+their defaults, with a note)."""
 PROJECTOR_KEY = "projector"
 """The link key of projector mode (`?projector=1`)."""
 APP_KEYS = (PROJECTOR_KEY,)
@@ -68,6 +74,7 @@ def config_to_query(cfg: TrainConfig, spec: GridSpec) -> dict[str, str]:
             q[name] = str(value)
     if cfg.seeds != DEFAULTS.seeds:
         q["seeds"] = str(len(cfg.seeds))
+    q[VERSION_KEY] = str(LINK_VERSION)
     return q
 
 
@@ -91,14 +98,16 @@ def _parse(name: str, text: str):
 
 
 def config_from_query(
-    query: dict[str, str], grid: GridSpec | None = None, limits: Limits | None = None
+    query: dict[str, str], grid: GridSpec | None = None, limits: Limits | None = None, notes: list[str] | None = None
 ) -> tuple[TrainConfig, GridSpec | None, list[str]]:
     """(config, grid, problems) read from a link's query parameters.
 
     Every key is read or reported: a value that does not parse or breaks a rule is named with the rule
     and its default is used; keys this version does not know are listed as ignored. `grid` is the grid
     the grid parameters (slip, ...) apply to when the link names no map (default: the default map);
-    `limits` are the server's caps. The grid returned is None when the link changes no grid setting."""
+    `limits` are the server's caps. The grid returned is None when the link changes no grid setting.
+    With a `notes` list, a link of an older version (see `ADDED`) gets a note there for each field it
+    could not carry: that field has its default."""
     limits = limits or Limits()
     base = limits.clamp(DEFAULTS)
     problems: list[str] = []
@@ -150,7 +159,9 @@ def config_from_query(
         problems.append(f"{_named(name, e)}; these settings together cannot run, so the defaults are used")
         cfg = base.replace(map=spec or grid or DEFAULTS.map)
 
-    known = {"map", "seeds", *GRID_PARAMS, *LINK_FIELDS, *APP_KEYS}
+    if notes is not None:
+        notes.extend(older_link_notes(query))
+    known = {"map", "seeds", VERSION_KEY, *GRID_PARAMS, *LINK_FIELDS, *APP_KEYS}
     for name in sorted(set(query) - known):
         if name in NOT_IN_LINK:
             problems.append(f"{name}: not set by a link ({NOT_IN_LINK[name]}); ignored")
@@ -161,6 +172,22 @@ def config_from_query(
             f"(a link from an older version, or mistyped); a link carries {', '.join(sorted(known))}"
         )
     return cfg, spec, problems
+
+
+def older_link_notes(query: dict[str, str]) -> list[str]:
+    """One note per field a link of an older version could not carry (it takes its default)."""
+    try:
+        version = int(query.get(VERSION_KEY, "1"))
+    except ValueError:
+        version = 1
+    return [
+        f"{_named(name, ValueError('not in this link (written before the setting existed)'))}; "
+        f"the default {_fmt(getattr(DEFAULTS, name))} is used"
+        for v, names in sorted(ADDED.items())
+        if v > version
+        for name in names
+        if name not in query
+    ]
 
 
 def _named(name: str, err: Exception) -> str:
