@@ -2,6 +2,7 @@
 address where nobody listens, workers that cannot import mac_core (told which and how to fix it, or
 given the package with --ship-package), and a worker killed in the middle of a run (the run is retried)."""
 
+import json
 import os
 import signal
 import socket
@@ -19,17 +20,6 @@ distributed = pytest.importorskip("distributed")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULT_COLUMNS = [c for c in sweep.COLUMNS if c != "wall_time"]
-CLUSTER = """
-import sys
-from distributed import LocalCluster
-
-cluster = LocalCluster(
-    n_workers=int(sys.argv[1]), threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-)
-print(cluster.scheduler_address, flush=True)
-sys.stdin.read()  # until the test closes stdin
-cluster.close()
-"""
 
 
 def _same(rows):
@@ -37,35 +27,49 @@ def _same(rows):
 
 
 class Cluster:
-    """A scheduler and its workers in a separate process; `with_package`: mac_core on the workers' path."""
+    """`dask scheduler` and `dask worker` (with its nanny), each its own process as a user starts them; with
+    `with_package` both have mac_core on their path, else neither can import it."""
 
     def __init__(self, tmp_path, workers: int, with_package: bool):
         env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
         if with_package:
             env["PYTHONPATH"] = ROOT
-        self.log = open(tmp_path / "cluster.log", "w")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(
-            [sys.executable, "-c", CLUSTER, str(workers)],
-            cwd=tmp_path,  # not the checkout: without PYTHONPATH the workers cannot import mac_core
-            env=env,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=self.log,
-            text=True,
-            start_new_session=True,
-        )
-        self.address = self.proc.stdout.readline().strip()
-        assert self.address.startswith("tcp://127.0.0.1:"), (tmp_path / "cluster.log").read_text()
+        self.log_path = tmp_path / "cluster.log"
+        self.log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
+        info = tmp_path / "scheduler.json"
+        dask = [sys.executable, "-m", "dask"]
+        kw = dict(cwd=tmp_path, env=env, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+        # cwd is not the checkout: without PYTHONPATH nothing there can import mac_core
+        self.procs = [
+            subprocess.Popen(
+                [*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
+                 "--scheduler-file", str(info)], **kw,
+            )
+        ]  # fmt: skip
+        t0 = time.monotonic()
+        while not info.exists() or not info.read_text().strip().endswith("}"):
+            assert time.monotonic() - t0 < 120 and self.procs[0].poll() is None, self.log_path.read_text()
+            time.sleep(0.2)
+        self.address = json.loads(info.read_text())["address"]
+        self.procs.append(
+            subprocess.Popen(
+                [*dask, "worker", self.address, "--nthreads", "1", "--nworkers", str(workers),
+                 "--dashboard-address", ":0", "--host", "127.0.0.1"], **kw,
+            )
+        )  # fmt: skip
+        with distributed.Client(self.address, set_as_default=False) as c:
+            c.wait_for_workers(workers, timeout=120)
 
     def stop(self):
         if self.log.closed:
             return
-        try:
-            self.proc.stdin.close()
-            self.proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
+        for proc in reversed(self.procs):
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
         self.log.close()
 
 
@@ -101,13 +105,13 @@ def test_an_address_where_nobody_listens_fails_within_ten_seconds_naming_it():
 
 @pytest.mark.slow
 def test_workers_without_the_package_are_named_and_told_how_to_fix_it(tmp_path, cluster_factory):
-    cluster = cluster_factory(workers=1, with_package=False)
+    cluster = cluster_factory(workers=1, with_package=False)  # the worker and the scheduler lack it
     runs = sweep.expand({"map": ["paper-6x6"], "budget": [4000], "method": ["mac"]}, [0])
     with pytest.raises(sweep.SweepError) as err:
         sweep.run_sweep(runs, str(tmp_path / "s"), scheduler=cluster.address, progress=False)
     msg = str(err.value)
     assert msg.startswith(f"{cluster.address}: worker tcp://127.0.0.1:")
-    assert "cannot import mac_core (ModuleNotFoundError: No module named 'mac_core')" in msg
+    assert "cannot import mac_core (ModuleNotFoundError: No module named 'mac_core') (and 1 more" in msg
     assert "pip install mac-lab" in msg and "--ship-package" in msg and "nothing was submitted" in msg
     assert sweep.read_rows(str(tmp_path / "s" / "sweep.csv")) == []
 
@@ -151,4 +155,4 @@ def test_a_worker_killed_mid_run_gets_its_run_retried(tmp_path, cluster_factory)
     assert _same(result["rows"]) == _same(local)
     assert all(r["stop_reason"] == "" for r in result["rows"])
     cluster.stop()
-    assert "Restarting worker" in (tmp_path / "cluster.log").read_text()  # it died with its run; none was lost
+    assert "Restarting worker" in cluster.log_path.read_text()  # it died with its run; none was lost

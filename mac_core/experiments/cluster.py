@@ -59,17 +59,21 @@ def _portable(fn):
 
 
 def worker_problems(client) -> list[str]:
-    """One sentence per worker that does not run this machine's mac_core, numba and Python (minor)."""
+    """One sentence per worker that does not run this machine's mac_core, numba and Python (minor), and
+    one for the scheduler if it cannot read the runs (it unpickles each run's task: it needs mac_core)."""
     here = probe()
     problems = []
-    for address, info in sorted(client.run(_portable(probe)).items()):
-        where = f"worker {address} ({info['host']}, {info['executable']})"
+    found = sorted(client.run(_portable(probe)).items())
+    found.append(("", client.run_on_scheduler(_portable(probe))))
+    for address, info in found:
+        who = f"worker {address}" if address else f"the scheduler {client.scheduler.address}"
+        where = f"{who} ({info['host']}, {info['executable']})"
         wrong = []
         if info["mac_core"] is None:
             wrong.append(f"cannot import mac_core ({info['error']})")
         elif info["mac_core"] != here["mac_core"]:
             wrong.append(f"runs other mac_core code ({info['path']}: {info['mac_core']}, here {here['mac_core']})")
-        if info["numba"] != here["numba"]:
+        if address and info["numba"] != here["numba"]:
             wrong.append(f"has numba {info['numba']} (here {here['numba']})")
         if info["python"] != here["python"]:
             wrong.append(f"runs Python {info['python']} (here {here['python']})")
@@ -80,9 +84,9 @@ def worker_problems(client) -> list[str]:
 
 def fix_hint(numba_version: str) -> str:
     return (
-        "install this project in each worker's Python (`pip install mac-lab`, or `pip install -e CHECKOUT`, "
-        f"with numba=={numba_version}) and restart the workers, or pass --ship-package to upload this "
-        "checkout's mac_core to them"
+        "install this project in the Python of each worker and of the scheduler (`pip install mac-lab`, or "
+        f"`pip install -e CHECKOUT`; the workers with numba=={numba_version}) and restart them, or pass "
+        "--ship-package to upload this checkout's mac_core to them"
     )
 
 
@@ -105,9 +109,10 @@ def _stamp_sources(stamps: dict) -> int:
 
 
 def ship(client) -> None:
-    """Upload this checkout's mac_core to every worker (a Dask `UploadDirectory` plugin: each worker's nanny
-    unpacks it, puts it first on the path and restarts its worker), with numba's cache of its compiled
-    code, then wait for the workers to return. (A worker that joins later compiles on its first run.)"""
+    """Upload this checkout's mac_core to the scheduler and every worker (a Dask `UploadDirectory` plugin:
+    the scheduler and each worker's nanny unpack it and put it first on their path, and each nanny restarts
+    its worker), with numba's cache of its compiled code, then wait for the workers to return. (A worker
+    that joins later compiles on its first run.)"""
     import shutil
     import tempfile
 
@@ -127,7 +132,7 @@ def ship(client) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = os.path.join(tmp, "mac-lab-package")
         shutil.copytree(src, os.path.join(root, "mac_core"), ignore=shutil.ignore_patterns("*.pyc"))
-        client.register_plugin(UploadDirectory(root, update_path=True, restart_workers=True))
+        client.register_plugin(UploadDirectory(root, update_path=True, restart_workers=True, mode="all"))
     client.wait_for_workers(n, timeout=60)
     client.run(_portable(_stamp_sources), stamps)
 

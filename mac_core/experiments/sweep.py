@@ -520,15 +520,22 @@ def _execute(todo: list[dict], workers: int | None, client=None, pool=None):
         yield from _on_pool(pool, todo)
         return
     if client is not None:
+        from distributed import KilledWorker
         from distributed import as_completed as dask_completed
 
         futures = client.map(run_or_error, todo, pure=False)
         runs = dict(zip((f.key for f in futures), todo, strict=True))
         for fut in dask_completed(futures):
             try:
-                yield fut.result()
-            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the run took its workers down
-                yield error_row(runs[fut.key], e)
+                row = fut.result()
+            except KilledWorker as e:  # the run took down every worker that tried it: a result of the run
+                row = error_row(runs[fut.key], e)
+            except Exception as e:  # noqa: BLE001 - the cluster, not the run (run_or_error catches the run's)
+                message = " ".join(f"{type(e).__name__}: {e}".split())[:300]
+                raise SweepError(
+                    "scheduler", f"{client.scheduler.address}: the cluster failed a run ({message})"
+                ) from None
+            yield row
         return
     workers = workers or os.cpu_count() or 1
     if workers == 1:
