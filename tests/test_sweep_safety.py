@@ -137,22 +137,27 @@ def _alive(pid):
 def test_ctrl_c_stops_the_workers_keeps_the_rows_and_says_how_to_resume(tmp_path):
     out = tmp_path / "s"
     args = ["sweep", "--map", "paper-6x6", "--method", "mac", "vanilla", "--seeds", "0", "1", "2", "3"]
-    args += ["--budget", "4000", "3000000", "--out", str(out), "--workers", "2", "--no-progress"]
-    proc = _cli(*args)
+    args += ["--out", str(out), "--workers", "2", "--no-progress"]
+    first = _cli(*args, "--budget", "4000")  # 8 short runs done before
+    assert first.wait(timeout=300) == 0, first.stderr.read()
+    proc = _cli(*args, "--budget", "4000", "900000000")  # and 8 runs of minutes each
     try:
-        _wait_for(lambda: len(sweep.read_rows(str(out / "sweep.csv"))) >= 1, 300, "a first row")
+        _wait_for(lambda: len(_children(proc.pid)) >= 2, 300, "the worker processes")
+        time.sleep(3)  # the workers are in the middle of their runs
         workers = _children(proc.pid)
+        t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=60)  # a run of 900,000,000 samples takes far longer
+        stopped_in = time.monotonic() - t0
     finally:
         proc.kill()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and "interrupted:" in lines[0] and "run the same command again to resume" in lines[0]
-    rows = sweep.read_rows(str(out / "sweep.csv"))
-    assert f"{len(rows)} of 16 runs of this sweep done" in lines[0]
-    assert 1 <= len(rows) < 16
+    assert "8 of 16 runs of this sweep done" in lines[0], lines[0]
+    assert len(sweep.read_rows(str(out / "sweep.csv"))) == 8  # the finished rows are kept
+    assert stopped_in < 20
     assert workers and not [p for p in workers if _alive(p)]  # the worker processes were stopped
 
 
