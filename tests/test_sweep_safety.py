@@ -187,6 +187,14 @@ def test_a_second_sweep_into_a_busy_folder_is_refused_and_a_dead_ones_lock_does_
     assert len(sweep.read_rows(str(out / "sweep.csv"))) == 2
 
 
+def test_sweeps_one_after_another_on_one_pool_share_a_folder(tmp_path):
+    # the pool's processes are forked while the first sweep holds the folder: they must not keep it held
+    with sweep.local_pool(2) as pool:
+        first = sweep.run_sweep(sweep.expand(TINY, [0]), str(tmp_path), pool=pool, progress=False)
+        second = sweep.run_sweep(sweep.expand(TINY, [1]), str(tmp_path), pool=pool, progress=False)
+    assert len(first) == len(second) == 2 and len(sweep.read_rows(str(tmp_path / "sweep.csv"))) == 4
+
+
 def test_rows_reach_the_disk_within_the_sync_interval(tmp_path, monkeypatch):
     synced = []
     real = os.fsync

@@ -362,8 +362,10 @@ class _RowLog:
 
 
 class _FolderLock:
-    """One sweep at a time per sweep.csv: an exclusive `flock` on `path + ".lock"`, which the system drops
-    when its process ends however it ends (a lock file left by a dead sweep does not block). The file says
+    """One sweep at a time per sweep.csv: an exclusive POSIX lock (`lockf`) on `path + ".lock"`, which the
+    system drops when its process ends however it ends (a lock file left by a dead sweep does not block).
+    A POSIX lock belongs to the process, not to the open file: the pool's worker processes, forked while it
+    is held, share the file but not the lock, so the next sweep on the same pool can take it. The file says
     who holds it, for the message the next sweep gives."""
 
     def __init__(self, path: str):
@@ -378,8 +380,11 @@ class _FolderLock:
 
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            if e.errno not in (errno.EACCES, errno.EAGAIN):
+                os.close(fd)
+                raise
             holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "a process that has not said"
             os.close(fd)
             raise SweepError(
@@ -395,7 +400,7 @@ class _FolderLock:
         return self
 
     def __exit__(self, *exc):
-        os.close(self.fd)  # closing releases the flock
+        os.close(self.fd)  # closing releases the lock
         self.fd = -1
 
 
