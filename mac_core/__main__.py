@@ -298,6 +298,9 @@ def main(argv=None) -> int:
     )  # fmt: skip
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
+    p_study.add_argument(
+        "--ship-package", action="store_true", help="with --scheduler: upload this checkout's mac_core to workers"
+    )
 
     args = parser.parse_args(argv)
     if args.command == "sweep":
@@ -317,6 +320,7 @@ def main(argv=None) -> int:
             info = study_main(
                 args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings or FINDINGS_CSV,
                 workers=args.workers, scheduler=args.scheduler, parts=args.parts,
+                **({"ship_package": True} if args.ship_package else {}),
             )  # fmt: skip
         except SweepError as e:
             return _fail(p_study, f"--{e.option} {e}")

@@ -111,6 +111,7 @@ def _start(argv, how, p):
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow
 def test_every_bad_invocation_is_one_line_naming_the_option(places):
     cases = _cases(places)
     assert len(cases) >= 15
