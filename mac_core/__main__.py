@@ -65,18 +65,105 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output folder (sweep.csv goes there)")
     parser.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     parser.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address, e.g. tcp://host:8786")
+    parser.add_argument(
+        "--ship-package",
+        action="store_true",
+        help="with --scheduler: upload this checkout's mac_core to workers that lack it (see docs/cluster.md)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _fail(parser: argparse.ArgumentParser, message: str, status: int = 2) -> int:
+    """One line on stderr (no usage, no traceback) and the exit status."""
+    print(f"{parser.prog}: error: {' '.join(message.split())}", file=sys.stderr)
+    return status
+
+
+def _folder_problem(option: str, path: str) -> str:
+    """Why `path` cannot be the output folder `option` names ("" if it can: it exists or was made, and a
+    file can be written there)."""
+    import tempfile
+
+    if os.path.exists(path) and not os.path.isdir(path):
+        return f"{option} {path}: is a file, not a folder"
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as e:
+        return f"{option} {path}: cannot write there ({e.strerror})"
+    return ""
+
+
+def _file_problem(option: str, path: str) -> str:
+    """Why the file `path` cannot be written ("" if it can): its folder must exist and take a file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        return f"{option} {path}: is a folder, not a file"
+    if not os.path.isdir(folder):
+        return f"{option} {path}: the folder {folder} does not exist"
+    problem = _folder_problem(option, folder)
+    return problem.replace(f"{option} {folder}", f"{option} {path}") if problem else ""
+
+
+def _saved_config(path: str) -> TrainConfig | None:
+    """The config saved in `path` (a config JSON or a saved training, older versions too: each field it
+    lacks is said on stderr), or None after a one-line error."""
+    import json
+
+    from mac_core.learning.trainer import Trainer
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+        notes: list[str] = []
+        data = json.loads(text)
+        if isinstance(data, dict) and "format" in data:
+            config = Trainer.saved_config(text, notes)
+        else:
+            config = TrainConfig.from_dict(data, notes)
+    except OSError as e:
+        print(f"python -m mac_core train: error: --config {path}: cannot read it ({e.strerror})", file=sys.stderr)
+        return None
+    except json.JSONDecodeError as e:
+        print(f"python -m mac_core train: error: --config {path}: not a saved config (not JSON: {e})", file=sys.stderr)
+        return None
+    except (ValueError, ConfigError) as e:
+        message = " ".join(str(e).split())
+        print(f"python -m mac_core train: error: --config {path}: {message}", file=sys.stderr)
+        return None
+    for note in notes:
+        print(f"note: --config {path}: {note}", file=sys.stderr)
+    return config
+
+
+def _interrupted(parser: argparse.ArgumentParser, e: KeyboardInterrupt, out: str) -> int:
+    from mac_core.experiments.sweep import Interrupted
+
+    done = f"{e.done} of {e.total} runs of this sweep done" if isinstance(e, Interrupted) else "stopped"
+    print(
+        f"{parser.prog}: interrupted: {done}; the finished rows are kept in {out}; "
+        "run the same command again to resume",
+        file=sys.stderr,
+    )
+    return 130
+
+
 def _sweep(args, parser) -> int:
-    from mac_core.experiments.sweep import CONFIG_OPTIONS, expand, run_fair, run_sweep
+    from mac_core.experiments.sweep import CONFIG_OPTIONS, SweepError, expand, run_fair, run_sweep
 
     options = {name: getattr(args, name) for name in CONFIG_OPTIONS if getattr(args, name) is not None}
     if args.lr is not None:
         options["lr"] = args.lr
     if args.formulation is not None:
         options["formulation"] = args.formulation
+    if args.workers is not None and args.workers < 1:
+        return _fail(parser, f"--workers {args.workers}: must be 1 or more")
+    problem = _folder_problem("--out", args.out)
+    if problem:
+        return _fail(parser, problem)
     kw = dict(workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    kw["ship_package"] = args.ship_package
     t0 = time.perf_counter()
     rows = []
     try:
@@ -90,6 +177,10 @@ def _sweep(args, parser) -> int:
                 rows += run_sweep(expand(options, args.seeds, protocol=protocol), args.out, desc=protocol, **kw)
     except ConfigError as e:
         parser.error(str(e))
+    except SweepError as e:
+        return _fail(parser, f"--{e.option} {e}")
+    except KeyboardInterrupt as e:
+        return _interrupted(parser, e, os.path.join(args.out, "sweep.csv"))
     print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s; rows in {os.path.join(args.out, 'sweep.csv')}")
     return 0
 
@@ -141,6 +232,50 @@ def _write(results, out: str, name: str, title: str) -> None:
     write_report(results, os.path.join(out, f"{name}.html"), title)  # the Train page's "Download report"
 
 
+def _study(args, p_study) -> int:
+    """`study`: a run into --out, or with --report-only the report from the findings table."""
+    from mac_core.experiments.study import FINDINGS_CSV
+    from mac_core.experiments.sweep import SweepError
+    from mac_core.presentation.study_report import FIGURE_DIR, write_report
+    from mac_core.presentation.study_report import main as study_main
+
+    if args.report_only:
+        png = None if args.no_png else (args.png or FIGURE_DIR)
+        problem = _file_problem("--report", args.report) or (png and _folder_problem("--png", png))
+        if problem:
+            return _fail(p_study, problem)
+        try:
+            info = write_report(args.findings or FINDINGS_CSV, args.report, png)
+        except FileNotFoundError as e:
+            return _fail(p_study, f"--findings {args.findings or FINDINGS_CSV}: {e.strerror or e}")
+        except (ImportError, ValueError, RuntimeError) as e:  # plotly's write_image without kaleido or a browser
+            return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
+        print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
+        return 0
+    if args.parts.strip("AB") or not args.parts:
+        return _fail(p_study, f"--parts: A, B or AB, got {args.parts!r}")
+    problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
+    problem = problem or (args.findings and _file_problem("--findings", args.findings))
+    if args.workers is not None and args.workers < 1:
+        problem = problem or f"--workers {args.workers}: must be 1 or more"
+    if problem:
+        return _fail(p_study, problem)
+    try:
+        info = study_main(
+            args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings,
+            workers=args.workers, scheduler=args.scheduler, parts=args.parts,
+            **({"ship_package": True} if args.ship_package else {}),
+        )  # fmt: skip
+    except SweepError as e:
+        return _fail(p_study, f"--{e.option} {e}")
+    except KeyboardInterrupt as e:
+        return _interrupted(p_study, e, args.out)
+    except OSError as e:
+        return _fail(p_study, f"--out {args.out}: cannot write ({e.strerror}: {e.filename}); finished rows are kept")
+    print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bench"]:  # its own options (see `python -m mac_core bench --help`)
@@ -157,6 +292,11 @@ def main(argv=None) -> int:
         choices=sorted(PROTOCOLS),
         default=None,
         help="apply a named protocol's settings first (see mac_core.learning.config.PROTOCOLS); other options override it",
+    )
+    p_train.add_argument(
+        "--config",
+        default=None,
+        help="start from a saved config (a NAME.config.json, or a saved training); the other options override it",
     )
     p_train.add_argument("--out", default="out", help="output folder (default: out)")
     p_train.add_argument("--name", default="train", help="file name stem (default: train)")
@@ -209,20 +349,25 @@ def main(argv=None) -> int:
     p_study.add_argument("--report", default="REPRODUCTION.md", help="with --report-only: the markdown file to "
                          "write (default: REPRODUCTION.md)")  # fmt: skip
     p_study.add_argument("--no-png", action="store_true", help="with --report-only: write the markdown only")
+    p_study.add_argument(
+        "--ship-package", action="store_true", help="with --scheduler: upload this checkout's mac_core to workers"
+    )
 
     args = parser.parse_args(argv)
     if args.command == "sweep":
         return _sweep(args, p_sweep)
     if args.command == "study":
-        from mac_core.presentation.study_report import cli
-
-        return cli(args, p_study)
+        return _study(args, p_study)
 
     from mac_core.learning.trainer import train
 
     try:
         if args.command == "train":
             base = TrainConfig()
+            if args.config:
+                base = _saved_config(args.config)
+                if base is None:
+                    return 2
             if args.protocol:
                 base = protocol_config(base.replace(map=args.map or base.map), args.protocol)
             config = _config_from_args(args, base)
@@ -239,10 +384,22 @@ def main(argv=None) -> int:
             title = f"Paper Figure 1{args.experiment[-1]}: {grid} grid, T_max {config.t_max}, lr {config.lr_actor}"
     except ConfigError as e:
         parser.error(str(e))
+    command = p_train if args.command == "train" else p_rep
+    problem = _folder_problem("--out", args.out)
+    if problem:
+        return _fail(command, problem)
     t0 = time.perf_counter()
-    results = train(config, progress=_Progress(name))
+    try:
+        results = train(config, progress=_Progress(name))
+    except KeyboardInterrupt:
+        print(file=sys.stderr)
+        print(f"{command.prog}: interrupted: nothing written; run the command again to start over", file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
-    _write(results, args.out, name, title)
+    try:
+        _write(results, args.out, name, title)
+    except OSError as e:
+        return _fail(command, f"--out {args.out}: cannot write {e.filename or name} ({e.strerror})", status=1)
     print(
         f"{name}: {config.budget:,} samples × {len(config.seeds)} seeds × {len(config.methods)} methods in {wall:.1f} s"
     )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 
 from mac_core.experiments.study import (
@@ -783,33 +782,3 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     if png_dir:
         write_figures(read_findings(findings_path), png_dir)
     return {"wall_time": wall, "findings": len(findings), "findings_path": findings_path}
-
-
-def cli(args, parser) -> int:
-    """`python -m mac_core study`: a run (into --out) or, with --report-only, the report from the findings table."""
-    from mac_core.experiments.study import FINDINGS_CSV
-
-    if args.report_only:
-        png = None if args.no_png else (args.png or FIGURE_DIR)
-        try:
-            info = write_report(args.findings or FINDINGS_CSV, args.report, png)
-        except FileNotFoundError as e:
-            parser.error(str(e))
-        except (ImportError, ValueError, RuntimeError) as e:  # plotly's write_image without kaleido or a browser
-            print(f"study: wrote {args.report}; figures not written ({str(e).splitlines()[0]})", file=sys.stderr)
-            return 1
-        print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
-        return 0
-    if args.parts.strip("AB") or not args.parts:
-        parser.error(f"--parts: A, B or AB, got {args.parts!r}")
-    info = main(
-        args.out,
-        quick=args.quick,
-        png_dir=args.png,
-        findings_path=args.findings,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        parts=args.parts,
-    )
-    print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
-    return 0
