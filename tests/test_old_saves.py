@@ -76,3 +76,24 @@ def test_train_starts_again_from_an_old_file_and_says_what_it_filled_in(tmp_path
     written = (tmp_path / "train.config.json").read_text()
     again = []
     assert TrainConfig.from_json(written, again) == SAVED.replace(budget=1000) and again == []
+
+
+def test_the_train_page_says_what_an_old_link_could_not_carry(app_path):
+    from streamlit.testing.v1 import AppTest
+
+    query = dict(urllib.parse.parse_qsl(_read("link-1c930e6.txt").strip().lstrip("?")))
+    at = AppTest.from_file(app_path, default_timeout=60)
+    for key, value in query.items():
+        at.query_params[key] = value
+    at.run()
+    at.switch_page("app_pages/train.py").run()
+    assert not at.exception
+    notice = " ".join(w.value for w in at.warning)
+    for name in ("lr_vanilla", "rollout_start", "episode_length"):
+        assert name in notice and "written before the setting existed" in notice, notice
+    assert at.session_state["t_max"] == 8  # what the link did carry is used
+    fresh = AppTest.from_file(app_path, default_timeout=60)
+    fresh.query_params["projector"] = "1"  # a link that carries no experiment: nothing to say
+    fresh.run()
+    fresh.switch_page("app_pages/train.py").run()
+    assert "written before" not in " ".join(w.value for w in fresh.warning)

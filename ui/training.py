@@ -49,9 +49,12 @@ def restore_controls() -> str:
     lim = limits()
     if "train_saved" not in ss:
         query = dict(st.query_params)
+        notes: list[str] = []  # for a link of an older version: the settings it could not carry
         cfg, spec, problems = (
-            config_from_query(query, current_grid(), lim) if query else (lim.clamp(DEFAULTS), None, [])
+            config_from_query(query, current_grid(), lim, notes=notes) if query else (lim.clamp(DEFAULTS), None, [])
         )
+        if any(key in query for key in ("map", "seeds", *LINK_FIELDS)):  # an experiment's link, not ?projector=1
+            problems += notes
         if spec is not None:
             set_grid(spec)
         ss["train_saved"] = _control_values(cfg)
