@@ -448,3 +448,23 @@ def test_the_bias_solve_touches_no_warning_filter_so_threads_do_not_leak_warning
     J, pol = exact.optimal_average_reward(mdp)
     h = exact._bias(prob, nxt, mdp.R[idx], pol[idx].argmax(axis=1))
     assert h is not None and h[0] == 0.0
+
+
+def test_gain_range_is_a_single_value_exactly_when_every_policy_earns_the_same():
+    import dataclasses
+
+    from mac_core import PRESETS, GridSpec
+
+    lo, hi = exact.gain_range(TabularMDP.from_grid(PRESETS["paper-6x6"]))
+    assert hi == pytest.approx(1 / 10) and lo == pytest.approx(0.0, abs=1e-12)  # staying put never reaches G
+    for slip1 in (
+        GridSpec.from_text("S...\n.#..\n...G", slip=1.0),
+        dataclasses.replace(PRESETS["paper-6x6"], slip=1.0),
+    ):
+        mdp = TabularMDP.from_grid(slip1)
+        lo, hi = exact.gain_range(mdp)
+        uniform = exact.average_reward(mdp, exact.uniform_policy(mdp))
+        assert lo == pytest.approx(uniform, abs=1e-12) and hi == pytest.approx(uniform, abs=1e-12)
+    trap = GridSpec.from_text("S.H\n..G")
+    lo, hi = exact.gain_range(TabularMDP.from_grid(trap))
+    assert lo < 0 < hi  # the worst policy walks into the trap

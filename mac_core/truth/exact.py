@@ -8,6 +8,7 @@ mixing time. Linear systems are solved directly, never iterated, except J* (rela
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -257,6 +258,16 @@ def optimal_average_reward(mdp: TabularMDP, tol: float = 1e-10, max_iter: int = 
     policy[idx, q.argmax(axis=1)] = 1.0
     policy[~reach, 0] = 1.0
     return float(lo + hi), policy
+
+
+def gain_range(mdp: TabularMDP) -> tuple[float, float]:
+    """(the least, the largest) average reward any policy earns: -J* of the negated rewards, and J*. Where they
+    are equal every policy earns the same (slip 1, say): there is nothing to learn."""
+    negated = copy.copy(mdp)  # the same chain with the rewards negated (RVI reads R and the outcome tables)
+    negated.R = -mdp.R
+    worst, _ = optimal_average_reward(negated)
+    best, _ = optimal_average_reward(mdp)
+    return -worst, best
 
 
 _HOWARD_EVERY = 16
