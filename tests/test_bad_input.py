@@ -269,6 +269,9 @@ class Classroom:
     """One session with a training running at 5 iterations/s (6×6, one seed, a huge budget)."""
 
     def __init__(self, app_path):
+        from mac_core.learning.trainer import warmup
+
+        warmup()  # compiled first: the test waits for the training to move, not for numba
         at = AppTest.from_file(app_path, default_timeout=60)
         at.query_params.update({"map": "paper-6x6", "t_max": "8", "seeds": "1", "budget": "1000000000"})
         at.run()
