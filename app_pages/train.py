@@ -24,6 +24,7 @@ from mac_core.presentation import figures, report
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
 from mac_core.truth import exact
+from ui import live_chart as LC
 from ui import projector as P
 from ui import state
 from ui import training as tu
@@ -172,8 +173,8 @@ with right:
     running = tu.is_running()
 
     throttled = tu.iterations_per_second(ss["speed"]) is not None
-    # while training, charts are static images of themselves (no hover layers): far cheaper to redraw
-    live = {"staticPlot": True} if running else {}
+    # while training, charts are static images of themselves (no hover layers): cheaper to redraw
+    static = running
 
     # redraw periods stretch when many sessions train at once (each redraw costs the server and the browser):
     # the progress readout to once a second at most, the charts in proportion to the trainings per slot
@@ -234,7 +235,7 @@ with right:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
         fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star), fresh(chart_period))
-        st.plotly_chart(P.styled(fig), width="stretch", key="chart_J", config=live)
+        LC.chart(P.styled(fig), key="chart_J", static=static)
 
     details_period = min(30.0, 2.0 * charts)
 
@@ -248,10 +249,10 @@ with right:
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
         panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns)  # noqa: E731
         fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
-        st.plotly_chart(P.styled(fig), width="stretch", key="chart_metrics", config=live)
+        LC.chart(P.styled(fig), key="chart_metrics", static=static)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
         fig = tu.cached("rollouts", version, counts, fresh(details_period))
-        st.plotly_chart(P.styled(fig), width="stretch", key="chart_rollouts", config=live)
+        LC.chart(P.styled(fig), key="chart_rollouts", static=static)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
     grids_period = 0.5 if throttled else min(30.0, 3.0 * charts)
@@ -283,7 +284,7 @@ with right:
 
             # one figure kept per view and seed shown: a new choice is drawn at once, not after the period
             fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
-            col.plotly_chart(P.styled(fig), width="stretch", key=f"grid_{m}", config=live)
+            LC.chart(P.styled(fig), key=f"grid_{m}", static=static, where=col)
 
     live_progress()
     live_chart()

@@ -1,6 +1,6 @@
 """Figures of the running app, measured in a real (headless Chromium) browser. Not a test: run it by hand.
 
-    python tests/e2e/measure.py [--port N] [--seconds 10]
+    python tests/e2e/measure.py [--port N] [--seconds 10] [--clicks 8] [--quick] [--app DIR]
 
 It starts `streamlit run app.py` as the browser tests do (`st_browser.serve`, without filling numba's cache
 first), then prints
@@ -9,17 +9,27 @@ first), then prints
 - while the default config trains (both methods × 5 seeds on paper-10x10) for about `--seconds`:
   redraws per second of the main chart and of the progress number, and samples/s in total (from the
   progress number over time);
+- while it trains, the CPU spent by this Chromium (its process tree, nothing else's), by the server, and by the
+  rest of the host (a shared machine: the other processes' load makes every figure here noisier); the longest
+  time the progress number stayed frozen after the first 2 s;
+- click-to-effect of Train (click -> the label says running) and Pause (click -> the label says paused) over
+  `--clicks` rounds (p50 / p95 / max), and the browser's CPU for a click that reruns the whole page (Step while
+  paused: click -> the page idle again), the same p50 / p95 / max;
 - Pause latency: from the click to the last change of the progress number, and to the "paused" label;
 - the server's RSS (VmRSS of /proc/<pid>/status) before any session, with one session training, and with
   three sessions open (and all three training), hence an estimate of the memory per session.
 
-Every time below is measured with the page's own clock (performance.now), sampled every 10 ms.
+Every time below is measured with the page's own clock (performance.now), sampled every 10 ms. `--quick` skips
+the cold start and the three-session memory figures; `--app DIR` serves another checkout's app.py (e.g. a
+worktree of an older commit, to compare it with this one measured by the same script).
 """
 
 from __future__ import annotations
 
 if __name__ == "__main__":
     import argparse
+    import math
+    import os
     import pathlib
     import sys
     import time
@@ -33,7 +43,85 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=0, help="port for the app (default: a free one)")
     ap.add_argument("--seconds", type=float, default=10.0, help="how long to watch the default config train")
+    ap.add_argument("--clicks", type=int, default=8, help="rounds of Train / Pause / Step clicks to time")
+    ap.add_argument("--quick", action="store_true", help="skip the cold start and the memory figures")
+    ap.add_argument("--app", type=pathlib.Path, default=None, help="the checkout whose app.py to serve")
     args = ap.parse_args()
+    TICK = os.sysconf("SC_CLK_TCK")
+
+    def tree(root: int) -> list[int]:
+        """`root` and every process below it."""
+        out, todo = [], [root]
+        while todo:
+            pid = todo.pop()
+            out.append(pid)
+            try:
+                todo += [int(k) for k in pathlib.Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+            except OSError:
+                pass
+        return out
+
+    def cpu_seconds(pids) -> dict[int, float]:
+        """User + system CPU seconds of each live process in `pids`."""
+        out = {}
+        for pid in pids:
+            try:
+                fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[pid] = (int(fields[11]) + int(fields[12])) / TICK
+            except OSError:
+                pass
+        return out
+
+    def chromium_pids() -> list[int]:
+        """This script's Chromium: the chromium processes below this process (not another user's browser)."""
+        pids = []
+        for pid in tree(os.getpid()):
+            try:
+                if "chrom" in pathlib.Path(f"/proc/{pid}/comm").read_text():
+                    pids.append(pid)
+            except OSError:
+                pass
+        return pids
+
+    def host_busy() -> float:
+        """CPU seconds the whole host has been busy (all cores; not idle, not waiting for I/O)."""
+        vals = [int(v) for v in pathlib.Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+        return (sum(vals) - vals[3] - vals[4]) / TICK
+
+    class CpuWindow:
+        """CPU used between `start()` and `stop()`: by this Chromium, by the server, by this script (and its
+        Playwright driver) and by the rest of the host, in cores (CPU seconds per second)."""
+
+        def __init__(self, server_pid: int):
+            self.server = server_pid
+
+        def start(self):
+            self.t0, self.h0 = time.monotonic(), host_busy()
+            self.c0 = cpu_seconds(chromium_pids())
+            self.s0 = cpu_seconds(tree(self.server))
+            self.m0 = cpu_seconds([p for p in tree(os.getpid()) if p not in self.c0])
+            return self
+
+        def stop(self) -> dict[str, float]:
+            def delta(before, after):  # processes alive at both ends (a renderer may come and go)
+                return sum(after[p] - before[p] for p in after if p in before)
+
+            c1 = cpu_seconds(chromium_pids())
+            s1 = cpu_seconds(tree(self.server))
+            m1 = cpu_seconds([p for p in tree(os.getpid()) if p not in c1])
+            h1, t1 = host_busy(), time.monotonic()
+            dt = t1 - self.t0
+            chrome, server, mine = delta(self.c0, c1), delta(self.s0, s1), delta(self.m0, m1)
+            return {"seconds": dt, "chromium": chrome, "chromium_cores": chrome / dt, "server_cores": server / dt,
+                    "other_cores": max(0.0, (h1 - self.h0) - chrome - server - mine) / dt,
+                    "host_cores": (h1 - self.h0) / dt}  # fmt: skip
+
+    def stats(values) -> str:
+        if not values:
+            return "no samples"
+        v = sorted(values)
+        p = lambda q: v[min(len(v) - 1, int(math.ceil(q * len(v))) - 1)]  # noqa: E731
+        return f"p50 {p(0.5):.2f} / p95 {p(0.95):.2f} / max {v[-1]:.2f} s (n = {len(v)})"
 
     def rss_mb(pid: int) -> float:
         for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -73,6 +161,12 @@ if __name__ == "__main__":
         text = (text or "").replace(",", "").strip()
         return int(text) if text.isdigit() else None
 
+    def samples_text(page) -> str:
+        return page.evaluate(
+            """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                       return e ? e.textContent.trim() : ''; }"""
+        )
+
     def button(page, key):
         return page.locator(f".st-key-{key} button").first
 
@@ -98,15 +192,16 @@ if __name__ == "__main__":
         page = new_page()
         page.goto("about:blank")
         t_start = time.monotonic()
-        with serve(log_name="measure-streamlit.log", warm=False, port=args.port or None) as (url, proc):
+        with serve(log_name="measure-streamlit.log", warm=False, port=args.port or None, root=args.app) as (url, proc):
             try:
                 t_health = time.monotonic()
                 rss0 = rss_mb(proc.pid)
                 page.goto(url)
                 page.locator("h1", has_text="MAC Lab").wait_for()
                 t_first = time.monotonic()
-                report("cold start: server start -> /_stcore/health", f"{t_health - t_start:.2f} s")
-                report("cold start: server start -> first rendered page (Home h1)", f"{t_first - t_start:.2f} s")
+                if not args.quick:
+                    report("cold start: server start -> /_stcore/health", f"{t_health - t_start:.2f} s")
+                    report("cold start: server start -> first rendered page (Home h1)", f"{t_first - t_start:.2f} s")
                 wait_idle(page)
                 rss_home = rss_mb(proc.pid)
 
@@ -115,20 +210,23 @@ if __name__ == "__main__":
                 page.locator('[data-testid="stSidebarNav"] a', has_text="Train & compare").first.click()
                 button(page, "train_start").wait_for()
                 page.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
-                report("Train page first render (sidebar click -> Train button)", f"{time.monotonic() - t0:.2f} s")
+                t_train_page = time.monotonic() - t0
                 wait_idle(page)
-                probe = new_page()
-                t0 = time.monotonic()
-                probe.goto(url + "/train")
-                button(probe, "train_start").wait_for()
-                probe.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
-                report("Train page first render (direct load of /train)", f"{time.monotonic() - t0:.2f} s")
-                probe.context.close()
-                contexts.remove(probe.context)
+                if not args.quick:
+                    report("Train page first render (sidebar click -> Train button)", f"{t_train_page:.2f} s")
+                    probe = new_page()
+                    t0 = time.monotonic()
+                    probe.goto(url + "/train")
+                    button(probe, "train_start").wait_for()
+                    probe.locator('[data-testid="stAlertContentInfo"]', has_text="Press Train").wait_for()
+                    report("Train page first render (direct load of /train)", f"{time.monotonic() - t0:.2f} s")
+                    probe.context.close()
+                    contexts.remove(probe.context)
 
                 # train the default config and watch
                 page.evaluate(RECORDER)
                 t_click = click_at(page, ".st-key-train_start button")
+                cpu = CpuWindow(proc.pid).start()
                 page.locator(PROGRESS_LABEL).wait_for()
                 first_number = page.evaluate(READ)["progress"]
                 t_seen = next((t for t, p in first_number if as_int(p) is not None), None)
@@ -150,6 +248,7 @@ if __name__ == "__main__":
                     if "finished" in page.locator(PROGRESS_LABEL).inner_text():
                         finished = True
                         break
+                used = cpu.stop()
                 rec = page.evaluate(READ)
                 prog = [(t, as_int(p)) for t, p in rec["progress"] if t >= t_moving and as_int(p) is not None]
                 chart = [t for t, _ in rec["chart"] if t >= t_moving]
@@ -157,17 +256,65 @@ if __name__ == "__main__":
                 report("watched (s)" + (" — the training finished first" if finished else ""), f"{window:.1f} s")
                 report("main chart redraws per second", f"{max(0, len(chart) - 1) / window:.2f} /s")
                 report("progress number changes per second", f"{max(0, len(prog) - 1) / window:.2f} /s")
+                # the longest the number stood still, from 2 s after it first moved to the end of the watch
+                times = [t_moving + 2000] + [t for t, _ in prog if t > t_moving + 2000] + [rec["now"]]
+                frozen = max(b - a for a, b in zip(times, times[1:], strict=False)) / 1000
+                report("progress number: longest frozen, after the first 2 s", f"{frozen:.2f} s")
                 ticks = rec["ticks"] / ((rec["now"] - rec["t0"]) / 1000)
                 report("page main-thread responsiveness (10 ms timer ticks/s, 100 = idle)", f"{ticks:.0f} /s")
+                report("Chromium CPU while training (this page's browser)", f"{used['chromium_cores']:.2f} cores")
+                report("server CPU while training", f"{used['server_cores']:.2f} cores")
+                report(
+                    "the rest of the host meanwhile (other processes)",
+                    f"{used['other_cores']:.2f} cores (host busy {used['host_cores']:.2f} of {os.cpu_count()})",
+                )
                 if len(prog) >= 2:
                     (ta, na), (tb, nb) = prog[0], prog[-1]
                     report(
                         "training samples/s in total (10 runs, from the number)",
                         f"{(nb - na) / ((tb - ta) / 1000):,.0f}",
                     )
-                report("server RSS before any session", f"{rss0:.0f} MB")
-                report("server RSS with one session on Home (idle)", f"{rss_home:.0f} MB")
-                report("server RSS with one session training (max while watching)", f"{max(rss_train):.0f} MB")
+                if not args.quick:
+                    report("server RSS before any session", f"{rss0:.0f} MB")
+                    report("server RSS with one session on Home (idle)", f"{rss_home:.0f} MB")
+                    report("server RSS with one session training (max while watching)", f"{max(rss_train):.0f} MB")
+
+                # clicks, on a training that is surely still running: a budget 50× the default
+                page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")
+                page.goto(url + "/train?budget=200000000")
+                button(page, "train_start").wait_for()
+                wait_idle(page)
+                now = "() => performance.now()"
+                train_fx, pause_fx, rerun_cpu, rerun_wall = [], [], [], []
+                for _ in range(args.clicks):
+                    t0 = click_at(page, ".st-key-train_start button")
+                    page.locator(PROGRESS_LABEL, has_text="running").wait_for(timeout=60_000)
+                    train_fx.append((page.evaluate(now) - t0) / 1000)
+                    time.sleep(2.0)
+                    t0 = click_at(page, ".st-key-train_pause button")
+                    page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
+                    pause_fx.append((page.evaluate(now) - t0) / 1000)
+                    wait_idle(page, settle=0.5)
+                    # a click that reruns the whole page, the training paused: the browser's CPU for it
+                    before = samples_text(page)
+                    cpu = CpuWindow(proc.pid).start()
+                    t0 = click_at(page, ".st-key-train_step button")
+                    page.wait_for_function(
+                        """(b) => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                                   return e && e.textContent.trim() !== b; }""",
+                        arg=before,
+                        timeout=60_000,
+                    )
+                    wait_idle(page, settle=0.3)
+                    used = cpu.stop()
+                    rerun_cpu.append(used["chromium"])
+                    rerun_wall.append((page.evaluate(now) - t0) / 1000)
+                report("Train click -> 'running' shown", stats(train_fx))
+                report("Pause click -> 'paused' shown", stats(pause_fx))
+                report("a click that reruns the page (Step, paused): browser CPU", stats(rerun_cpu))
+                report("  (its wall time, click -> page idle 0.3 s later)", stats(rerun_wall))
+                if args.quick:
+                    raise SystemExit(0)
 
                 # Pause latency, on a training that is surely still running: a budget 50× the default
                 page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")

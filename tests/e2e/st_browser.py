@@ -41,15 +41,23 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool = True, port: int | None = None):
+def serve(
+    env: dict | None = None,
+    log_name: str = "streamlit.log",
+    warm: bool = True,
+    port: int | None = None,
+    root: pathlib.Path | None = None,
+):
     """`streamlit run app.py` on a loopback port (a free one unless `port`), its output in artifacts/`log_name`;
-    waits for /_stcore/health, yields (url, process), then stops it. `env` adds environment variables.
+    waits for /_stcore/health, yields (url, process), then stops it. `env` adds environment variables; `root`
+    is the checkout whose app.py runs (default: this one).
 
     `warm` fills numba's cache first (in a subprocess): on a fresh machine the compile would otherwise
     happen in the middle of the first tests (~15 s)."""
+    root = root or ROOT
     if warm:
         subprocess.run(
-            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"], cwd=ROOT, check=True
+            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"], cwd=root, check=True
         )
     port = port or free_port()
     ARTIFACTS.mkdir(exist_ok=True)
@@ -58,7 +66,7 @@ def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool =
         [sys.executable, "-m", "streamlit", "run", "app.py", "--server.address", "127.0.0.1",
          "--server.port", str(port), "--server.headless", "true", "--browser.gatherUsageStats", "false",
          "--server.fileWatcherType", "none"],
-        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
+        cwd=root, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}"
     try:
