@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from app_charts import chart_specs
 from streamlit.testing.v1 import AppTest
 
 from mac_core.learning import learners
@@ -106,15 +107,16 @@ def test_a_diverging_run_shows_its_reason_on_the_page_and_no_nan_on_a_chart(app_
     for r in reasons:  # each names what diverged and the setting to turn down
         assert re.search(r"the (reward tracker η|critic ω|actor θ).* diverged at sample [\d,]+: ", r), r
         assert re.search(r"\((lr_reward|lr_critic|lr_actor)\) keeps it bounded$", r), r
-    for chart in at.get("plotly_chart"):
-        spec = json.loads(chart.proto.spec)
+    specs = chart_specs(at)
+    assert len(specs) >= 4, len(specs)  # the main chart, the panels, the rollouts, the grids
+    for spec in specs:
         for trace in spec["data"]:
             for axis in ("x", "y"):
                 values = trace.get(axis) or []
                 if isinstance(values, dict):  # a typed array
                     continue
                 assert not any(isinstance(v, float) and math.isnan(v) for v in values), trace.get("name")
-        assert "NaN" not in chart.proto.spec
+        assert "NaN" not in json.dumps(spec)
 
 
 def test_non_finite_exact_metrics_stop_the_run_naming_them():

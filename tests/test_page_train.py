@@ -315,3 +315,36 @@ def test_a_table_kept_past_new_records_says_which_records_it_holds(monkeypatch):
     assert (v, t) == (v1, t1) and v != tu.records_version(tr)
     v2, t2 = tu.records_table(tr)  # paused: no minimum age, rebuilt for the records as they are
     assert v2 == tu.records_version(tr) and t2 == {"points": 2}
+
+
+# -- the live charts: the core's figures, sent whole to a chart that stays mounted ---------------------------
+
+
+def test_the_live_charts_carry_the_cores_figures_under_fixed_keys(app_path):
+    """Each live chart is the figure mac_core builds (the one the report and the CLI use), sent as plotly's
+    JSON under a fixed element key, so the browser updates the chart in place; hover is on once paused."""
+    import json
+
+    from app_charts import live_charts
+
+    from mac_core.presentation import figures
+    from mac_core.presentation import grid_figures as gridviz
+    from mac_core.truth import exact
+
+    at = _open(app_path)
+    at.number_input(key="seeds").set_value(2).run()
+    _button(at, "train_step").click().run()
+    _button(at, "train_step").click().run()
+    assert not at.exception, at.exception
+    charts = live_charts(at)
+    assert set(charts) == {"chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla"}, set(charts)
+    tr = at.session_state["trainer"]
+    assert charts["chart_J"] == json.loads(figures.learning_figure(tr.table(), tr.j_star).to_json())
+    assert charts["chart_metrics"] == json.loads(figures.metrics_panel(tr.table(), columns=2).to_json())
+    run = next(r for r in tr.runs if r.method == "mac" and r.seed == 0)
+    policy = gridviz.policy_figure(tr.mdp, exact.softmax(run.state.theta), title="MAC (seed 0): policy π_θ",
+                                   path=None, path_name="last rollout")  # fmt: skip
+    assert charts["grid_mac"] == json.loads(policy.to_json())
+    sent = {el.key: json.loads(el.proto.json) for el in at.get("bidi_component")}
+    assert all(d["config"]["staticPlot"] is False for d in sent.values())  # paused: hover and zoom
+    assert all(d["plotly"].endswith("/plotly.min.js") for d in sent.values())

@@ -1,10 +1,10 @@
 """Projector mode: every chart on every page in the Okabe–Ito palette with type ≥ 1.5× and thick lines; the
 toggle is global (drawn by app.py) and kept in the URL."""
 
-import json
 import re
 
 import pytest
+from app_charts import chart_specs
 from streamlit.testing.v1 import AppTest
 
 from mac_core.presentation import figures
@@ -77,7 +77,7 @@ def _open(app_path, page, projector):
 
 
 def _charts(at) -> list[dict]:
-    return [json.loads(el.proto.spec) for el in at.get("plotly_chart")]
+    return chart_specs(at)
 
 
 @pytest.mark.parametrize("page", PAGES)
@@ -85,7 +85,10 @@ def test_every_chart_on_every_page_is_restyled(app_path, page):
     at = _open(app_path, page, projector=True)
     assert at.toggle(key="projector").value is True
     assert any("font-size: 24px" in el.proto.body for el in at.get("html"))  # the page's type: 1.5 × 16 px
-    for spec in _charts(at):
+    specs = _charts(at)
+    if page == "train":  # its live charts: J, the panels, the rollouts, a grid per method
+        assert len(specs) >= 5, len(specs)
+    for spec in specs:
         assert _off_palette(spec) == [], (page, spec["layout"].get("title"))
         assert spec["layout"]["font"]["size"] >= 1.5 * 14
         sizes = list(_font_sizes(spec))

@@ -63,7 +63,10 @@ export default function (component) {
     parentElement.append(gd, error);
     state = parentElement.__macLabChart = { gd, error, busy: false, next: null, redraws: 0, observer: null };
     state.observer = new ResizeObserver(() => {
-      if (state.drawn && window.Plotly) window.Plotly.Plots.resize(gd);
+      // (not while the chart is hidden or leaving the page: plotly refuses to size a plot it cannot see)
+      if (state.drawn && window.Plotly && gd.isConnected && gd.offsetParent !== null) {
+        Promise.resolve(window.Plotly.Plots.resize(gd)).catch(() => {});
+      }
     });
     state.observer.observe(gd);
   }
@@ -76,20 +79,25 @@ export default function (component) {
         const d = state.next;
         state.next = null;
         const Plotly = await loadPlotly(d.plotly);
+        const config = JSON.stringify(d.config || {});
+        // a rerun of the page sends every chart again: one whose figure and config did not change is left as is
+        if (state.drawn && d.figure === state.figure && config === state.config) continue;
         const fig = JSON.parse(d.figure);
         const layout = fig.layout || {};
         if (layout.title && typeof layout.title.text === "string" && !layout.title.text.startsWith("<b>")) {
           layout.title.text = "<b>" + layout.title.text + "</b>"; // as st.plotly_chart shows a title
         }
-        layout.template = { layout: themeLayout(parentElement, (layout.font && layout.font.size) || 14), data: (layout.template || {}).data || {} };
+        const base = (layout.font && layout.font.size) || 14;
+        layout.template = { layout: themeLayout(parentElement, base), data: (layout.template || {}).data || {} };
         state.gd.style.height = (layout.height || 450) + "px";
         // a new config (hover on or off) is a fresh plot on the same node; Plotly.react's config change
         // leaves a hover handler behind that fails on the next relayout
-        const config = JSON.stringify(d.config || {});
         const plot = state.drawn && config === state.config ? Plotly.react : Plotly.newPlot;
         state.config = config;
+        state.figure = null;
         await plot(state.gd, fig.data || [], layout, d.config || {});
         state.error.textContent = "";
+        state.figure = d.figure;
         state.drawn = true;
         state.redraws += 1;
         state.gd.dataset.redraws = String(state.redraws);

@@ -2,7 +2,7 @@
 type 1.5× larger (charts' 1.6×), lines thicker, the contrast high and every chart use the Okabe–Ito palette, on every page.
 
 `app.py` draws the toggle and the page style (`sidebar`, every run, before the page); pages pass each figure
-through `styled` before `st.plotly_chart`.
+through `styled` before `st.plotly_chart` (or `ui.live_chart.chart`, the Train page's live charts).
 """
 
 from __future__ import annotations

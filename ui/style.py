@@ -5,10 +5,10 @@ from __future__ import annotations
 import streamlit as st
 
 LIVE_CHARTS = """<style>
-/* A plotly chart whose figure changed is a new element to Streamlit 1.68 (its id hashes the figure), so every
-   live redraw mounts a fresh chart, and Streamlit keeps a fresh chart `visibility: hidden` until it has measured
-   its container. On a busy browser that measuring lags the redraws: the main chart and the grids were blank in
-   many polls, or for good. Shown at once, plotly sizes the plot to its container by itself. */
+/* A plotly chart whose figure changed is a new element to Streamlit 1.68 (its id hashes the figure), so a redraw
+   mounts a fresh chart, and Streamlit keeps a fresh chart `visibility: hidden` until it has measured its
+   container; on a busy browser that measuring lags, and a chart stays blank. Shown at once, plotly sizes the plot
+   to its container by itself. (The Train page's live charts are not st.plotly_chart: see ui/live_chart.py.) */
 .stPlotlyChart .js-plotly-plot { visibility: visible !important; }
 </style>"""
 

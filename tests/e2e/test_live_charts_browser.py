@@ -42,7 +42,8 @@ STATE = """(keys) => Object.fromEntries(keys.map(k => { const g = document.query
 TEXTS = """(key) => { const g = document.querySelector(`.st-key-${key} .js-plotly-plot`);
     const all = (sel) => [...g.querySelectorAll(sel)].map(e => e.textContent);
     return {title: all('.gtitle'), x: all('.xtitle, [class*="x"][class$="title"]'), y: all('.ytitle, [class*="y"][class$="title"]'),
-            legend: all('.legendtext'), strokes: [...g.querySelectorAll('path.js-line')].map(p => p.style.stroke),
+            legend: all('.legendtext'), strokes: [...g.querySelectorAll('path.js-line')].filter(p => parseFloat(p.style.strokeWidth) > 0)
+                .map(p => p.style.stroke),
             xfont: parseFloat((g.querySelector('.xtitle') || {style: {}}).style.fontSize || 0),
             ylog: !!(g._fullLayout && g._fullLayout.yaxis && g._fullLayout.yaxis.type === 'log'),
             logs: Object.keys(g._fullLayout || {}).filter(k => /^yaxis/.test(k) && g._fullLayout[k].type === 'log')}; }"""
