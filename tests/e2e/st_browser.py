@@ -41,15 +41,23 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool = True, port: int | None = None):
+def serve(
+    env: dict | None = None,
+    log_name: str = "streamlit.log",
+    warm: bool = True,
+    port: int | None = None,
+    root: pathlib.Path | None = None,
+):
     """`streamlit run app.py` on a loopback port (a free one unless `port`), its output in artifacts/`log_name`;
-    waits for /_stcore/health, yields (url, process), then stops it. `env` adds environment variables.
+    waits for /_stcore/health, yields (url, process), then stops it. `env` adds environment variables; `root`
+    is the checkout whose app.py runs (default: this one).
 
     `warm` fills numba's cache first (in a subprocess): on a fresh machine the compile would otherwise
     happen in the middle of the first tests (~15 s)."""
+    root = root or ROOT
     if warm:
         subprocess.run(
-            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"], cwd=ROOT, check=True
+            [sys.executable, "-c", "from mac_core.learning.trainer import warmup; warmup()"], cwd=root, check=True
         )
     port = port or free_port()
     ARTIFACTS.mkdir(exist_ok=True)
@@ -72,7 +80,7 @@ def serve(env: dict | None = None, log_name: str = "streamlit.log", warm: bool =
             "--server.fileWatcherType",
             "none",
         ],
-        cwd=ROOT,
+        cwd=root,
         stdout=log,
         stderr=subprocess.STDOUT,
         env={**os.environ, **(env or {})},
