@@ -72,13 +72,24 @@ with left:
     st.select_slider(L["lr_actor"], LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
     st.select_slider(L["lr_critic"], LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
     st.select_slider(L["lr_reward"], LR_GRID, key="lr_reward", format_func=fmt, help=H("lr_reward"))
-    st.select_slider(L["lr_vanilla"] + " (all three)", [0.0, *LR_GRID], key="lr_vanilla", help=H("lr_vanilla"),
-                     format_func=lambda x: "same as MAC" if x == 0 else f"{x:g}")  # fmt: skip
+    st.select_slider(
+        L["lr_vanilla"] + " (all three)",
+        [0.0, *LR_GRID],
+        key="lr_vanilla",
+        help=H("lr_vanilla"),
+        format_func=lambda x: "same as MAC" if x == 0 else f"{x:g}",
+    )
     st.selectbox(L["schedule"], SCHEDULES, key="schedule", help=H("schedule"))
     st.selectbox(L["optimizer"], OPTIMIZERS, key="optimizer", help=H("optimizer"))
     st.selectbox(L["features"], FEATURES, key="features", help=H("features"))
-    st.radio(L["rollout_start"], ROLLOUT_STARTS, key="rollout_start", horizontal=True, help=H("rollout_start"),
-             format_func={"continue": "where the last ended", "restart": "at S, every time"}.get)  # fmt: skip
+    st.radio(
+        L["rollout_start"],
+        ROLLOUT_STARTS,
+        key="rollout_start",
+        horizontal=True,
+        help=H("rollout_start"),
+        format_func={"continue": "where the last ended", "restart": "at S, every time"}.get,
+    )
     st.number_input(
         L["episode_length"] + " (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
     )
@@ -105,12 +116,24 @@ tu.save_controls()
 ss = st.session_state
 try:
     wanted = TrainConfig(
-        map=spec, method=ss["method"], t_max=int(ss["t_max"]), mlmc_variant=ss["mlmc_variant"],
-        vanilla_rollout=int(ss["vanilla_rollout"]), lr_actor=float(ss["lr_actor"]), lr_critic=float(ss["lr_critic"]),
-        lr_reward=float(ss["lr_reward"]), schedule=ss["schedule"], optimizer=ss["optimizer"], features=ss["features"],
-        rollout_start=ss["rollout_start"], episode_length=int(ss["episode_length"]), lr_vanilla=float(ss["lr_vanilla"]),
-        seeds=tuple(range(int(ss["seeds"]))), budget=int(ss["budget"]), record_points=int(ss["record_points"]),
-    )  # fmt: skip
+        map=spec,
+        method=ss["method"],
+        t_max=int(ss["t_max"]),
+        mlmc_variant=ss["mlmc_variant"],
+        vanilla_rollout=int(ss["vanilla_rollout"]),
+        lr_actor=float(ss["lr_actor"]),
+        lr_critic=float(ss["lr_critic"]),
+        lr_reward=float(ss["lr_reward"]),
+        schedule=ss["schedule"],
+        optimizer=ss["optimizer"],
+        features=ss["features"],
+        rollout_start=ss["rollout_start"],
+        episode_length=int(ss["episode_length"]),
+        lr_vanilla=float(ss["lr_vanilla"]),
+        seeds=tuple(range(int(ss["seeds"]))),
+        budget=int(ss["budget"]),
+        record_points=int(ss["record_points"]),
+    )
     limits.check_config(wanted)
     config_error = ""
 except ValueError as e:
@@ -126,10 +149,15 @@ with right:
     b1, b2, b3, b4 = st.columns(4)
     # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
     finished = tr is not None and tr.done
-    if b1.button("Train a fresh run" if finished else "Train", key="train_start", type="primary", width="stretch",
-                 disabled=wanted is None and tr is None,
-                 help="Start, or resume after Pause. After a finished run: drop it and train a fresh one "
-                 "with the current settings (download its results first to keep them)."):  # fmt: skip
+    if b1.button(
+        "Train a fresh run" if finished else "Train",
+        key="train_start",
+        type="primary",
+        width="stretch",
+        disabled=wanted is None and tr is None,
+        help="Start, or resume after Pause. After a finished run: drop it and train a fresh one "
+        "with the current settings (download its results first to keep them).",
+    ):
         cfg = tr.config if tr is not None and not (finished and wanted is not None) else wanted
         if finished:
             tu.reset()
@@ -137,8 +165,13 @@ with right:
         tu.start(cfg, ss["speed"])
     if b2.button("Pause", key="train_pause", width="stretch", help="Stop the worker; Train resumes."):
         tu.pause()
-    if b3.button("Step", key="train_step", width="stretch", disabled=wanted is None and tr is None,
-                 help="One iteration of every run (pauses a running training first)."):  # fmt: skip
+    if b3.button(
+        "Step",
+        key="train_step",
+        width="stretch",
+        disabled=wanted is None and tr is None,
+        help="One iteration of every run (pauses a running training first).",
+    ):
         tu.step(tr.config if tr is not None else wanted)
     if b4.button(
         "Reset",
@@ -188,21 +221,32 @@ with right:
             cols = st.columns(len(tr.config.methods) + 1)
             # one sample count on screen: samples per run (as on the charts' x axis), reached by every run
             per_run = tu.samples_per_run(tr)
-            cols[0].metric("samples per run", f"{per_run:,}",
-                           help="Environment steps that every run has taken (the x axis of the charts); "
-                           f"{len(tr.runs)} runs = {len(tr.config.methods)} method(s) × {len(tr.config.seeds)} seed(s).")  # fmt: skip
+            cols[0].metric(
+                "samples per run",
+                f"{per_run:,}",
+                help="Environment steps that every run has taken (the x axis of the charts); "
+                f"{len(tr.runs)} runs = {len(tr.config.methods)} method(s) × {len(tr.config.seeds)} seed(s).",
+            )
             for col, m in zip(cols[1:], tr.config.methods, strict=True):
-                col.metric(f"{figures.LABELS[m]} samples/s", f"{tr.samples_per_second(m):,.0f}",
-                           help="Environment steps per second of one core (the worker trains on one), over this method's runs.")  # fmt: skip
+                col.metric(
+                    f"{figures.LABELS[m]} samples/s",
+                    f"{tr.samples_per_second(m):,.0f}",
+                    help="Environment steps per second of one core (the worker trains on one), over this method's runs.",
+                )
             frac = per_run / tr.budget
-            st.progress(min(1.0, frac), text=f"{per_run:,} of {tr.budget:,} samples per run"
-                        + (f" — running{tu.sharing_note()}" if now_running else (" — finished" if tr.done else " — paused")))  # fmt: skip
+            st.progress(
+                min(1.0, frac),
+                text=f"{per_run:,} of {tr.budget:,} samples per run"
+                + (f" — running{tu.sharing_note()}" if now_running else (" — finished" if tr.done else " — paused")),
+            )
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
             if r.records.collapsed_at:
-                st.warning(f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.records.collapsed_at:,} samples: its "
-                           "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it.")  # fmt: skip
+                st.warning(
+                    f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.records.collapsed_at:,} samples: its "
+                    "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it."
+                )
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
         if running and max(
@@ -255,8 +299,13 @@ with right:
             return
         st.subheader("The learners' grids")
         g1, g2 = st.columns(2)
-        view = g1.segmented_control("Show", ["policy", "critic value", "visits"], default="policy", key="grid_view",
-                                    help="Policy arrows sized by π(a|s); the critic's differential value φ(s)ᵀω; how often each state was visited.")  # fmt: skip
+        view = g1.segmented_control(
+            "Show",
+            ["policy", "critic value", "visits"],
+            default="policy",
+            key="grid_view",
+            help="Policy arrows sized by π(a|s); the critic's differential value φ(s)ᵀω; how often each state was visited.",
+        )
         seed = g2.selectbox("Seed shown", tr.config.seeds, key="view_seed", help="Which seed's learner to draw.")
         # side by side; one under the other in projector mode (its larger type needs the width)
         cols = [st.container() for _ in tr.config.methods] if P.on() else st.columns(len(tr.config.methods))
@@ -291,12 +340,32 @@ with right:
             lambda tr=tr: report.report_html(tr.results(), f"MAC Lab: {tr.spec.name or 'custom grid'}"),
         )
         # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
-        d1.download_button("Download results (CSV)", csv, "mac_lab_results.csv", "text/csv", on_click="ignore",
-                           help="Every recorded point of every run.", key="dl_csv")  # fmt: skip
-        d2.download_button("Download config (JSON)", tr.config.to_json(), "mac_lab_config.json", "application/json",
-                           on_click="ignore", help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip
+        d1.download_button(
+            "Download results (CSV)",
+            csv,
+            "mac_lab_results.csv",
+            "text/csv",
+            on_click="ignore",
+            help="Every recorded point of every run.",
+            key="dl_csv",
+        )
+        d2.download_button(
+            "Download config (JSON)",
+            tr.config.to_json(),
+            "mac_lab_config.json",
+            "application/json",
+            on_click="ignore",
+            help="Load it with `python -m mac_core train` or share it.",
+            key="dl_config",
+        )
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
-        d3.download_button("Download report", report_file, "mac_lab_report.html", "text/html", key="download_report",
-                           on_click="ignore",
-                           help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
-                           "charts, the config and the `python -m mac_core train` command that reruns it.")  # fmt: skip
+        d3.download_button(
+            "Download report",
+            report_file,
+            "mac_lab_report.html",
+            "text/html",
+            key="download_report",
+            on_click="ignore",
+            help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
+            "charts, the config and the `python -m mac_core train` command that reruns it.",
+        )

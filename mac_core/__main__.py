@@ -262,10 +262,15 @@ def _study(args, p_study) -> int:
         return _fail(p_study, problem)
     try:
         info = study_main(
-            args.out, quick=args.quick, png_dir=args.png, findings_path=args.findings,
-            workers=args.workers, scheduler=args.scheduler, parts=args.parts,
+            args.out,
+            quick=args.quick,
+            png_dir=args.png,
+            findings_path=args.findings,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            parts=args.parts,
             **({"ship_package": True} if args.ship_package else {}),
-        )  # fmt: skip
+        )
     except SweepError as e:
         return _fail(p_study, f"--{e.option} {e}")
     except KeyboardInterrupt as e:
@@ -331,23 +336,30 @@ def main(argv=None) -> int:
         "--png", default=None, help="folder for the PNG figures (default: none; docs/study with --report-only)"
     )
     p_study.add_argument(
-        "--findings", default=None,
+        "--findings",
+        default=None,
         help="the findings CSV: written by a run (default: OUT/findings.csv), read by --report-only (default: "
         "the app's copy, mac_core/data/findings.csv)",
-    )  # fmt: skip
+    )
     p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
     p_study.add_argument(
-        "--parts", default="AB", help="A (the paper's grids), B (the regime map and part B′) or AB (default); "
-        "two processes may run A and B at once, then one more `study` run only summarises"
-    )  # fmt: skip
+        "--parts",
+        default="AB",
+        help="A (the paper's grids), B (the regime map and part B′) or AB (default); "
+        "two processes may run A and B at once, then one more `study` run only summarises",
+    )
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
     p_study.add_argument(
-        "--report-only", action="store_true", help="train nothing: rewrite REPRODUCTION.md and its figures from "
-        "the findings table"
-    )  # fmt: skip
-    p_study.add_argument("--report", default="REPRODUCTION.md", help="with --report-only: the markdown file to "
-                         "write (default: REPRODUCTION.md)")  # fmt: skip
+        "--report-only",
+        action="store_true",
+        help="train nothing: rewrite REPRODUCTION.md and its figures from the findings table",
+    )
+    p_study.add_argument(
+        "--report",
+        default="REPRODUCTION.md",
+        help="with --report-only: the markdown file to write (default: REPRODUCTION.md)",
+    )
     p_study.add_argument("--no-png", action="store_true", help="with --report-only: write the markdown only")
     p_study.add_argument(
         "--ship-package", action="store_true", help="with --scheduler: upload this checkout's mac_core to workers"

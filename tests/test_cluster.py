@@ -42,10 +42,21 @@ class Cluster:
         # cwd is not the checkout: without PYTHONPATH nothing there can import mac_core
         self.procs = [
             subprocess.Popen(
-                [*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
-                 "--scheduler-file", str(info)], **kw,
+                [
+                    *dask,
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--dashboard-address",
+                    ":0",
+                    "--scheduler-file",
+                    str(info),
+                ],
+                **kw,
             )
-        ]  # fmt: skip
+        ]
         t0 = time.monotonic()
         while not info.exists() or not info.read_text().strip().endswith("}"):
             assert time.monotonic() - t0 < 120 and self.procs[0].poll() is None, self.log_path.read_text()
@@ -53,10 +64,22 @@ class Cluster:
         self.address = json.loads(info.read_text())["address"]
         self.procs.append(
             subprocess.Popen(
-                [*dask, "worker", self.address, "--nthreads", "1", "--nworkers", str(workers),
-                 "--dashboard-address", ":0", "--host", "127.0.0.1"], **kw,
+                [
+                    *dask,
+                    "worker",
+                    self.address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    str(workers),
+                    "--dashboard-address",
+                    ":0",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                **kw,
             )
-        )  # fmt: skip
+        )
         with distributed.Client(self.address, set_as_default=False) as c:
             c.wait_for_workers(workers, timeout=120)
 

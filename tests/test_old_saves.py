@@ -18,9 +18,17 @@ from mac_core.serving.links import config_from_query, config_to_query
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "tests", "data")
 SAVED = TrainConfig(
-    map="paper-6x6", method="both", t_max=8, lr_actor=0.01, lr_critic=0.01, lr_reward=0.01,
-    seeds=(0, 1), budget=20_000, record_points=20, tau_points=2,
-)  # fmt: skip
+    map="paper-6x6",
+    method="both",
+    t_max=8,
+    lr_actor=0.01,
+    lr_critic=0.01,
+    lr_reward=0.01,
+    seeds=(0, 1),
+    budget=20_000,
+    record_points=20,
+    tau_points=2,
+)
 """What the old code saved (the new fields at their defaults)."""
 NEW_FIELDS = ("lr_vanilla", "rollout_start", "episode_length", "critic_radius", "nu", "sigma", "adagrad_eps")
 

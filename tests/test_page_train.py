@@ -67,8 +67,10 @@ def test_train_advances_and_pause_stops(app_path):
 
 def _downloads(at) -> dict:
     """Each download button's key -> (a file sent with the page, made at the click, reruns the page)."""
-    return {d.key: (bool(d.proto.url), d.proto.HasField("deferred_file_id"), not d.proto.ignore_rerun)
-            for d in at.download_button}  # fmt: skip
+    return {
+        d.key: (bool(d.proto.url), d.proto.HasField("deferred_file_id"), not d.proto.ignore_rerun)
+        for d in at.download_button
+    }
 
 
 def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
@@ -82,8 +84,11 @@ def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
     _button(at, "train_start").click().run()
     assert at.session_state["worker"].running
     made_at_click = (False, True, False)
-    assert _downloads(at) == {"dl_csv": made_at_click, "dl_config": (True, False, False),
-                              "download_report": made_at_click}  # fmt: skip
+    assert _downloads(at) == {
+        "dl_csv": made_at_click,
+        "dl_config": (True, False, False),
+        "download_report": made_at_click,
+    }
     _button(at, "train_pause").click().run()
     assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
     _stop(at)
@@ -345,8 +350,9 @@ def test_the_live_charts_carry_the_cores_figures_under_fixed_keys(app_path):
     assert charts["chart_J"] == json.loads(figures.learning_figure(tr.table(), tr.j_star).to_json())
     assert charts["chart_metrics"] == json.loads(figures.metrics_panel(tr.table(), columns=2).to_json())
     run = next(r for r in tr.runs if r.method == "mac" and r.seed == 0)
-    policy = gridviz.policy_figure(tr.mdp, exact.softmax(run.state.theta), title="MAC (seed 0): policy π_θ",
-                                   path=None, path_name="last rollout")  # fmt: skip
+    policy = gridviz.policy_figure(
+        tr.mdp, exact.softmax(run.state.theta), title="MAC (seed 0): policy π_θ", path=None, path_name="last rollout"
+    )
     assert charts["grid_mac"] == json.loads(policy.to_json())
     sent = {el.key: json.loads(el.proto.json) for el in at.get("bidi_component")}
     assert all(d["config"]["staticPlot"] is False for d in sent.values())  # paused: hover and zoom

@@ -154,8 +154,17 @@ def test_collapse_rule():
 def test_a_too_large_step_size_is_flagged_collapsed():
     """MAC at step size 0.5 on 6×6 locks onto J ≈ 0 within 50k samples (seeds 0, 1); the flag says when, the
     table's `collapsed` column turns to 1 there and stays, and vanilla at the same step size does not."""
-    cfg = TrainConfig(map="paper-6x6", t_max=8, lr_actor=0.5, lr_critic=0.5, lr_reward=0.5, budget=100_000,
-                      seeds=(0, 1), record_points=50, tau_points=0)  # fmt: skip
+    cfg = TrainConfig(
+        map="paper-6x6",
+        t_max=8,
+        lr_actor=0.5,
+        lr_critic=0.5,
+        lr_reward=0.5,
+        budget=100_000,
+        seeds=(0, 1),
+        record_points=50,
+        tau_points=0,
+    )
     res = train(cfg)
     assert set(res.collapsed) == {"mac/0", "mac/1"}
     t = res.table()
@@ -175,8 +184,17 @@ def test_a_too_large_step_size_is_flagged_collapsed():
 def test_a_smaller_step_size_avoids_the_collapse():
     """The Train page's collapse warning says "a smaller step size usually avoids it": the collapsing case
     above (MAC at 0.5 on 6×6, seeds 0 and 1) at a tenth of the step size does not collapse and learns."""
-    cfg = TrainConfig(map="paper-6x6", t_max=8, lr_actor=0.05, lr_critic=0.05, lr_reward=0.05, budget=100_000,
-                      seeds=(0, 1), record_points=50, tau_points=0)  # fmt: skip
+    cfg = TrainConfig(
+        map="paper-6x6",
+        t_max=8,
+        lr_actor=0.05,
+        lr_critic=0.05,
+        lr_reward=0.05,
+        budget=100_000,
+        seeds=(0, 1),
+        record_points=50,
+        tau_points=0,
+    )
     res = train(cfg)
     assert res.collapsed == {}
     final = res.final("mac") / res.j_star

@@ -165,9 +165,22 @@ def test_ctrl_c_stops_the_workers_keeps_the_rows_and_says_how_to_resume(tmp_path
 def test_a_second_sweep_into_a_busy_folder_is_refused_and_a_dead_ones_lock_does_not_block(tmp_path):
     out = tmp_path / "s"
     first = _cli(
-        "sweep", "--map", "paper-6x6", "--method", "mac", "--seeds", "0", "--budget", "900000000",
-        "--out", str(out), "--workers", "1", "--no-progress", start_new_session=True,
-    )  # fmt: skip
+        "sweep",
+        "--map",
+        "paper-6x6",
+        "--method",
+        "mac",
+        "--seeds",
+        "0",
+        "--budget",
+        "900000000",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+        start_new_session=True,
+    )
     try:
         lock = out / "sweep.csv.lock"
         _wait_for(lambda: lock.exists() and f"pid {first.pid} " in lock.read_text(), 120, "the first sweep's lock")

@@ -195,9 +195,18 @@ def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
             yaxis.update(type="log", **log_ticks(table[metric]))
         layout["yaxis" + k] = yaxis
         annotations.append(
-            {"text": f"<b>{title}</b>", "x": x0, "y": y1 + 0.035, "xref": "paper", "yref": "paper", "xanchor": "left",
-             "yanchor": "bottom", "showarrow": False, "font": {"size": 15}}
-        )  # fmt: skip
+            {
+                "text": f"<b>{title}</b>",
+                "x": x0,
+                "y": y1 + 0.035,
+                "xref": "paper",
+                "yref": "paper",
+                "xanchor": "left",
+                "yanchor": "bottom",
+                "showarrow": False,
+                "font": {"size": 15},
+            }
+        )
     fig.update_layout(
         **layout,
         annotations=annotations,
@@ -458,8 +467,15 @@ def projector_figure(fig: go.Figure) -> go.Figure:
     axes = [k for k in layout if re.fullmatch(r"[xy]axis\d*", k)] or ["xaxis", "yaxis"]
     for k in axes:
         ax = layout.setdefault(k, {})
-        ax.update(linecolor="#000000", gridcolor="#A0A0A0", zerolinecolor="#606060", showline=True,
-                  linewidth=2, tickcolor="#000000", automargin=True)  # fmt: skip
+        ax.update(
+            linecolor="#000000",
+            gridcolor="#A0A0A0",
+            zerolinecolor="#606060",
+            showline=True,
+            linewidth=2,
+            tickcolor="#000000",
+            automargin=True,
+        )
         ax.setdefault("tickfont", {})["color"] = "#000000"  # the app's theme would grey these
         title = ax.setdefault("title", {})
         if isinstance(title, dict):

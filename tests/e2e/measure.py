@@ -112,9 +112,14 @@ if __name__ == "__main__":
             h1, t1 = host_busy(), time.monotonic()
             dt = t1 - self.t0
             chrome, server, mine = delta(self.c0, c1), delta(self.s0, s1), delta(self.m0, m1)
-            return {"seconds": dt, "chromium": chrome, "chromium_cores": chrome / dt, "server_cores": server / dt,
-                    "other_cores": max(0.0, (h1 - self.h0) - chrome - server - mine) / dt,
-                    "host_cores": (h1 - self.h0) / dt}  # fmt: skip
+            return {
+                "seconds": dt,
+                "chromium": chrome,
+                "chromium_cores": chrome / dt,
+                "server_cores": server / dt,
+                "other_cores": max(0.0, (h1 - self.h0) - chrome - server - mine) / dt,
+                "host_cores": (h1 - self.h0) / dt,
+            }
 
     def stats(values) -> str:
         if not values:

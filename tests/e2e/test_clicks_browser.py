@@ -53,8 +53,11 @@ def _nav(page, title: str) -> None:
 
 def _alone(page, timeout: float = 40.0) -> None:
     """Wait until this page's training is the only one on the server (no 'taking turns' in its label)."""
-    poll(lambda: "running" in (lb := progress_label(page)) and "taking turns" not in lb, timeout,
-         "the other trainings on the server to stop")  # fmt: skip
+    poll(
+        lambda: "running" in (lb := progress_label(page)) and "taking turns" not in lb,
+        timeout,
+        "the other trainings on the server to stop",
+    )
 
 
 def _paused(page) -> int:
@@ -209,8 +212,11 @@ def test_two_sessions_train_different_experiments_at_once_in_isolation(browser, 
     for pg in pages.values():
         click(pg, "train_start")
     # both train at the same time (their labels say they take turns), each on its own grid
-    poll(lambda: any("2 trainings taking turns" in progress_label(pg) for pg in pages.values()), 60,
-         "both sessions to train at once")  # fmt: skip
+    poll(
+        lambda: any("2 trainings taking turns" in progress_label(pg) for pg in pages.values()),
+        60,
+        "both sessions to train at once",
+    )
     for key, name in (("a", "paper-6x6"), ("b", "two-rooms")):
         assert name in pages[key].locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()
     # a few records each (one every 400,000 samples per run), then Pause
