@@ -32,6 +32,8 @@ st.title("Train & compare")
 notice = tu.restore_controls()
 if notice:
     st.warning(notice, icon=":material/link:")
+if st.session_state.get("link_versions_note"):
+    st.info(st.session_state["link_versions_note"], icon=":material/history:")
 limits = state.limits()
 
 spec = state.current_grid()

@@ -96,7 +96,8 @@ def test_the_train_page_says_what_an_old_link_could_not_carry(app_path):
     at.run()
     at.switch_page("app_pages/train.py").run()
     assert not at.exception
-    notice = " ".join(w.value for w in at.warning)
+    assert not at.warning  # nothing in the link was wrong
+    notice = " ".join(i.value for i in at.info)
     for name in ("lr_vanilla", "rollout_start", "episode_length"):
         assert name in notice and "written before the setting existed" in notice, notice
     assert at.session_state["t_max"] == 8  # what the link did carry is used
@@ -104,4 +105,4 @@ def test_the_train_page_says_what_an_old_link_could_not_carry(app_path):
     fresh.query_params["projector"] = "1"  # a link that carries no experiment: nothing to say
     fresh.run()
     fresh.switch_page("app_pages/train.py").run()
-    assert "written before" not in " ".join(w.value for w in fresh.warning)
+    assert "written before" not in " ".join(i.value for i in fresh.info)

@@ -53,8 +53,8 @@ def restore_controls() -> str:
         cfg, spec, problems = (
             config_from_query(query, current_grid(), lim, notes=notes) if query else (lim.clamp(DEFAULTS), None, [])
         )
-        if any(key in query for key in ("map", "seeds", *LINK_FIELDS)):  # an experiment's link, not ?projector=1
-            problems += notes
+        carries_experiment = any(key in query for key in ("map", "seeds", *LINK_FIELDS))  # not ?projector=1
+        ss["link_versions_note"] = older_link_notice(notes) if carries_experiment else ""
         if spec is not None:
             set_grid(spec)
         ss["train_saved"] = _control_values(cfg)
@@ -72,6 +72,16 @@ def restore_controls() -> str:
         if key not in ss:
             ss[key] = value
     return ss.get("link_notice", "")
+
+
+def older_link_notice(notes: list[str]) -> str:
+    """What the Train page says of a link that carries no version (markdown), or ""."""
+    if not notes:
+        return ""
+    return (
+        "This link carries no version: if an older MAC Lab made it, these settings did not exist then and take "
+        "their defaults:\n" + "\n".join(f"- {n}" for n in notes)
+    )
 
 
 def apply_protocol() -> None:
@@ -119,6 +129,7 @@ def start(cfg: TrainConfig, speed: str) -> None:
     """Train: create the trainer if there is none, then (re)start its worker at `speed` — unless the server
     already trains as many experiments as its host allows; then the session is told to wait (`wait_notice`)."""
     st.session_state.pop("link_notice", None)
+    st.session_state.pop("link_versions_note", None)
     pause()
     slots, cap = training_slots(), limits().trainings
     if slots.trainings >= cap:
@@ -231,6 +242,7 @@ def pause() -> None:
 def step(cfg: TrainConfig) -> None:
     """One iteration of every run (creating the trainer if needed); pauses a running training first."""
     st.session_state.pop("link_notice", None)
+    st.session_state.pop("link_versions_note", None)
     pause()
     _trainer_for(cfg).step()
 
@@ -248,6 +260,7 @@ def _trainer_for(cfg: TrainConfig) -> Trainer:
 def reset() -> None:
     """Stop the worker and drop the trainer; the next Train uses the current settings."""
     st.session_state.pop("link_notice", None)
+    st.session_state.pop("link_versions_note", None)
     pause()
     st.session_state["trainer"] = None
     st.session_state.pop("worker_error", None)
