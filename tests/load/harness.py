@@ -1,6 +1,7 @@
 """K browser sessions training at once against one app server on loopback, measured from the pages.
 
     python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5] [--server-trace]   # the figures
+    python tests/load/harness.py --protocol --sessions 30 [--seconds 30]   # protocol-level students (protocol_load.py)
 
 `tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
 
@@ -320,11 +321,24 @@ if __name__ == "__main__":
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
     ap.add_argument("--server-trace", action="store_true",
                     help="also time, inside the server, each rerun request's pickup and first element sent (servertrace/)")  # fmt: skip
+    ap.add_argument("--protocol", action="store_true",
+                    help="students that speak Streamlit's websocket protocol (protocol_load.py) instead of Chromium pages")  # fmt: skip
     ap.add_argument("--browser-nice", type=int, default=0,
                     help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere")  # fmt: skip
     args = ap.parse_args()
     trace = ARTIFACTS / "load-server-trace.txt"
     env = {}
+    if args.protocol:
+        from protocol_load import protocol_summary, run_protocol_load
+
+        count = ARTIFACTS / "load-worker-count.txt"
+        count.unlink(missing_ok=True)
+        here = pathlib.Path(__file__).resolve().parent / "servertrace"
+        env = {"MACLAB_WORKER_COUNT": str(count),
+               "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")])}  # fmt: skip
+        with serve(env=env, log_name="load-streamlit.log") as (url, proc):
+            print(protocol_summary(run_protocol_load(url, proc, args.sessions, args.seconds, QUERY, count)), flush=True)
+        sys.exit(0)
     if args.server_trace:
         trace.unlink(missing_ok=True)
         here = pathlib.Path(__file__).resolve().parent / "servertrace"

@@ -2,7 +2,8 @@
 for every rerun request a page sends (a click, a fragment's timer), how long the server took to send that page
 its first message back (the run picked up) and its first element (a delta: the effect sent), one line per
 request in $MACLAB_SERVER_TRACE ("pickup_s delta_s"). It tells the server's share of a click-to-effect from
-the browser's (`python tests/load/harness.py --server-trace`)."""
+the browser's (`python tests/load/harness.py --server-trace`). With $MACLAB_WORKER_COUNT, it also counts the
+server's Worker threads (`--protocol`)."""
 
 import os
 import threading
@@ -36,3 +37,18 @@ if _PATH:
 
     app_session.AppSession.handle_backmsg = handle_backmsg
     app_session.AppSession._enqueue_forward_msg = _enqueue_forward_msg
+
+# $MACLAB_WORKER_COUNT: every half second, how many Worker threads ("mac-lab-worker") the server has, in that
+# file (the protocol load test reads it 15 s after every student has gone).
+_COUNT = os.environ.get("MACLAB_WORKER_COUNT")
+if _COUNT:
+
+    def _count_workers():
+        while True:
+            n = sum(t.name == "mac-lab-worker" for t in threading.enumerate())
+            with open(_COUNT + ".tmp", "w") as f:
+                f.write(f"{n}\n")
+            os.replace(_COUNT + ".tmp", _COUNT)
+            time.sleep(0.5)
+
+    threading.Thread(target=_count_workers, name="maclab-worker-count", daemon=True).start()
