@@ -291,20 +291,31 @@ with right:
     grid_views()
 
     tr = tu.trainer()
-    if tr is not None:
+    title = f"MAC Lab: {tr.spec.name or 'custom grid'}" if tr is not None else ""
+    report_pending = tr is not None and tu.report_data(tr, title)[1]
+
+    @st.fragment(run_every=1.0 if report_pending else None)
+    def downloads():
+        """The download buttons; paused or finished, the report is made off the page (`tu.report_data`), and
+        this row polls every second until it is there."""
+        tr = tu.trainer()
+        if tr is None:
+            return
         d1, d2, d3 = st.columns(3)
-        csv, report_file = tu.download_data(
-            tr,
-            lambda tr=tr: tr.results().csv_text(),
-            lambda tr=tr: report.report_html(tr.results(), f"MAC Lab: {tr.spec.name or 'custom grid'}"),
-        )
+        (csv,) = tu.download_data(tr, lambda tr=tr: tr.results().csv_text())
+        report_file, pending = tu.report_data(tr, title)
         # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
         d1.download_button("Download results (CSV)", csv, "mac_lab_results.csv", "text/csv", on_click="ignore",
                            help="Every recorded point of every run.", key="dl_csv")  # fmt: skip
         d2.download_button("Download config (JSON)", tr.config.to_json(), "mac_lab_config.json", "application/json",
                            on_click="ignore", help="Load it with `python -m mac_core train` or share it.", key="dl_config")  # fmt: skip
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
-        d3.download_button("Download report", report_file, "mac_lab_report.html", "text/html", key="download_report",
-                           on_click="ignore",
+        d3.download_button("Preparing the report…" if pending else "Download report", report_file or "",
+                           "mac_lab_report.html", "text/html", key="download_report", on_click="ignore",
+                           disabled=pending,
                            help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
                            "charts, the config and the `python -m mac_core train` command that reruns it.")  # fmt: skip
+        if report_pending and not pending:
+            st.rerun()  # the report is there: redraw the page without this row's polling
+
+    downloads()

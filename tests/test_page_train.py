@@ -78,6 +78,7 @@ def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
     at = _open(app_path)
     at.number_input(key="budget").set_value(50_000_000).run()
     _button(at, "train_step").click().run()
+    _report_made(at)
     assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
     _button(at, "train_start").click().run()
     assert at.session_state["worker"].running
@@ -85,7 +86,35 @@ def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
     assert _downloads(at) == {"dl_csv": made_at_click, "dl_config": (True, False, False),
                               "download_report": made_at_click}  # fmt: skip
     _button(at, "train_pause").click().run()
+    _report_made(at)
     assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
+    _stop(at)
+
+
+def _report_made(at, timeout: float = 60.0) -> None:
+    """Paused, the report is made off the page (ui.training.report_pool): its button says so and is disabled
+    until it is there. Reruns `at` until the button is "Download report"."""
+    deadline = time.monotonic() + timeout
+    while True:
+        button = next(d for d in at.download_button if d.key == "download_report")
+        if button.proto.label == "Download report":
+            assert not button.proto.disabled
+            return
+        assert button.proto.label == "Preparing the report…" and button.proto.disabled
+        assert time.monotonic() < deadline, "the report was not made"
+        time.sleep(0.5)
+        at.run()
+
+
+def test_a_paused_run_s_report_is_made_off_the_page_and_holds_the_run(app_path):
+    """The report of a paused run comes from the server's report process, for the samples reached."""
+    at = _open(app_path)
+    _button(at, "train_step").click().run()
+    _report_made(at)
+    job = at.session_state["report_job"]
+    html = job[1].result()
+    assert "<html" in html.lower() and "MAC Lab" in html
+    assert job[0][1] == at.session_state["trainer"].samples()
     _stop(at)
 
 

@@ -331,3 +331,60 @@ def test_big_grids_train_without_building_the_dense_transition_array():
     t = tr.table()
     assert len(t["J"]) == 21 and np.all(np.isfinite(t["J"])) and np.all(np.isfinite(t["grad_norm"]))
     assert np.all(np.isnan(t["tau_mix"])) and not tr.runs[0].stop_reason
+
+
+def test_waiting_workers_sleep_until_their_turn_and_a_turn_wakes_one(monkeypatch):
+    """Twenty Workers wait for one held slot: each waits once and is not woken until the turn is handed to it
+    (no polling: thirty waiting trainings must cost the server nothing); give_back wakes the oldest alone; a
+    waiter whose stop is asked leaves at once and the slot passes it by."""
+    import threading
+    import time
+
+    from mac_core.serving import slots as slots_module
+
+    waits = [0]
+
+    class Counting(threading.Condition):
+        def wait(self, timeout=None):
+            waits[0] += self._lock is slots._lock  # the slots' waits only (Events wait on Conditions too)
+            return super().wait(timeout)
+
+    monkeypatch.setattr(slots_module.threading, "Condition", Counting)
+    slots = TrainingSlots(1)
+    assert slots.take(threading.Event())  # the slot is held
+    stops = [threading.Event() for _ in range(20)]
+    got = []
+    threads = [threading.Thread(target=lambda e=e: got.append((e, slots.take(e)))) for e in stops]
+    for t in threads:
+        t.start()
+        time.sleep(0.01)  # queue in order
+    time.sleep(0.5)
+    assert waits[0] == 20 and got == [], "a waiting Worker woke without its turn"
+    stops[0].set()  # the oldest is asked to stop: it leaves, the slot will skip it
+    slots.wake(stops[0])
+    threads[0].join(2)
+    assert got == [(stops[0], False)]
+    slots.give_back()
+    threads[1].join(2)
+    assert got[1] == (stops[1], True) and len(got) == 2, "give_back must hand the turn to the oldest waiter alone"
+    time.sleep(0.2)
+    assert waits[0] == 20, "give_back woke more than the one it handed the turn to"
+    for e in stops[2:]:
+        e.set()
+        slots.wake(e)
+    for t in threads:
+        t.join(2)
+    assert [ok for _, ok in got[2:]] == [False] * 18
+
+
+def test_turns_shorten_so_every_training_moves_within_a_second():
+    slots, users = TrainingSlots(1), [object() for _ in range(530)]
+    for u in users[:30]:
+        slots.join(u)
+    assert slots.trainings == 30
+    assert slots.turn_seconds(0.2) == pytest.approx(1 / 30)  # 30 turns of 1/30 s: each training moves every second
+    assert TrainingSlots(2).turn_seconds(0.2) == 0.2  # alone: full turns
+    many = TrainingSlots(1)
+    for u in users[30:]:
+        many.join(u)
+    assert many.turn_seconds(0.2) == 0.02  # never under 20 ms

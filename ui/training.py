@@ -6,7 +6,11 @@ resets, and by itself when the session has been disconnected for a few seconds (
 
 from __future__ import annotations
 
+import multiprocessing
+import sys
 import time
+import types
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import fields
 
 import streamlit as st
@@ -21,6 +25,7 @@ from mac_core.learning.config import (
     protocol_config,
 )
 from mac_core.learning.trainer import Trainer
+from mac_core.presentation import report
 from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
@@ -197,6 +202,43 @@ def download_data(tr: Trainer, *builds):
     return tuple(cached(f"download{i}", key, build) for i, build in enumerate(builds))
 
 
+@st.cache_resource(show_spinner=False)
+def report_pool() -> ProcessPoolExecutor:
+    """One process per server that makes the HTML reports of paused and finished runs, one at a time: a report
+    is ~1.5 s of pure Python (its figures), and thirty students pausing at once made thirty in the server's
+    own interpreter, every page frozen until the last was done. Off in this process it takes the spare core.
+
+    The process is started here, at once: a "spawn" child imports the parent's `__main__`, which during a script
+    run is the app's script (Streamlit's module for it), so `__main__` is a bare module while it starts."""
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    main = sys.modules["__main__"]
+    sys.modules["__main__"] = types.ModuleType("__main__")
+    try:
+        pool.submit(int).result()
+    finally:
+        sys.modules["__main__"] = main
+    return pool
+
+
+def report_data(tr: Trainer, title: str):
+    """(what the report's download button serves, whether it is still being made). While `tr` trains: the
+    build itself, run at the click (see `download_data`). Paused or finished: the file, made once per new
+    sample count by `report_pool`; until it is ready, (None, True), and the page polls (`downloads_period`)."""
+    if is_running():
+        st.session_state.pop("report_job", None)
+        return (lambda: report.report_html(tr.results(), title)), False
+    key = (records_version(tr), tr.samples())
+    job = st.session_state.get("report_job")
+    if job is None or job[0] != key:
+        job = st.session_state["report_job"] = (key, report_pool().submit(report.report_html, tr.results(), title))
+    if not job[1].done():
+        return None, True
+    try:
+        return job[1].result(), False
+    except Exception as e:  # the file cannot be made: the page says why, and a new sample count retries
+        return f"The report could not be made: {type(e).__name__}: {e}", False
+
+
 def records_version(tr: Trainer) -> tuple:
     """Changes whenever a run records a point (or the trainer is replaced)."""
     return (id(tr), sum(len(r.records["samples"]) for r in tr.runs))
@@ -256,6 +298,7 @@ def reset() -> None:
     st.session_state.pop("worker_error", None)
     st.session_state.pop("fresh_run_notice", None)
     st.session_state.pop("figure_cache", None)
+    st.session_state.pop("report_job", None)
 
 
 def labelled(message: str) -> str:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
+from dataclasses import dataclass
 
 from mac_core.learning.trainer import Trainer
 
@@ -11,55 +13,91 @@ from mac_core.learning.trainer import Trainer
 class TrainingSlots:
     """Turns on the cores, shared by every Worker of a server: at most `slots` train at any moment.
 
-    A Worker trains in turns of about `Worker.chunk_seconds`, each one taken here first; waiting Workers
-    are served first come, first served (a Worker that has just had a turn queues behind the others), so
-    with more trainings than slots every one of them still moves, each a share of the speed, and the cores
-    left over keep the web server and its pages responsive. The app keeps one of these per server process.
+    A Worker trains in turns (`Worker.turn_seconds`), each one taken here first; waiting Workers are served
+    first come, first served (a Worker that has just had a turn queues behind the others), so with more
+    trainings than slots every one of them still moves, each a share of the speed, and the cores left over
+    keep the web server and its pages responsive. The app keeps one of these per server process.
+
+    A waiting Worker sleeps until its turn is handed to it (or `wake` says its stop was asked): it never polls,
+    so thirty waiting trainings cost the server's one interpreter nothing. `trainings` is read without a lock
+    (every page's redraw asks it).
     """
 
     def __init__(self, slots: int):
         if slots < 1:
             raise ValueError(f"slots: at least 1, got {slots}")
         self.slots = slots
-        self._cond = threading.Condition()
-        self._queue: list[object] = []  # tickets waiting, oldest first
+        self._lock = threading.Lock()
+        self._queue: deque[_Ticket] = deque()  # waiting, oldest first
         self._busy = 0
         self._users: set[int] = set()  # Workers currently training (holding or waiting for turns)
+        self._trainings = 0
 
     def join(self, worker) -> None:
-        with self._cond:
+        with self._lock:
             self._users.add(id(worker))
+            self._trainings = len(self._users)
 
     def leave(self, worker) -> None:
-        with self._cond:
+        with self._lock:
             self._users.discard(id(worker))
+            self._trainings = len(self._users)
 
     @property
     def trainings(self) -> int:
         """How many Workers are training (in a turn or waiting for one)."""
-        with self._cond:
-            return len(self._users)
+        return self._trainings
 
     def take(self, stop: threading.Event) -> bool:
-        """Wait for a turn (True), or until `stop` is set (False). Give the turn back with `give_back`."""
-        ticket = object()
-        with self._cond:
-            self._queue.append(ticket)
-            try:
-                while self._busy >= self.slots or self._queue[0] is not ticket:
-                    if stop.is_set():
-                        return False
-                    self._cond.wait(0.05)
+        """Wait for a turn (True), or until `stop` is set and `wake` called (False). Give it back with `give_back`."""
+        with self._lock:
+            if self._busy < self.slots and not self._queue:
                 self._busy += 1
                 return True
-            finally:
+            ticket = _Ticket(threading.Condition(self._lock), stop)
+            self._queue.append(ticket)
+            while not ticket.granted and not stop.is_set():
+                ticket.cond.wait()
+            if ticket.granted:
+                return True
+            if ticket in self._queue:
                 self._queue.remove(ticket)
-                self._cond.notify_all()
+            return False
 
     def give_back(self) -> None:
-        with self._cond:
+        """End a turn: the slot goes to the oldest waiting Worker (woken alone), else it is free."""
+        with self._lock:
+            while self._queue:
+                ticket = self._queue.popleft()
+                if not ticket.stop.is_set():
+                    ticket.granted = True
+                    ticket.cond.notify()
+                    return
+                ticket.cond.notify()  # a stopped waiter leaves; the slot goes on down the queue
             self._busy -= 1
-            self._cond.notify_all()
+
+    def wake(self, stop: threading.Event) -> None:
+        """Wake the Worker waiting with `stop` (set): its `take` returns False at once."""
+        with self._lock:
+            for ticket in self._queue:
+                if ticket.stop is stop:
+                    ticket.cond.notify()
+
+    def turn_seconds(self, longest: float, cycle: float = 1.0) -> float:
+        """How long a turn lasts: `longest` while there are no more trainings than slots; when more share them,
+        short enough that every training's turn comes round within `cycle` seconds (each student's numbers then
+        move at least that often), but never under 20 ms (each turn costs some bookkeeping)."""
+        n = self.trainings
+        if n <= self.slots:
+            return longest
+        return max(0.02, min(longest, cycle * self.slots / n))
+
+
+@dataclass(eq=False)
+class _Ticket:
+    cond: threading.Condition
+    stop: threading.Event
+    granted: bool = False
 
 
 class Worker:
@@ -104,6 +142,8 @@ class Worker:
     def stop(self, timeout: float | None = None) -> None:
         """Ask the thread to stop and wait for it (at most `timeout` seconds; None: until it has)."""
         self._stop.set()
+        if self.slots is not None:
+            self.slots.wake(self._stop)
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)
 
@@ -130,8 +170,8 @@ class Worker:
                     continue
                 if self.slots is not None and not self.slots.take(self._stop):
                     break
-                crowded = self.slots is not None and self.slots.trainings > self.slots.slots
-                turn = self.chunk_seconds / 2 if crowded else self.chunk_seconds  # shorter turns when sharing
+                # shorter turns when sharing: every training's turn comes round within a second
+                turn = self.slots.turn_seconds(self.chunk_seconds) if self.slots is not None else self.chunk_seconds
                 try:
                     t0, before = time.perf_counter(), tr.samples()
                     # a turn ends on time even when the cores turn slower than the last turn measured: the
