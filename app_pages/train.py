@@ -20,7 +20,7 @@ from mac_core.learning.config import (
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
-from mac_core.presentation import figures, report
+from mac_core.presentation import figures
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
 from mac_core.truth import exact

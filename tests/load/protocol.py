@@ -122,7 +122,9 @@ class Student:
         deadline = time.monotonic() + timeout
         while key not in self._buttons:
             if time.monotonic() > deadline or self.closed_by_server:
-                raise AssertionError(f"the page drew no button {key!r} within {timeout:.0f} s ({self.closed_by_server})")
+                raise AssertionError(
+                    f"the page drew no button {key!r} within {timeout:.0f} s ({self.closed_by_server})"
+                )
             await asyncio.sleep(0.05)
 
     async def click(self, key: str) -> float:
