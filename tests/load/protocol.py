@@ -90,6 +90,7 @@ class Student:
     exceptions: list[tuple[float, str]] = field(default_factory=list)
     sent: list[tuple[float, BackMsg]] = field(default_factory=list)
     auto_reruns: dict[str, float] = field(default_factory=dict)  # fragment id -> interval the timer runs at
+    auto_rerun_log: list[tuple[float, str, float]] = field(default_factory=list)  # every auto_rerun received
     closed_by_server: str = ""  # the close code and reason, if the server closed the websocket
     messages: int = 0
     bytes_in: int = 0
@@ -219,6 +220,7 @@ class Student:
             self._query = msg.page_info_changed.query_string
         elif kind == "auto_rerun":
             frag, interval = msg.auto_rerun.fragment_id, msg.auto_rerun.interval
+            self.auto_rerun_log.append((now, frag, interval))
             if frag and self.auto_reruns.get(frag) != interval:
                 if frag in self._timers:
                     self._timers.pop(frag).cancel()

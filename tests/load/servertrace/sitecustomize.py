@@ -52,3 +52,18 @@ if _COUNT:
             time.sleep(0.5)
 
     threading.Thread(target=_count_workers, name="maclab-worker-count", daemon=True).start()
+
+# $MACLAB_WS_LOG: one line per websocket the server closes for want of a pong (uvicorn's keepalive: a ping
+# unanswered within server.websocketPingInterval), with the seconds since that ping was sent.
+_WS_LOG = os.environ.get("MACLAB_WS_LOG")
+if _WS_LOG:
+    from uvicorn.protocols.websockets import websockets_sansio_impl as _ws
+
+    _timeout = _ws.WebSocketsSansIOProtocol.keepalive_timeout
+
+    def keepalive_timeout(self):
+        with open(_WS_LOG, "a") as f:
+            f.write(f"keepalive ping timeout after {self.loop.time() - self.ping_sent_at:.1f} s\n")
+        return _timeout(self)
+
+    _ws.WebSocketsSansIOProtocol.keepalive_timeout = keepalive_timeout

@@ -1,0 +1,137 @@
+"""The protocol-level student (protocol.Student) checked against a real Chromium page on the same server: one
+after the other, each opens the Train page, presses Train, is watched, presses Pause. They must send the same
+widget states with the click, be sent the same fragment timers, rerun each fragment about as often, and see
+the same readout: a number that grows while training and stops at "paused"."""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import os
+import shutil
+import time
+
+import pytest
+from harness import QUERY, click_at, in_thread, launch, poll, serve
+from protocol import READOUT, Student, number
+from streamlit.proto.BackMsg_pb2 import BackMsg
+from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
+
+pytestmark = [pytest.mark.browser, pytest.mark.load]
+WATCH = 6.0
+
+
+def _browser_session(url: str) -> dict:
+    """What a Chromium page sends and is sent over its websocket (decoded), and its readout."""
+    from playwright.sync_api import sync_playwright
+
+    frames: list[tuple[str, float, bytes]] = []
+
+    def on_ws(ws):
+        ws.on("framesent", lambda p: frames.append(("sent", time.monotonic(), p)))
+        ws.on("framereceived", lambda p: frames.append(("recv", time.monotonic(), p)))
+
+    with sync_playwright() as pw:
+        browser = launch(pw)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            page.on("websocket", on_ws)
+            page.goto(f"{url}/train?{QUERY}")
+            page.locator(".st-key-train_start button").first.wait_for()
+            page.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
+            click_at(page, ".st-key-train_start button")
+            number_el = page.locator('.st-key-progress [data-testid="stMetricValue"]').first
+            poll(lambda: number(number_el.inner_text()) or 0, 120, "the page to train")
+            seen, t_end = [], time.monotonic() + WATCH
+            while time.monotonic() < t_end:  # Playwright delivers the frames while it is called
+                seen.append(number(number_el.inner_text()))
+                page.wait_for_timeout(50)
+            click_at(page, ".st-key-train_pause button")
+            label = page.locator('.st-key-progress [data-testid="stProgress"]').first
+            poll(lambda: "paused" in label.inner_text(), 60, "the page to pause")
+            page.wait_for_timeout(1500)
+            after = number(number_el.inner_text())
+            page.wait_for_timeout(1500)
+            return {"frames": frames, "numbers": seen, "stopped": after == number(number_el.inner_text())}
+        finally:
+            browser.close()
+
+
+async def _student_session(url: str) -> dict:
+    s = await Student(url, query=QUERY).start()
+    await s.wait_for_button("train_start")
+    while not s.finished.is_set():
+        await asyncio.sleep(0.05)
+    t_train = await s.click("train_start")
+    while not any(n > 0 for _, n in s.numbers):
+        assert time.monotonic() - t_train < 120, "the student's Train took no effect"
+        await asyncio.sleep(0.05)
+    t_watch = time.monotonic()
+    await asyncio.sleep(WATCH)
+    t_pause = await s.click("train_pause")
+    while not any("paused" in lb for t, lb in s.labels if t >= t_pause):
+        assert time.monotonic() - t_pause < 60, "the student's Pause took no effect"
+        await asyncio.sleep(0.05)
+    await asyncio.sleep(1.5)
+    after = s.last_number()
+    await asyncio.sleep(1.5)
+    await s.close()
+    return {"student": s, "t_watch": t_watch, "t_pause": t_pause, "stopped": after == s.last_number()}
+
+
+def _states(msg: BackMsg) -> set[bytes]:
+    return {w.SerializeToString(deterministic=True) for w in msg.rerun_script.widget_states.widgets}
+
+
+def _fragment_counts(msgs: list[BackMsg]) -> collections.Counter:
+    return collections.Counter(m.rerun_script.fragment_id for m in msgs if m.rerun_script.is_auto_rerun)
+
+
+def test_the_protocol_student_behaves_as_a_chromium_page():
+    pytest.importorskip("playwright")
+    if shutil.which("chromium") is None:
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail("the browser check is required in CI: chromium is not on PATH")
+        pytest.skip("chromium is not on PATH (apt-get install -y chromium)")
+    with serve(log_name="load-check-streamlit.log") as (url, _proc):
+        b = in_thread(lambda: _browser_session(url))
+        st = asyncio.run(_student_session(url))
+    s = st["student"]
+
+    sent, recv = [], []
+    for kind, t, payload in b["frames"]:
+        data = payload if isinstance(payload, bytes) else payload.encode("latin1")
+        (sent if kind == "sent" else recv).append((t, data))
+    b_sent = [BackMsg.FromString(d) for _, d in sent]
+    b_recv = [ForwardMsg.FromString(d) for _, d in recv]
+
+    # the Train click: the same widget states, the same trigger
+    def train_click(msgs):
+        return next(m for m in msgs if any(w.trigger_value and w.id.endswith("-train_start")
+                                           for w in m.rerun_script.widget_states.widgets))  # fmt: skip
+
+    assert _states(train_click(b_sent)) == _states(train_click([m for _, m in s.sent]))
+    # the same page, query string and fragment timers
+    assert {m.rerun_script.page_script_hash for m in b_sent[1:]} == {
+        m.rerun_script.page_script_hash for _, m in s.sent[1:]
+    }
+    b_timers = {
+        (m.auto_rerun.fragment_id, m.auto_rerun.interval) for m in b_recv if m.WhichOneof("type") == "auto_rerun"
+    }
+    assert b_timers and b_timers == {(f, i) for _, f, i in s.auto_rerun_log}
+    # each fragment rerun about as often (both alone on the server): the counts over the whole session
+    bc, sc = _fragment_counts(b_sent), _fragment_counts([m for _, m in s.sent])
+    assert set(bc) == set(sc)
+    for frag in bc:
+        assert 0.6 <= sc[frag] / bc[frag] <= 1.6, (frag, bc, sc)
+    # the readout: the browser's metric values are those delivered to the student's kind of reader
+    b_numbers = [
+        number(m.delta.new_element.metric.body)
+        for m in b_recv
+        if m.WhichOneof("type") == "delta" and m.delta.new_element.metric.label == READOUT
+    ]
+    assert len(set(b_numbers)) >= 5 and len({n for _, n in s.numbers}) >= 5
+    grow = [n for t, n in s.numbers if st["t_watch"] <= t <= st["t_pause"]]
+    assert grow == sorted(grow) and len(set(grow)) >= 0.4 * len(set(x for x in b["numbers"] if x)), (grow, b["numbers"])
+    assert b["stopped"] and st["stopped"], "the number moved after Pause"
+    assert "paused" in s.labels[-1][1]
