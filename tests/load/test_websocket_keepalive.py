@@ -38,12 +38,20 @@ async def _deaf_then_read(url: str) -> tuple[bool, int]:
     await asyncio.sleep(DEAF)  # nothing read: after 4 queued messages the library stops reading the socket
     got, closed = 0, False
     try:
-        while True:  # the whole backlog, then the page's reply to a rerun
-            data = await asyncio.wait_for(ws.recv(), timeout=10)
-            got += 1
-            if ForwardMsg.FromString(data).WhichOneof("type") == "script_finished" and got > 40:
+        while True:  # the backlog, until the line is quiet (a close frame behind it raises)
+            try:
+                await asyncio.wait_for(ws.recv(), timeout=3)
+                got += 1
+            except TimeoutError:
                 break
-    except Exception:
+        again = BackMsg()
+        again.rerun_script.query_string, again.rerun_script.page_name = QUERY, "train"
+        await ws.send(again.SerializeToString())
+        while (
+            ForwardMsg.FromString(await asyncio.wait_for(ws.recv(), timeout=30)).WhichOneof("type") != "script_finished"
+        ):
+            got += 1
+    except Exception:  # ConnectionClosed: the server dropped it
         closed = True
     await ws.close()
     return closed, got
