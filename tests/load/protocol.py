@@ -49,12 +49,15 @@ def widget_state(kind: str, el) -> WidgetState | None:
             ws.string_value = el.options[el.default]
         else:
             return None
-    elif kind == "slider":
-        values = list(el.value) if el.set_value else list(el.default)
+    elif kind == "slider":  # a value the server set comes as raw_value (select_slider: the options' text)
+        values = list(el.value) if el.set_value and el.value else list(el.default)
         if el.options:
-            ws.string_array_value.data.extend(el.options[int(v)] for v in values)
+            raw = list(el.raw_value) if el.set_value else []
+            ws.string_array_value.data.extend(raw or [el.options[int(v)] for v in values])
         else:
-            ws.double_array_value.data.extend(values)
+            ws.double_array_value.data.extend(float(v) for v in el.raw_value) if el.set_value and el.raw_value else (
+                ws.double_array_value.data.extend(values)
+            )
     elif kind == "number_input":
         value = el.value if el.set_value else el.default
         if el.data_type == NumberInput.INT:
