@@ -339,18 +339,21 @@ if __name__ == "__main__":
         with serve(env=env, log_name="load-streamlit.log") as (url, proc):
             print(protocol_summary(run_protocol_load(url, proc, args.sessions, args.seconds, QUERY, count)), flush=True)
         sys.exit(0)
+    # the server logs each websocket it closes for want of a pong (servertrace/sitecustomize.py)
+    ws_log = ARTIFACTS / "load-keepalive.txt"
+    ws_log.unlink(missing_ok=True)
+    here = pathlib.Path(__file__).resolve().parent / "servertrace"
+    env = {"MACLAB_WS_LOG": str(ws_log), "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")])}
     if args.server_trace:
         trace.unlink(missing_ok=True)
-        here = pathlib.Path(__file__).resolve().parent / "servertrace"
-        env = {
-            "MACLAB_SERVER_TRACE": str(trace),
-            "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")]),
-        }
+        env["MACLAB_SERVER_TRACE"] = str(trace)
     with sync_playwright() as pw, serve(env=env, log_name="load-streamlit.log") as (url, proc):
         browser = launch(pw)
         try:
             print(summary(run_load(browser, url, proc, args.sessions, args.seconds, args.browser_nice)), flush=True)
         finally:
             browser.close()
+            closes = ws_log.read_text().splitlines() if ws_log.exists() else []
+            print(f"{'server keepalive closes':<28} {len(closes)} {closes[:3]}", flush=True)
             if args.server_trace:
                 print(server_trace(trace), flush=True)
