@@ -11,7 +11,7 @@ from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_S
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
-from mac_core.presentation import figures, report
+from mac_core.presentation import figures
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
 from mac_core.truth import exact
@@ -334,13 +334,19 @@ with right:
     grid_views()
 
     tr = tu.trainer()
-    if tr is not None:
+    title = f"MAC Lab: {tr.spec.name or 'custom grid'}" if tr is not None else ""
+    report_pending = tr is not None and tu.report_data(tr, title)[1]
+
+    @st.fragment(run_every=1.0 if report_pending else None)
+    def downloads():
+        """The download buttons; paused or finished, the report is made off the page (`tu.report_data`), and
+        this row polls every second until it is there."""
+        tr = tu.trainer()
+        if tr is None:
+            return
         d1, d2, d3 = st.columns(3)
-        csv, report_file = tu.download_data(
-            tr,
-            lambda tr=tr: tr.results().csv_text(),
-            lambda tr=tr: report.report_html(tr.results(), f"MAC Lab: {tr.spec.name or 'custom grid'}"),
-        )
+        (csv,) = tu.download_data(tr, lambda tr=tr: tr.results().csv_text())
+        report_file, pending = tu.report_data(tr, title)
         # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
         d1.download_button(
             "Download results (CSV)",
@@ -362,12 +368,17 @@ with right:
         )
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
         d3.download_button(
-            "Download report",
-            report_file,
+            "Preparing the report…" if pending else "Download report",
+            report_file or "",
             "mac_lab_report.html",
             "text/html",
             key="download_report",
             on_click="ignore",
+            disabled=pending,
             help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
             "charts, the config and the `python -m mac_core train` command that reruns it.",
         )
+        if report_pending and not pending:
+            st.rerun()  # the report is there: redraw the page without this row's polling
+
+    downloads()

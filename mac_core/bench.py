@@ -192,15 +192,19 @@ def machine() -> str:
     )
 
 
-def classroom(sessions: tuple[int, ...] = (1, 10), seconds: float = 20.0, out=print) -> tuple[dict, dict]:
-    """({K: the load harness's figures}, {K: why it failed}) for K browser sessions training at once against one
-    app server (`tests/load/harness.py --json`, each K in its own process). Needs a checkout with Chromium and
-    Playwright (else RuntimeError)."""
+def classroom(
+    sessions: tuple[int, ...] = (1,), seconds: float = 20.0, out=print, protocol: bool = False
+) -> tuple[dict, dict]:
+    """({K: the load harness's figures}, {K: why it failed}) for K sessions training at once against one app
+    server (`tests/load/harness.py --json`, each K in its own process): Chromium pages, or with `protocol`
+    students that speak Streamlit's websocket protocol (so the server is what is measured). Needs a checkout
+    with Chromium and Playwright (else RuntimeError)."""
     if not HARNESS.is_file():
         raise RuntimeError(f"--classroom needs a checkout of MAC Lab ({HARNESS.relative_to(ROOT)} is not there)")
     res, failed = {}, {}
     for k in sessions:
         cmd = [sys.executable, str(HARNESS), "--sessions", str(k), "--seconds", f"{seconds:g}", "--json"]
+        cmd += ["--protocol"] if protocol else []
         done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         if done.returncode != 0:
             tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
@@ -208,6 +212,13 @@ def classroom(sessions: tuple[int, ...] = (1, 10), seconds: float = 20.0, out=pr
             out(f"  class of {k}: the load harness failed: {tail[0]}")
             continue
         res[k] = r = json.loads(done.stdout.strip().splitlines()[-1])
+        if protocol:
+            out(
+                f"  {k} protocol students: Train p95 {_p(r['train_effect'], 0.95):.1f} s, Pause p95 "
+                f"{_p(r['pause_effect'], 0.95):.1f} s, readout gap p95 {_p(r['gap'], 0.95):.1f} s, RSS "
+                f"{r['rss_train_mb']:.0f} MB"
+            )
+            continue
         out(
             f"  class of {k}: Train p50 {_p(r['train_effect'], 0.5):.1f} s, Pause p50 {_p(r['pause_effect'], 0.5):.1f}"
             f" s, server {r['cpu_server']:.2f} cores, Chromium {r['cpu_browser']:.2f}, RSS {r['rss_train_mb']:.0f} MB"
@@ -226,6 +237,7 @@ def markdown(
     command: str,
     classroom_res: dict | None = None,
     classroom_seconds: float = 20.0,
+    server_res: dict | None = None,
     measured_by: str = "python -m mac_core bench",
 ) -> str:
     """docs/benchmarks.md: every figure of `res` (from `run`) with the command that measures it (`measured_by`;
@@ -307,7 +319,39 @@ def markdown(
     ]
     if classroom_res:
         lines += _classroom_markdown(classroom_res, classroom_seconds)
+    if server_res:
+        lines += _server_markdown(server_res, classroom_seconds)
     return "\n".join(lines) + "\n"
+
+
+def _server_markdown(res: dict, seconds: float) -> list[str]:
+    """What one server holds: K protocol-level students (tests/load/protocol.py) training at once."""
+    lines = [
+        "",
+        "## What one server holds",
+        "",
+        "K students that speak Streamlit's websocket protocol (as the page's frontend does, so their browsers",
+        "cost this machine nothing) train paper-10x10 with both methods × 5 seeds at once against one app server,",
+        f"watched for {seconds:g} s. Click-to-effect: click sent → first message that shows the effect; p50 / p95",
+        "over students (nearest rank). Other processes' CPU is what the rest of the host took meanwhile.",
+        "",
+        "| K | Train click-to-effect | Pause click-to-effect | longest readout gap p95 | slowest student "
+        "| server RSS | server CPU | other processes | workers left | errors / closed | measured by |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for k, r in sorted(res.items(), key=lambda kv: int(kv[0])):
+        q = lambda name, r=r: f"{_p(r[name], 0.5):.1f} / {_p(r[name], 0.95):.1f} s"  # noqa: E731
+        rates = r["samples_per_s"]
+        mean = sum(rates) / len(rates) if rates else 0.0
+        slowest = min(rates) / mean if mean else 0.0
+        cpu = r["cpu_training"]
+        lines.append(
+            f"| {k} | {q('train_effect')} | {q('pause_effect')} | {_p(r['gap'], 0.95):.1f} s | {slowest:.2f} of the "
+            f"mean | {r['rss_train_mb']:.0f} MB | {cpu['server']:.2f} cores | {cpu['others']:.2f} cores | "
+            f"{r['workers_after']} | {len(r['errors'])} / {len(r['closed'])} | "
+            f"`python tests/load/harness.py --protocol --sessions {k} --seconds {seconds:g}` |"
+        )
+    return lines
 
 
 def _classroom_markdown(res: dict, seconds: float) -> list[str]:
@@ -493,16 +537,16 @@ def main(argv=None) -> int:
     p.add_argument(
         "--classroom",
         action="store_true",
-        help="also run a class of 1 and of 10 browser sessions against one app server (tests/load/harness.py; "
-        "needs a checkout with Chromium and Playwright)",
+        help="also measure one browser page's cost (one Chromium session) and what one app server holds "
+        "(classes of protocol-level students; tests/load/harness.py; needs a checkout with Chromium and Playwright)",
     )
     p.add_argument(
         "--classroom-sessions",
         type=int,
         nargs="+",
-        default=[1, 10],
+        default=[10, 30],
         metavar="K",
-        help="the classes --classroom runs (default 1 10)",
+        help="the classes of protocol-level students --classroom runs (default 10 30)",
     )
     a = p.parse_args(argv)
     if any(k < 1 for k in a.classroom_sessions):
@@ -520,10 +564,12 @@ def main(argv=None) -> int:
         compile_=not a.no_compile,
         train_budget=a.train_budget,
     )
-    room, failed = None, {}
+    room, failed, server = None, {}, None
     if a.classroom:
         try:
-            room, failed = classroom(tuple(a.classroom_sessions))
+            room, failed = classroom((1,))
+            server, failed_server = classroom(tuple(a.classroom_sessions), 30.0, protocol=True)
+            failed.update({f"{k} protocol students": why for k, why in failed_server.items()})
         except RuntimeError as e:
             print(f"python -m mac_core bench: {e}", file=sys.stderr)
             return 2
@@ -534,9 +580,11 @@ def main(argv=None) -> int:
             if getattr(a, name) != default
         ) + (" --no-compile" if a.no_compile else "")
         command = "python -m mac_core bench --markdown" + (" --classroom" if a.classroom else "")
-        if a.classroom and a.classroom_sessions != [1, 10]:
+        if a.classroom and a.classroom_sessions != [10, 30]:
             command += " --classroom-sessions " + " ".join(map(str, a.classroom_sessions))
-        text = markdown(res, command + options, room, measured_by="python -m mac_core bench" + options)
+        text = markdown(
+            res, command + options, room, server_res=server, measured_by="python -m mac_core bench" + options
+        )
         target.write_text(text, encoding="utf-8")
         print(f"wrote {target}")
     for k, why in failed.items():

@@ -105,3 +105,24 @@ def test_compare_commits_extracts_a_commit_and_names_a_bad_one():
     )
     assert done.returncode != 0 and "Traceback" not in done.stderr
     assert done.stderr.startswith("compare_commits: git rev-parse") and "no-such-commit-name" in done.stderr
+
+
+def test_the_server_table_reads_the_protocol_harness_figures():
+    from mac_core import bench
+
+    r = {
+        "train_effect": [0.4, 0.5, 2.5],
+        "pause_effect": [0.2, 0.3, 0.4],
+        "gap": [1.0, 2.0, 3.5],
+        "samples_per_s": [100.0, 100.0, 25.0],
+        "rss_train_mb": 296.0,
+        "workers_after": 0,
+        "errors": [],
+        "closed": [],
+        "cpu_training": {"server": 1.41, "students": 0.02, "host": 1.9, "others": 0.47},
+    }
+    lines = bench._server_markdown({30: r}, 30.0)
+    row = next(line for line in lines if line.startswith("| 30 |"))
+    assert "0.5 / 2.5 s" in row and "0.3 / 0.4 s" in row and "| 3.5 s |" in row  # p50 / p95, nearest rank
+    assert "0.33 of the mean" in row and "1.41 cores" in row and "0.47 cores" in row and "| 0 / 0 |" in row
+    assert "--protocol --sessions 30 --seconds 30" in row

@@ -1,6 +1,7 @@
 """K browser sessions training at once against one app server on loopback, measured from the pages.
 
     python tests/load/harness.py --sessions 10 [--seconds 20] [--browser-nice 5] [--server-trace] [--json]
+    python tests/load/harness.py --protocol --sessions 30 [--seconds 30]   # protocol-level students (protocol_load.py)
 
 `tests/load/test_load.py` runs the same with K = $LOAD_SESSIONS (3 by default, as in CI).
 
@@ -216,8 +217,11 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     wall = cpu1[2] - cpu0[2]
     out["cpu_server"] = (cpu1[0] - cpu0[0]) / wall
     out["cpu_browser"] = (cpu1[1] - cpu0[1]) / wall
-    print(f"while training: {dict((k, out[k]) for k in ('train_effect', 'freeze', 'cpu_server', 'cpu_browser'))}",
-          file=sys.stderr, flush=True)  # fmt: skip
+    print(
+        f"while training: {dict((k, out[k]) for k in ('train_effect', 'freeze', 'cpu_server', 'cpu_browser'))}",
+        file=sys.stderr,
+        flush=True,
+    )
 
     t_pause = each(lambda i: click_at(pages[i], ".st-key-train_pause button"), t_train, "pause-click")
 
@@ -305,10 +309,12 @@ def server_trace(path: pathlib.Path) -> str:
         return "server trace: no requests recorded"
     pickup, delta = [r[0] for r in rows], [r[1] for r in rows]
     return "\n".join(
-        [f"server, {len(rows)} rerun requests (clicks and fragment timers):",
-         stats("  request -> run picked up", pickup, 3),
-         stats("  request -> first element", delta, 3)]
-    )  # fmt: skip
+        [
+            f"server, {len(rows)} rerun requests (clicks and fragment timers):",
+            stats("  request -> run picked up", pickup, 3),
+            stats("  request -> first element", delta, 3),
+        ]
+    )
 
 
 if __name__ == "__main__":
@@ -319,23 +325,50 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sessions", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to watch them train")
-    ap.add_argument("--server-trace", action="store_true",
-                    help="also time, inside the server, each rerun request's pickup and first element sent (servertrace/)")  # fmt: skip
+    ap.add_argument(
+        "--server-trace",
+        action="store_true",
+        help="also time, inside the server, each rerun request's pickup and first element sent (servertrace/)",
+    )
     ap.add_argument(
         "--json", action="store_true", help="print the figures as one line of JSON (for `bench --classroom`)"
     )
-    ap.add_argument("--browser-nice", type=int, default=0,
-                    help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere")  # fmt: skip
+    ap.add_argument(
+        "--protocol",
+        action="store_true",
+        help="students that speak Streamlit's websocket protocol (protocol_load.py) instead of Chromium pages",
+    )
+    ap.add_argument(
+        "--browser-nice",
+        type=int,
+        default=0,
+        help="run Chromium at this niceness (e.g. 19): the server first, as with browsers elsewhere",
+    )
     args = ap.parse_args()
     trace = ARTIFACTS / "load-server-trace.txt"
     env = {}
-    if args.server_trace:
-        trace.unlink(missing_ok=True)
+    if args.protocol:
+        from protocol_load import protocol_summary, run_protocol_load
+
+        count = ARTIFACTS / "load-worker-count.txt"
+        count.unlink(missing_ok=True)
         here = pathlib.Path(__file__).resolve().parent / "servertrace"
         env = {
-            "MACLAB_SERVER_TRACE": str(trace),
+            "MACLAB_WORKER_COUNT": str(count),
             "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")]),
         }
+        with serve(env=env, log_name="load-streamlit.log") as (url, proc):
+            figures = run_protocol_load(url, proc, args.sessions, args.seconds, QUERY, count)
+            print(json.dumps(figures) if args.json else protocol_summary(figures), flush=True)
+        sys.exit(0)
+    # the server logs each websocket it closes for want of a pong (servertrace/sitecustomize.py)
+    ws_log = ARTIFACTS / "load-keepalive.txt"
+    ws_log.unlink(missing_ok=True)
+    here = pathlib.Path(__file__).resolve().parent / "servertrace"
+    env = {"MACLAB_WS_LOG": str(ws_log), "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")])}
+    if args.server_trace:
+        trace.unlink(missing_ok=True)
+        env["MACLAB_SERVER_TRACE"] = str(trace)
     with sync_playwright() as pw, serve(env=env, log_name="load-streamlit.log") as (url, proc):
         browser = launch(pw)
         try:
@@ -343,5 +376,7 @@ if __name__ == "__main__":
             print(json.dumps(figures) if args.json else summary(figures), flush=True)
         finally:
             browser.close()
+            closes = ws_log.read_text().splitlines() if ws_log.exists() else []
+            print(f"{'server keepalive closes':<28} {len(closes)} {closes[:3]}", flush=True)
             if args.server_trace:
                 print(server_trace(trace), flush=True)
