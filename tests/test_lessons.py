@@ -39,6 +39,95 @@ def test_a_planted_false_claim_is_caught():
     assert not all(f.holds for f in replace(step, grid=PRESETS["paper-6x6"]).findings())
 
 
+def _unchecked_quotes(step, findings) -> list[str]:
+    """What the step's text quotes that no finding tests: a finding's quoted number missing from the text, or a
+    calibrated number (m ± s) of the text that no finding quotes."""
+    quoted = [f.quoted for f in findings if f.quoted]
+    missing = [q for q in quoted if q not in step.watch]
+    rest = step.watch
+    for q in sorted(quoted, key=len, reverse=True):
+        rest = rest.replace(q, "")
+    return missing + [rest[max(0, i - 12) : i + 12] for i in range(len(rest)) if rest[i] == "±"]
+
+
+@pytest.mark.parametrize(
+    "k", range(len(L.CLAIM.steps)), ids=[f"lesson3-step{k + 1}" for k in range(len(L.CLAIM.steps))]
+)
+def test_every_number_quoted_in_the_text_is_the_one_its_check_tests(k):
+    step = L.CLAIM.steps[k]
+    assert not _unchecked_quotes(step, step.findings())
+
+
+def test_a_text_quoting_another_number_than_its_check_is_caught():
+    from dataclasses import replace
+
+    step = L.CLAIM.steps[2]
+    findings = step.findings()
+    quote = L._mac_band("restart-10").quote()
+    assert quote in step.watch and not _unchecked_quotes(step, findings)
+    m, s = quote.split(" ± ")
+    planted = replace(step, watch=step.watch.replace(quote, f"{float(m) + 0.01:.2f} ± {s}"))
+    assert _unchecked_quotes(planted, findings)
+
+
+def test_the_calibration_is_each_experiment_of_lesson_3_on_ten_other_seeds():
+    assert [s.train for s in L.CLAIM.steps] == [c for _, c in L.CLAIM_CONFIGS]
+    for name, config in L.CLAIM_CONFIGS:
+        cal = L.calibration(name)
+        assert len(cal.config.seeds) == 10 and not set(cal.config.seeds) & set(config.seeds), name
+        assert cal.config == config.replace(seeds=cal.config.seeds), name
+        for method in config.methods:
+            assert len(cal.final[method]) == len(cal.updates[method]) == 10, name
+
+
+def _planted_csv(tmp_path, monkeypatch, change) -> None:
+    """Point the lessons at a copy of the calibration whose rows `change(row)` edited."""
+    import csv
+
+    with open(L.CALIBRATION_CSV, encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    path = tmp_path / "lesson_calibration.csv"
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(change(dict(r)) for r in rows)
+    monkeypatch.setattr(L, "CALIBRATION_CSV", path)
+
+
+def test_a_calibrated_mean_three_standard_errors_off_is_caught(tmp_path, monkeypatch):
+    """MAC's calibrated mean on the 10×10 grid from S, moved up by 3 standard errors of the calibration's mean:
+    the lesson's seeds no longer agree with it, and every other claim of the step still holds."""
+    import math
+
+    step = L.CLAIM.steps[2]
+    band = L._mac_band("restart-10")
+    claim = next(f.claim for f in step.findings() if f.quoted == band.quote())
+    shift = 3 * band.sd / math.sqrt(band.n)
+
+    def up(row):
+        if row["step"] == "restart-10":
+            row["mac"] = repr(float(row["mac"]) + shift)
+        return row
+
+    _planted_csv(tmp_path, monkeypatch, up)
+    assert L._mac_band("restart-10").mean == pytest.approx(band.mean + shift)
+    failed = [f.claim.split(":")[0] for f in step.findings() if not f.holds]
+    assert failed == [claim.split(":")[0]]
+
+
+def test_a_calibration_of_another_experiment_is_caught(tmp_path, monkeypatch):
+    import json
+
+    def other_budget(row):
+        if row["step"] == "episodes-6":
+            row["config"] = json.dumps({**json.loads(row["config"]), "budget": 500_000})
+        return row
+
+    _planted_csv(tmp_path, monkeypatch, other_budget)
+    failed = [f.claim for f in L.CLAIM.steps[5].findings() if not f.holds]
+    assert len(failed) == 1 and failed[0].startswith("the calibration ran this experiment")
+
+
 def _open_step(app_path, i, k):
     at = AppTest.from_file(app_path, default_timeout=120).run()
     at.switch_page("app_pages/lessons.py").run()

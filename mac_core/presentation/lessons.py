@@ -4,18 +4,29 @@ A step names a page, the grid and the session values that page's widgets read (t
 `check` that runs the very experiment the click sets up, headless and with the same seeds, and returns the
 claims of the step's text as `Finding`s. The Lessons page shows the text and applies the setup; the tests
 run every `check` and assert every finding holds, so a sentence on screen cannot drift from its data.
+
+Lesson 3's trainings vary from seed to seed, so the numbers its texts quote (written m ± s) are not read off
+the lesson's own three seeds: they are the mean and standard deviation of the same experiments on ten other
+seeds, committed in `CALIBRATION_CSV` by `tools/calibrate_lessons.py`. The texts are made from those numbers,
+and the checks ask that the lesson's seeds agree with them within a tolerance derived from their spread
+(`Band.tolerance`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import csv
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cache
+from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
 from mac_core.experiments import mixing as mx
 from mac_core.experiments import mlmc_lab as lab
+from mac_core.experiments import stats
 from mac_core.learning import estimators
 from mac_core.learning.config import TrainConfig
 from mac_core.model.grid import PRESETS, GridSpec
@@ -38,6 +49,8 @@ class Finding:
     claim: str
     holds: bool
     seen: str
+    quoted: str = ""
+    """The number as the step's text quotes it, when the claim is about a calibrated quantity (else empty)."""
 
 
 @dataclass(frozen=True)
@@ -71,8 +84,8 @@ class Lesson:
     steps: tuple[Step, ...]
 
 
-def _f(claim: str, holds, seen) -> Finding:
-    return Finding(claim, bool(holds), str(seen))
+def _f(claim: str, holds, seen, quoted: str = "") -> Finding:
+    return Finding(claim, bool(holds), str(seen), quoted)
 
 
 # -- lesson 1: mixing ----------------------------------------------------------------------------------------
@@ -431,6 +444,147 @@ def _train_config(map_: str, t_max: int, lr: float, budget: int, rollout_start: 
     )
 
 
+CONTINUE_6 = _train_config("paper-6x6", 16, 0.05, 1_000_000, "continue")
+RESTART_10 = _train_config("paper-10x10", 256, 0.05, 2_000_000, "restart")
+CLAIM_CONFIGS = (
+    ("continue-6", CONTINUE_6),
+    ("restart-6", CONTINUE_6.replace(rollout_start="restart")),
+    ("restart-10", RESTART_10),
+    ("long-vanilla-10", RESTART_10.replace(vanilla_rollout=64)),
+    ("continue-10", RESTART_10.replace(rollout_start="continue")),
+    ("episodes-6", CONTINUE_6.replace(episode_length=200)),
+)
+"""Lesson 3's experiments, one a step and in its order, by the name their calibration is kept under."""
+
+CALIBRATION_CSV = Path(__file__).resolve().parents[1] / "data" / "lesson_calibration.csv"
+"""Lesson 3's experiments trained once more on seeds the lesson does not use (100 to 109): one row per experiment
+and seed with each method's final J/J* and the updates it made, and the config that ran. The numbers the step
+texts quote are this file's means and standard deviations; the checks ask that the lesson's own three seeds
+agree with them. Made, and remade whenever one of `CLAIM_CONFIGS` changes, by `python tools/calibrate_lessons.py`
+(a few minutes); the lesson tests only read it."""
+
+
+@dataclass(frozen=True)
+class Band:
+    """A quantity of one experiment over the calibration seeds: its mean and seed-to-seed standard deviation."""
+
+    what: str
+    mean: float
+    sd: float
+    n: int
+
+    @classmethod
+    def of(cls, what: str, values) -> Band:
+        v = np.asarray(values, dtype=float)
+        return cls(what, float(v.mean()), float(v.std(ddof=1)), len(v))
+
+    def num(self, x: float) -> str:
+        """`x` to the decimal of the sd's first digit (at least 2 decimals, at most 6)."""
+        decimals = 2 if self.sd <= 0 else min(max(2, -math.floor(math.log10(self.sd))), 6)
+        return f"{x:.{decimals}f}"
+
+    def quote(self) -> str:
+        """How the step texts quote it: mean ± standard deviation over the calibration seeds."""
+        return f"{self.num(self.mean)} ± {self.num(self.sd)}"
+
+    def tolerance(self, n_other: int) -> float:
+        """The half-width within which the mean of `n_other` further seeds lies with 95% probability when they
+        behave like the calibration's: t₀.₉₇₅,ₙ₋₁ · sd · √(1/n + 1/n_other), the standard errors of both means
+        combined. The sd is the calibration's (n seeds, n − 1 degrees of freedom): three seeds estimate it too
+        poorly to set a tolerance with."""
+        return stats.t_quantile(self.n - 1) * self.sd * math.sqrt(1 / self.n + 1 / n_other)
+
+    def agrees(self, values, unit: str = " J*") -> Finding:
+        """The claim that the lesson's seeds' mean agrees with the calibration's (see `tolerance`)."""
+        v = np.asarray(values, dtype=float)
+        tol = self.tolerance(len(v))
+        return _f(
+            f"{self.what}: {self.quote()}{unit} on the {self.n} calibration seeds; "
+            f"the lesson's {len(v)} seeds' mean within ±{self.num(tol)} of it",
+            abs(v.mean() - self.mean) <= tol,
+            f"lesson mean {v.mean():.4f}, calibration {self.mean:.4f} ± {tol:.4f}",
+            self.quote(),
+        )
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """One of `CLAIM_CONFIGS` trained on the calibration seeds: final J/J* and updates per seed and method."""
+
+    name: str
+    config: TrainConfig
+    """The config that ran: the lesson's, with the calibration seeds."""
+    final: Mapping[str, np.ndarray]
+    """{method: final J/J* per seed, in `config.seeds` order} (read-only)"""
+    updates: Mapping[str, np.ndarray]
+    """{method: updates made per seed} (read-only)"""
+
+
+def _frozen(values) -> np.ndarray:
+    a = np.array(values)
+    a.setflags(write=False)
+    return a
+
+
+@cache
+def _calibrations(path: Path) -> tuple[Calibration, ...]:
+    with open(path, encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for name in dict.fromkeys(r["step"] for r in rows):
+        mine = [r for r in rows if r["step"] == name]
+        config = TrainConfig.from_json(mine[0]["config"])
+        final = {m: _frozen([float(r[m]) for r in mine]) for m in config.methods}
+        updates = {m: _frozen([int(r[f"{m}_updates"]) for r in mine]) for m in config.methods}
+        out.append(Calibration(name, config, MappingProxyType(final), MappingProxyType(updates)))
+    return tuple(out)
+
+
+def calibration(name: str) -> Calibration:
+    """The calibration of the lesson-3 experiment `name` (a key of `CLAIM_CONFIGS`), as committed."""
+    found = [c for c in _calibrations(CALIBRATION_CSV) if c.name == name]
+    if not found:
+        raise LookupError(f"{CALIBRATION_CSV.name}: no rows for {name!r}; run python tools/calibrate_lessons.py")
+    return found[0]
+
+
+def _calibration_of(step: Step) -> tuple[Calibration, Finding]:
+    """The step's calibration, and the claim that it was made with the step's experiment on other seeds."""
+    name = next(n for n, c in CLAIM_CONFIGS if c == step.train)
+    cal = calibration(name)
+    same = cal.config == step.train.replace(seeds=cal.config.seeds)
+    apart = not set(cal.config.seeds) & set(step.train.seeds)
+    return cal, _f(
+        f"the calibration ran this experiment on seeds {cal.config.seeds[0]}–{cal.config.seeds[-1]}, "
+        "none of the lesson's (else: python tools/calibrate_lessons.py)",
+        same and apart,
+        cal.config.seeds,
+    )
+
+
+def _calibration_verdict(cal: Calibration, outcome: str) -> Finding:
+    """The verdict's rule (`stats.ahead` of the final J/J* intervals) on the calibration seeds."""
+    from mac_core.experiments.verdict import SENTENCES
+
+    a = stats.ahead(stats.t_interval(cal.final["mac"]), stats.t_interval(cal.final["vanilla"]))
+    seen = {"a": "mac", "b": "vanilla", "none": "none"}[a]
+    return _f(
+        f"the verdict's rule on the {len(cal.config.seeds)} calibration seeds: '{SENTENCES[outcome]}'",
+        seen == outcome,
+        SENTENCES[seen],
+    )
+
+
+def _at_least(what: str, threshold: float, lesson, cal) -> Finding:
+    """A threshold claim, on the lesson's seeds and on the calibration's."""
+    lo, lo_cal = float(np.min(lesson)), float(np.min(cal))
+    return _f(
+        f"{what} ≥ {threshold:g} J* on every seed, the lesson's and the calibration's",
+        min(lo, lo_cal) >= threshold,
+        f"least {lo:.4f} (lesson), {lo_cal:.4f} (calibration)",
+    )
+
+
 def _train_step(title: str, setup: str, watch: str, train: TrainConfig, check) -> Step:
     """A step on Train & compare: every control set to `train`, on its grid."""
     return Step(title=title, page="train", setup=setup, watch=watch, grid=train.grid_spec(), train=train, check=check)
@@ -465,14 +619,15 @@ def _uniform_ratio(step: Step) -> float:
     return exact.average_reward(mdp, exact.uniform_policy(mdp)) / exact.optimal_average_reward(mdp)[0]
 
 
-def _vanilla_flat_at_uniform(step: Step) -> Finding:
+def _vanilla_flat_at_uniform(step: Step, cal: Calibration) -> Finding:
     r = train_run(step)
     t = r.table()
     j = t["J"][t["method"] == "vanilla"] / r.j_star
     u = _uniform_ratio(step)
     return _f(
-        f"vanilla stays at the uniform policy's {u:.3f} J* on every seed, all along",
-        np.allclose(j, u, rtol=1e-9, atol=0),
+        f"vanilla stays at the uniform policy's {u:.3f} J* on every seed, all along (and ends there on the "
+        "calibration's)",
+        np.allclose(j, u, rtol=1e-9, atol=0) and np.allclose(cal.final["vanilla"], u, rtol=1e-9, atol=0),
         (j.min(), j.max()),
     )
 
@@ -491,23 +646,53 @@ def _vanilla_n(step: Step) -> int:
     return step.train.learner("vanilla").rollout
 
 
+# the bands the texts quote and the checks test, one function each so that both read the same numbers
+def _gap_band(name: str) -> Band:
+    cal = calibration(name)
+    return Band.of("MAC's final J/J* minus vanilla's, seed by seed", cal.final["mac"] - cal.final["vanilla"])
+
+
+def _mac_band(name: str) -> Band:
+    return Band.of("MAC's final J/J*", calibration(name).final["mac"])
+
+
+def _vanilla_band(name: str) -> Band:
+    return Band.of("vanilla's final J/J*", calibration(name).final["vanilla"])
+
+
+def _rollout_band(name: str) -> Band:
+    cal = calibration(name)
+    return Band.of("MAC's samples per update", cal.config.budget / cal.updates["mac"])
+
+
+def _spread(name: str) -> str:
+    """MAC's and vanilla's seed-to-seed standard deviations on the calibration, as the text quotes them."""
+    mac, van = _mac_band(name), _vanilla_band(name)
+    return f"{mac.num(mac.sd)} against {van.num(van.sd)}"
+
+
 def _check_continue_6(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
     return [
-        _f("both methods ≥ 0.96 J* on every seed", min(mac.min(), van.min()) >= 0.96, (mac, van)),
-        _f("means within 0.02 J* of each other", abs(mac.mean() - van.mean()) < 0.02, (mac.mean(), van.mean())),
+        made,
+        _at_least("both methods", 0.96, np.r_[mac, van], np.r_[cal.final["mac"], cal.final["vanilla"]]),
+        _gap_band(cal.name).agrees(mac - van),
         _f("vanilla's N = 4", _vanilla_n(step) == 4, _vanilla_n(step)),
         _verdict_reads(step, "none"),
+        _calibration_verdict(cal, "none"),
     ]
 
 
 def _check_restart_6(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
     p = estimators.level_probabilities("paper", step.train.t_max)
     return [
-        _vanilla_flat_at_uniform(step),
+        made,
+        _vanilla_flat_at_uniform(step, cal),
         _f("0.047 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.047, _uniform_ratio(step)),
-        _f("MAC ≥ 0.95 J* on every seed", mac.min() >= 0.95, mac),
+        _at_least("MAC", 0.95, mac, cal.final["mac"]),
         _f(
             "the goal is 10 steps from S, vanilla's rollouts 4",
             (step.grid.shortest_path(), _vanilla_n(step)) == (10, 4),
@@ -515,14 +700,17 @@ def _check_restart_6(step: Step) -> list[Finding]:
         ),
         _f("one MAC rollout in 16 has 16 samples", p[-1] == 1 / 16 and estimators.max_rollout(16) == 16, p),
         _verdict_reads(step, "mac"),
+        _calibration_verdict(cal, "mac"),
     ]
 
 
 def _check_restart_10(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
     return [
-        _f("MAC between 0.7 and 0.9 J* on every seed", 0.7 <= mac.min() and mac.max() <= 0.9, mac),
-        _vanilla_flat_at_uniform(step),
+        made,
+        _mac_band(cal.name).agrees(mac),
+        _vanilla_flat_at_uniform(step, cal),
         _f("0.024 J*: the uniform policy's value", round(_uniform_ratio(step), 3) == 0.024, _uniform_ratio(step)),
         _f(
             "vanilla's N = 8 (auto), the goal 18 steps from S",
@@ -530,54 +718,106 @@ def _check_restart_10(step: Step) -> list[Finding]:
             "N",
         ),
         _verdict_reads(step, "mac"),
+        _calibration_verdict(cal, "mac"),
     ]
+
+
+def _expected_rollout(step: Step) -> float:
+    return estimators.expected_rollout_length("paper", step.train.t_max)
 
 
 def _check_long_vanilla(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
     u = _uniform_ratio(step)
     mac_updates, van_updates = _updates(step, "mac"), _updates(step, "vanilla")
-    mean_n = step.train.budget / mac_updates  # each seed's samples per update
+    rollouts = _rollout_band(cal.name)
+    cal_n = stats.t_interval(cal.config.budget / cal.updates["mac"])
+    e_n = _expected_rollout(step)
     return [
-        _f("vanilla moves off the uniform policy", van.min() > u * 1.01, (van, u)),
-        _f("… but ends at most 0.03 J*", van.max() <= 0.03, van),
-        _f("MAC between 0.7 and 0.9 J* on every seed", 0.7 <= mac.min() and mac.max() <= 0.9, mac),
+        made,
+        _f(
+            "vanilla moves off the uniform policy on every seed, the lesson's and the calibration's",
+            min(van.min(), cal.final["vanilla"].min()) > u * 1.01,
+            (van, u),
+        ),
+        _vanilla_band(cal.name).agrees(van),
+        _mac_band(cal.name).agrees(mac),
         _f(
             "vanilla made 31,250 updates of 64 samples on every seed",
             np.all(np.abs(van_updates - 31_250) <= 1),
             van_updates,
         ),
-        _f("MAC's rollouts averaged about 8 samples (about 250,000 updates)", np.all(np.abs(mean_n - 8) < 0.5), mean_n),
+        rollouts.agrees(step.train.budget / mac_updates, unit=" samples"),
+        _f(
+            f"E[N] = log₂T_max + 1/T_max = {e_n:.3f} lies in the calibration's 95% interval of the samples per update",
+            cal_n.low <= e_n <= cal_n.high,
+            f"{cal_n.mean:.4f} ± {cal_n.half:.4f}",
+        ),
         _verdict_reads(step, "mac"),
+        _calibration_verdict(cal, "mac"),
     ]
 
 
+def _lead_below_restart(cal: Calibration) -> Finding:
+    """MAC's lead over vanilla on a continuing chain is below its lead from S (the 10×10 grid, step 3)."""
+    here, restart = _gap_band(cal.name), _gap_band("restart-10")
+    gap = {n: calibration(n).final["mac"] - calibration(n).final["vanilla"] for n in (cal.name, "restart-10")}
+    below = stats.ahead(stats.t_interval(gap["restart-10"]), stats.t_interval(gap[cal.name])) == "a"
+    return _f(
+        f"MAC's lead {here.quote()} J* lies below its lead from S, {restart.quote()} J* (95% intervals apart, "
+        "calibration seeds)",
+        below,
+        (here.mean, restart.mean),
+        f"{here.quote()} J* seed by seed, is far below its {restart.quote()}",
+    )
+
+
 def _check_continue_10(step: Step) -> list[Finding]:
+    from scipy.stats import f as f_dist
+
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
+    n_mac, n_van = len(cal.final["mac"]), len(cal.final["vanilla"])
+    f_crit = float(f_dist.ppf(0.975, n_mac - 1, n_van - 1))
+    var_ratio = float(np.var(cal.final["mac"], ddof=1) / np.var(cal.final["vanilla"], ddof=1))
     return [
-        _f("both ≥ 0.75 J* on every seed", min(mac.min(), van.min()) >= 0.75, (mac, van)),
-        _f("MAC's seeds spread wider than vanilla's", np.ptp(mac) > np.ptp(van), (np.ptp(mac), np.ptp(van))),
-        _f("vanilla's seeds within 0.02 J* of each other", np.ptp(van) < 0.02, van),
+        made,
+        _mac_band(cal.name).agrees(mac),
+        _vanilla_band(cal.name).agrees(van),
+        _f(
+            f"MAC's seeds spread wider than vanilla's (sd {_spread(cal.name)} on the calibration): there the ratio "
+            f"of their variances exceeds F₀.₉₇₅({n_mac - 1}, {n_van - 1}) = {f_crit:.2f}, and on the lesson's seeds "
+            "MAC's sd is the larger too",
+            var_ratio > f_crit and np.std(mac, ddof=1) > np.std(van, ddof=1),
+            f"variance ratio {var_ratio:.0f}; lesson sd {np.std(mac, ddof=1):.4f} against {np.std(van, ddof=1):.4f}",
+            _spread(cal.name),
+        ),
         _verdict_reads(step, "none"),
+        _calibration_verdict(cal, "mac"),
+        _lead_below_restart(cal),
     ]
 
 
 def _check_episodes_6(step: Step) -> list[Finding]:
     mac, van, _ = _ratios(step)
+    cal, made = _calibration_of(step)
     return [
-        _f("vanilla ≥ 0.95 J* on every seed", van.min() >= 0.95, van),
-        _f("MAC between 0.78 and 0.86 J* on every seed", 0.78 <= mac.min() and mac.max() <= 0.86, mac),
+        made,
+        _at_least("vanilla", 0.95, van, cal.final["vanilla"]),
+        _mac_band(cal.name).agrees(mac),
         _verdict_reads(step, "vanilla"),
+        _calibration_verdict(cal, "vanilla"),
     ]
 
 
-CONTINUE_6 = _train_config("paper-6x6", 16, 0.05, 1_000_000, "continue")
-RESTART_10 = _train_config("paper-10x10", 256, 0.05, 2_000_000, "restart")
 CLAIM = Lesson(
     title="3. The paper's claim: when MAC beats vanilla actor-critic, and when it does not",
     goal=(
         "The same learners, step sizes and budgets, with one setting changed: whether a rollout continues "
-        "the chain where the last one ended (the paper's formulation), restarts at S, or runs in episodes."
+        "the chain where the last one ended (the paper's formulation), restarts at S, or runs in episodes. "
+        "A number quoted as m ± s is the mean ± the seed-to-seed standard deviation of the same experiment on ten "
+        "other seeds (100 to 109); your three seeds should land near m, within the spread s allows."
     ),
     steps=(
         _train_step(
@@ -588,11 +828,12 @@ CLAIM = Lesson(
                 "seconds)."
             ),
             watch=(
-                "Both methods end at 0.96 J* or more on every seed, their means within 0.02 J* of each other, and the "
-                "verdict above the chart ends at *no clear difference yet*. Each rollout starts where the last one ended, so vanilla's short rollouts still walk the "
-                "whole grid over time and pass the goal."
+                "Both methods end at 0.96 J* or more on every seed; MAC's final J minus vanilla's is "
+                f"{_gap_band('continue-6').quote()} J* seed by seed, no difference to speak of, and the verdict "
+                "above the chart ends at *no clear difference yet*. Each rollout starts where the last one ended, "
+                "so vanilla's short rollouts still walk the whole grid over time and pass the goal."
             ),
-            train=CONTINUE_6,
+            train=CLAIM_CONFIGS[0][1],
             check=_check_continue_6,
         ),
         _train_step(
@@ -604,7 +845,7 @@ CLAIM = Lesson(
                 "reaches 0.95 J* or more: one rollout in 16 has level j = 4, 16 samples, long enough to reach the goal. "
                 "The verdict: *MAC ahead*."
             ),
-            train=CONTINUE_6.replace(rollout_start="restart"),
+            train=CLAIM_CONFIGS[1][1],
             check=_check_restart_6,
         ),
         _train_step(
@@ -614,10 +855,11 @@ CLAIM = Lesson(
                 "samples per run, 3 seeds, every rollout from S. Press **Train**."
             ),
             watch=(
-                "MAC reaches 0.7 to 0.9 J* on every seed by 2M samples; vanilla stays at the uniform policy's "
-                "0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there. The verdict: *MAC ahead*."
+                f"MAC reaches {_mac_band('restart-10').quote()} J* by 2M samples; vanilla stays at the uniform "
+                "policy's 0.024 J*: the goal is 18 steps from S, and 8-sample rollouts never get there. "
+                "The verdict: *MAC ahead*."
             ),
-            train=RESTART_10,
+            train=CLAIM_CONFIGS[2][1],
             check=_check_restart_10,
         ),
         _train_step(
@@ -625,22 +867,27 @@ CLAIM = Lesson(
             setup="The same, with *Vanilla rollout N* = 64. Press **Train**.",
             watch=(
                 "Now vanilla's rollouts can reach the goal and its J moves off the uniform policy's, barely: it ends "
-                "at 0.03 J* at most: each update costs 64 samples, so 2M samples are only 31,250 updates. MAC's "
-                "mean rollout is about 8 samples (about 250,000 updates), yet its rare long ones reach the goal; "
-                "it ends between 0.7 and 0.9 J* again. The verdict: *MAC ahead*."
+                f"at {_vanilla_band('long-vanilla-10').quote()} J*: each update costs 64 samples, so 2M samples "
+                f"are only 31,250 updates. MAC's rollouts average {_rollout_band('long-vanilla-10').quote()} "
+                "samples (E[N] = log₂T_max + 1/T_max, about 250,000 updates), yet its rare long ones reach the goal; "
+                f"it ends at {_mac_band('long-vanilla-10').quote()} J* again. The verdict: *MAC ahead*."
             ),
-            train=RESTART_10.replace(vanilla_rollout=64),
+            train=CLAIM_CONFIGS[3][1],
             check=_check_long_vanilla,
         ),
         _train_step(
             title="Back to a continuing chain",
             setup="The 10×10 experiment of step 3 with *Rollouts start: where the last ended*. Press **Train**.",
             watch=(
-                "Both end at 0.75 J* or more on every seed, MAC's seeds spread wider than vanilla's, and the verdict "
-                "ends at *no clear difference yet*. In these runs MAC's advantage appears when every rollout has to start from "
-                "S (a simulator that can only be reset), and not in the paper's own continuing formulation."
+                f"Vanilla ends at {_vanilla_band('continue-10').quote()} J*, MAC at "
+                f"{_mac_band('continue-10').quote()}: MAC's seeds spread far wider than vanilla's "
+                f"(sd {_spread('continue-10')}), and with three seeds the verdict ends at *no clear difference yet*. "
+                "Ten seeds do call MAC ahead here too, but by little: its lead, "
+                f"{_gap_band('continue-10').quote()} J* seed by seed, is far below its "
+                f"{_gap_band('restart-10').quote()} J* when every rollout has to start from S (step 3). MAC's large advantage belongs to a simulator that can only be reset, not "
+                "to the paper's own continuing formulation."
             ),
-            train=RESTART_10.replace(rollout_start="continue"),
+            train=CLAIM_CONFIGS[4][1],
             check=_check_continue_10,
         ),
         _train_step(
@@ -652,14 +899,16 @@ CLAIM = Lesson(
             ),
             watch=(
                 "This third formulation does not give MAC the advantage either: at these settings vanilla ends at "
-                "0.95 J* or more on every seed and MAC between 0.78 and 0.86; the verdict reads *vanilla ahead*. "
-                "Which method wins depends on how the samples are gathered, not only on the estimator."
+                f"0.95 J* or more on every seed and MAC at {_mac_band('episodes-6').quote()} J*; the verdict reads "
+                "*vanilla ahead*. Which method wins depends on how the samples are gathered, not only on the "
+                "estimator."
             ),
-            train=CONTINUE_6.replace(episode_length=200),
+            train=CLAIM_CONFIGS[5][1],
             check=_check_episodes_6,
         ),
     ),
 )
+
 
 LESSONS: tuple[Lesson, ...] = (MIXING, MLMC, CLAIM)
 """Every lesson, in order."""
