@@ -14,7 +14,7 @@ from mac_core import GridError, GridSpec
 from mac_core.model.grid import MAX_JSON_DEPTH, json_depth
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SOURCES = sorted([*ROOT.glob("mac_core/*.py"), *ROOT.glob("ui/*.py"), *ROOT.glob("app_pages/*.py"), ROOT / "app.py"])
+SOURCES = sorted([*ROOT.glob("mac_core/**/*.py"), *ROOT.glob("ui/*.py"), *ROOT.glob("app_pages/*.py"), ROOT / "app.py"])
 
 
 def _calls(path):
@@ -48,6 +48,11 @@ def test_pages_open_no_files_and_run_no_commands_from_user_input():
     (the only process is the fixed numba warm-up; downloads are served from memory)."""
     for path in [*ROOT.glob("app_pages/*.py"), *ROOT.glob("ui/*.py"), ROOT / "app.py"]:
         for name, node in _calls(path):
+            if (
+                path.name == "live_chart.py"
+                and ast.unparse(node) == "(pathlib.Path(__file__).parent / 'live_chart.js').read_text()"
+            ):
+                continue  # the component's own script, a path fixed beside the module
             assert name not in ("open", "read_text", "read_bytes", "write_text", "unlink", "system"), (
                 f"{path.name}:{node.lineno}"
             )
