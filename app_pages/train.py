@@ -30,10 +30,11 @@ st.title("Train & compare")
 
 # settings: from a shared link (first visit), a paper preset (theory page), or what this session set last
 notice = tu.restore_controls()
-if notice:
-    st.warning(notice, icon=":material/link:")
-if st.session_state.get("link_versions_note"):
-    st.info(st.session_state["link_versions_note"], icon=":material/history:")
+with st.container():  # always one element: a notice that goes (on a button) moves no chart below it
+    if notice:
+        st.warning(notice, icon=":material/link:")
+    if st.session_state.get("link_versions_note"):
+        st.info(st.session_state["link_versions_note"], icon=":material/history:")
 limits = state.limits()
 
 spec = state.current_grid()

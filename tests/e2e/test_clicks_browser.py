@@ -31,11 +31,11 @@ from st_browser import (
 from mac_core import PRESETS
 from mac_core.learning.config import TrainConfig
 from mac_core.learning.trainer import Trainer
-from mac_core.serving.links import config_to_query
+from mac_core.serving.links import LINK_VERSION, config_to_query
 
 pytestmark = pytest.mark.browser
 
-SMALL = "map=paper-6x6&t_max=8&budget=200000000&seeds=2"
+SMALL = f"map=paper-6x6&t_max=8&budget=200000000&seeds=2&v={LINK_VERSION}"
 """4 runs on 6×6 with a budget no test outlasts."""
 
 
@@ -147,7 +147,7 @@ def test_two_tabs_are_two_sessions(page, app_url):
     training(page)
     tab = page.context.new_page()
     tab.set_default_timeout(30_000)
-    _open(tab, f"{app_url}/train?map=paper-10x10&budget=200000000&seeds=1")
+    _open(tab, f"{app_url}/train?map=paper-10x10&budget=200000000&seeds=1&v={LINK_VERSION}")
     # the second tab does not see the first tab's run
     tab.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
     assert samples(tab) == -1

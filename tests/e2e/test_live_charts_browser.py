@@ -21,10 +21,11 @@ from st_browser import (
 )
 
 from mac_core.presentation.figures import COLORS, OKABE_ITO, PROJECTOR_SCALE
+from mac_core.serving.links import LINK_VERSION
 
 pytestmark = pytest.mark.browser
 
-LIVE = "map=paper-6x6&t_max=8&budget=20000000&seeds=2&record_points=2000"
+LIVE = f"map=paper-6x6&t_max=8&budget=20000000&seeds=2&record_points=2000&v={LINK_VERSION}"
 """4 runs on 6×6 recording every 10,000 samples: the charts' data moves at every redraw for longer than a test."""
 CHARTS = ("chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla")
 

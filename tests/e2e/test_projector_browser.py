@@ -12,9 +12,11 @@ import time
 import pytest
 from st_browser import assert_no_exception, goto_page, wait_idle
 
+from mac_core.serving.links import LINK_VERSION
+
 pytestmark = pytest.mark.browser
 
-SMALL = "map=paper-6x6&t_max=8&budget=400000&seeds=3"
+SMALL = f"map=paper-6x6&t_max=8&budget=400000&seeds=3&v={LINK_VERSION}"
 
 
 @pytest.fixture

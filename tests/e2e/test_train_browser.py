@@ -22,11 +22,13 @@ from st_browser import (
     wait_idle,
 )
 
+from mac_core.serving.links import LINK_VERSION
+
 pytestmark = pytest.mark.browser
 
 # A small experiment (6×6, both methods, 2 seeds = 4 runs), with a budget large enough that the training
 # is still going when we pause it even on a fast machine (it runs at several million samples/s in total).
-SMALL = "map=paper-6x6&t_max=8&budget=200000000&seeds=2"
+SMALL = f"map=paper-6x6&t_max=8&budget=200000000&seeds=2&v={LINK_VERSION}"
 CHART_LINES = ".st-key-chart_J path.js-line"
 
 

@@ -32,7 +32,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
 # the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
 from st_browser import ARTIFACTS, ROOT, click_at, free_port, in_thread, launch, poll, record_errors, serve  # noqa: E402, F401
 
-QUERY = "map=paper-10x10&method=both&budget=1000000000"
+QUERY = "map=paper-10x10&method=both&budget=1000000000&v=2"  # a link of this version (links.LINK_VERSION)
 """The default experiment (paper-10x10, both methods, 5 seeds) with a budget no test outlasts."""
 TICK = os.sysconf("SC_CLK_TCK")
 

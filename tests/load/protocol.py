@@ -19,6 +19,7 @@ measures the server. `tests/load/test_protocol_client.py` checks it against a Ch
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -34,6 +35,29 @@ READOUT = "samples per run"
 """The label of the Train page's progress number."""
 WAIT_NOTICE = "MACLAB_MAX_TRAININGS"
 """Part of the notice a server at its training cap shows instead of starting a training."""
+
+
+def run(coro):
+    """`asyncio.run(coro)`, in a thread of its own where this thread already runs an event loop (Playwright's
+    sync API leaves one running in a test process that also drove a browser)."""
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        return asyncio.run(coro)
+    out: dict = {}
+
+    def target():
+        try:
+            out["value"] = asyncio.run(coro)
+        except BaseException as e:  # handed to the caller
+            out["error"] = e
+
+    t = threading.Thread(target=target, name="protocol-students")
+    t.start()
+    t.join()
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
 
 
 def widget_state(kind: str, el) -> WidgetState | None:

@@ -22,6 +22,7 @@ import pathlib
 import time
 
 from protocol import Student
+from protocol import run as run_async
 
 TICK = os.sysconf("SC_CLK_TCK")
 WORKER = "mac-lab-worker"
@@ -194,7 +195,7 @@ async def _run(url: str, pid: int, sessions: int, seconds: float, query: str, wo
 
 
 def run_protocol_load(url: str, proc, sessions: int, seconds: float, query: str, workers_file: pathlib.Path) -> dict:
-    return asyncio.run(_run(url, proc.pid, sessions, seconds, query, workers_file))
+    return run_async(_run(url, proc.pid, sessions, seconds, query, workers_file))
 
 
 def percentile(values, q: float) -> float:

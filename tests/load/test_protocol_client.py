@@ -14,6 +14,7 @@ import time
 import pytest
 from harness import QUERY, click_at, in_thread, launch, poll, serve
 from protocol import READOUT, Student, number
+from protocol import run as run_async
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
 
@@ -95,7 +96,7 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
         pytest.skip("chromium is not on PATH (apt-get install -y chromium)")
     with serve(log_name="load-check-streamlit.log") as (url, _proc):
         b = in_thread(lambda: _browser_session(url))
-        st = asyncio.run(_student_session(url))
+        st = run_async(_student_session(url))
     s = st["student"]
 
     sent, recv = [], []

@@ -20,6 +20,7 @@ import time
 import pytest
 from harness import QUERY, serve
 from protocol import Student
+from protocol import run as run_async
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
 from websockets.asyncio.client import connect
@@ -64,7 +65,7 @@ async def _deaf_then_read(url: str) -> tuple[bool, int]:
 def test_a_page_that_falls_behind_keeps_its_websocket():
     with serve(log_name="load-keepalive-streamlit.log") as (url, _proc):
         t0 = time.monotonic()
-        closed, got = asyncio.run(_deaf_then_read(url))
+        closed, got = run_async(_deaf_then_read(url))
         assert time.monotonic() - t0 >= DEAF
         assert not closed, f"the server closed the websocket of a page that read nothing for {DEAF:.0f} s"
         assert got > 40
@@ -75,4 +76,4 @@ def test_a_page_that_falls_behind_keeps_its_websocket():
             await s.close()
             return s.closed_by_server
 
-        assert asyncio.run(still_served()) == ""
+        assert run_async(still_served()) == ""
