@@ -1,4 +1,4 @@
-"""`train()` of one commit against another (default: the working tree), alternately, best of a few rounds.
+"""`train()` of one commit against another (default: the working tree), alternately: best of a few rounds and the median of the rounds' ratios.
 
     python tools/compare_commits.py OLD_COMMIT [--new COMMIT] [--budget 10000000] [--rounds 3]
 
@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import pathlib
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -72,20 +73,23 @@ def time_train(path: pathlib.Path, fields: dict) -> dict:
 
 
 def compare(old: pathlib.Path, new: pathlib.Path, budget: int, rounds: int, out=print) -> dict:
+    """Per method: the best figures of each version and the median of the rounds' new/old ratios (each round
+    runs old then new, so a ratio compares two runs a few seconds apart: robust to the machine's speed drifting)."""
     res = {}
     for method in ("mac", "vanilla"):
         fields = dict(map="paper-10x10", method=method, t_max=16, seeds=[0], budget=budget)
         best = {"old": {"wall": 0.0, "cpu": 0.0}, "new": {"wall": 0.0, "cpu": 0.0}}
+        ratios = []
         for _ in range(rounds):
-            for name, path in (("old", old), ("new", new)):
-                r = time_train(path, fields)
-                best[name] = {k: max(best[name][k], r[k]) for k in ("wall", "cpu")}
+            r = {name: time_train(path, fields) for name, path in (("old", old), ("new", new))}
+            for name in ("old", "new"):
+                best[name] = {k: max(best[name][k], r[name][k]) for k in ("wall", "cpu")}
+            ratios.append(r["new"]["cpu"] / r["old"]["cpu"])
         o, n = best["old"], best["new"]
-        res[method] = best
+        res[method] = {**best, "ratio": statistics.median(ratios), "ratios": ratios}
         out(
-            f"  {method:8s} old {o['cpu'] / 1e6:5.2f} M/s CPU ({o['wall'] / 1e6:5.2f} wall) | "
-            f"new {n['cpu'] / 1e6:5.2f} M/s CPU ({n['wall'] / 1e6:5.2f} wall) | "
-            f"×{n['cpu'] / o['cpu']:.2f} CPU, ×{n['wall'] / o['wall']:.2f} wall"
+            f"  {method:8s} old {o['cpu'] / 1e6:5.2f} M/s CPU | new {n['cpu'] / 1e6:5.2f} M/s CPU (best of {rounds}) | "
+            f"new/old per round: median ×{res[method]['ratio']:.2f} (×{min(ratios):.2f} to ×{max(ratios):.2f})"
         )
     return res
 
