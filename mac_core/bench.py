@@ -211,7 +211,12 @@ def classroom(
             failed[k] = tail[0]
             out(f"  class of {k}: the load harness failed: {tail[0]}")
             continue
-        res[k] = r = json.loads(done.stdout.strip().splitlines()[-1])
+        try:
+            res[k] = r = json.loads((done.stdout.strip().splitlines() or [""])[-1])
+        except ValueError:
+            failed[k] = "the load harness printed no figures"
+            out(f"  class of {k}: the load harness printed no figures")
+            continue
         if protocol:
             out(
                 f"  {k} protocol students: Train p95 {_p(r['train_effect'], 0.95):.1f} s, Pause p95 "

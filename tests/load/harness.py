@@ -30,6 +30,7 @@ import urllib.request
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "e2e"))
 # the app's and Chromium's start-up, shared with the browser tests (the load tests import them from here)
+from procfs import proc_status
 from st_browser import ARTIFACTS, ROOT, click_at, free_port, in_thread, launch, poll, record_errors, serve  # noqa: E402, F401
 
 QUERY = "map=paper-10x10&method=both&budget=1000000000&v=2"  # a link of this version (links.LINK_VERSION)
@@ -55,16 +56,6 @@ RECORDER = """() => {
     window.__rec = rec;
 }"""
 READ = "() => ({now: performance.now(), num: window.__rec.num, label: window.__rec.label})"
-
-
-def proc_status(pid: int) -> dict[str, int]:
-    """Threads and VmRSS (kB) of a process."""
-    out = {}
-    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
-        key, _, value = line.partition(":")
-        if key in ("Threads", "VmRSS"):
-            out[key] = int(value.split()[0])
-    return out
 
 
 def cpu_seconds(pids) -> float:
@@ -377,6 +368,10 @@ if __name__ == "__main__":
         finally:
             browser.close()
             closes = ws_log.read_text().splitlines() if ws_log.exists() else []
-            print(f"{'server keepalive closes':<28} {len(closes)} {closes[:3]}", flush=True)
+            print(
+                f"{'server keepalive closes':<28} {len(closes)} {closes[:3]}",
+                flush=True,
+                file=sys.stderr if args.json else sys.stdout,
+            )  # --json: stdout is the figures' one line
             if args.server_trace:
                 print(server_trace(trace), flush=True)

@@ -21,6 +21,7 @@ import os
 import pathlib
 import time
 
+from procfs import proc_status
 from protocol import Student
 from protocol import run as run_async
 
@@ -61,15 +62,6 @@ class CpuMeter:
         wall = t1[0] - self._t0[0]
         server, students, host = ((b - a) / wall for a, b in zip(self._t0[1:], t1[1:], strict=True))
         return {"server": server, "students": students, "host": host, "others": max(0.0, host - server - students)}
-
-
-def proc_status(pid: int) -> dict[str, int]:
-    out = {}
-    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
-        key, _, value = line.partition(":")
-        if key in ("Threads", "VmRSS"):
-            out[key] = int(value.split()[0])
-    return out
 
 
 def worker_threads(path: pathlib.Path) -> int | None:
