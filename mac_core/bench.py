@@ -36,6 +36,8 @@ _WARMUP = (
 )
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "tests" / "load" / "harness.py"
+SERVER_SECONDS = 30.0
+"""How long `--classroom` watches each class of protocol-level students train."""
 
 
 def _time_reference(mdp, cfg, phi, samples):
@@ -244,6 +246,7 @@ def markdown(
     classroom_seconds: float = 20.0,
     server_res: dict | None = None,
     measured_by: str = "python -m mac_core bench",
+    server_seconds: float = 30.0,
 ) -> str:
     """docs/benchmarks.md: every figure of `res` (from `run`) with the command that measures it (`measured_by`;
     the class's, the load harness) and the machine; `command` is the one that writes the file."""
@@ -325,7 +328,7 @@ def markdown(
     if classroom_res:
         lines += _classroom_markdown(classroom_res, classroom_seconds)
     if server_res:
-        lines += _server_markdown(server_res, classroom_seconds)
+        lines += _server_markdown(server_res, server_seconds)
     return "\n".join(lines) + "\n"
 
 
@@ -573,7 +576,7 @@ def main(argv=None) -> int:
     if a.classroom:
         try:
             room, failed = classroom((1,))
-            server, failed_server = classroom(tuple(a.classroom_sessions), 30.0, protocol=True)
+            server, failed_server = classroom(tuple(a.classroom_sessions), SERVER_SECONDS, protocol=True)
             failed.update({f"{k} protocol students": why for k, why in failed_server.items()})
         except RuntimeError as e:
             print(f"python -m mac_core bench: {e}", file=sys.stderr)
@@ -588,7 +591,12 @@ def main(argv=None) -> int:
         if a.classroom and a.classroom_sessions != [10, 30]:
             command += " --classroom-sessions " + " ".join(map(str, a.classroom_sessions))
         text = markdown(
-            res, command + options, room, server_res=server, measured_by="python -m mac_core bench" + options
+            res,
+            command + options,
+            room,
+            server_res=server,
+            server_seconds=SERVER_SECONDS,
+            measured_by="python -m mac_core bench" + options,
         )
         target.write_text(text, encoding="utf-8")
         print(f"wrote {target}")
