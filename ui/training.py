@@ -21,7 +21,7 @@ from mac_core.learning.config import FIELD_LABELS, TrainConfig
 from mac_core.learning.trainer import Trainer
 from mac_core.presentation import report
 from mac_core.serving.limits import Limits
-from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice
+from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
 from .state import current_grid, limits, set_grid
@@ -77,16 +77,6 @@ def restore_controls() -> str:
         if key not in ss:
             ss[key] = value
     return ss.get("link_notice", "")
-
-
-def older_link_notice(notes: list[str]) -> str:
-    """What the Train page says of a link that carries no version (markdown), or ""."""
-    if not notes:
-        return ""
-    return (
-        "This link carries no version: if an older MAC Lab made it, these settings did not exist then and take "
-        "their defaults:\n" + "\n".join(f"- {n}" for n in notes)
-    )
 
 
 def apply_protocol() -> None:

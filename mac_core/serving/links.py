@@ -203,8 +203,19 @@ def _fmt(value) -> str:
     return f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else str(value)
 
 
+def _listed(head: str, items: list[str]) -> str:
+    return head + "\n" + "\n".join(f"- {p}" for p in items) if items else ""
+
+
 def link_notice(problems: list[str]) -> str:
     """The warning shown for a link's problems (markdown), or ""."""
-    if not problems:
-        return ""
-    return "Some of this link's settings could not be used:\n" + "\n".join(f"- {p}" for p in problems)
+    return _listed("Some of this link's settings could not be used:", problems)
+
+
+def older_link_notice(notes: list[str]) -> str:
+    """What the Train page says of a link that carries no version (markdown; `notes` from `config_from_query`), or ""."""
+    return _listed(
+        "This link carries no version: if an older MAC Lab made it, these settings did not exist then and take "
+        "their defaults:",
+        notes,
+    )
