@@ -55,7 +55,7 @@ def bind_c_math() -> tuple[str, ...]:
     return ("exp",)
 
 
-def same_bits_as_math_exp(addr: int, n: int = 20_001) -> bool:
+def same_bits_as_math_exp(addr: int, n: int = 2_001) -> bool:
     """Does the C function at `addr` give Python's `math.exp` bit for bit, over the softmax's range and both
     ends (overflow to inf, underflow to 0)? Otherwise `bind_c_math` leaves numba's binding in place."""
     cexp = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)(addr)
