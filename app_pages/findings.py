@@ -2,8 +2,8 @@
 
 import streamlit as st
 
-from mac_core.experiments import study
-from mac_core.presentation import study_report
+from mac_core.experiments import robustness, study
+from mac_core.presentation import robustness_report, study_report
 from ui import training as tu
 
 st.title("Findings: when does MAC beat vanilla actor-critic?")
@@ -76,3 +76,25 @@ pick = st.selectbox(
 )
 if st.button("Open in Train & compare", key="findings_open_pick", type="primary"):
     tu.open_in_train(study.finding_config(findings[pick]))
+
+st.subheader("One setting for every grid: when τ_mix is unknown")
+robust = robustness.read_table(study.ROBUSTNESS_CSV)
+if not robust:
+    st.info("No robustness table yet: run `python -m mac_core study` (part C) to make it.")
+else:
+    st.markdown(
+        "MAC's promise is that one T_max serves chains that mix fast or slowly, where vanilla's N must be tuned "
+        "to each chain. Here each method gets **one** setting and step size for every grid of part C (chosen on "
+        "the tuning seed: the least worst-case slowdown), and pays its slowdown against the best on each grid:"
+    )
+    for form in robustness_report.FORMULATIONS:
+        line = robustness_report.verdict_sentence(robust, form)
+        if line:
+            st.markdown(f"- {line}")
+    st.plotly_chart(robustness_report.robustness_figure(robust), width="stretch", key="findings_robustness")
+    st.caption(
+        "Slowdown: a setting's samples to 0.9 J* (geometric mean over the report seeds; a seed that never got "
+        "there counts at the budget) over the best of either method on that grid; where nothing got there, "
+        "final J/J* decides. Filled dots: the geometric mean over the grids with its 95% interval over seeds; "
+        "rings: the worst grid; large dots: the setting each method is given. Hover for the figures."
+    )

@@ -252,8 +252,8 @@ def _study(args, p_study) -> int:
             return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
         print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
         return 0
-    if args.parts.strip("AB") or not args.parts:
-        return _fail(p_study, f"--parts: A, B or AB, got {args.parts!r}")
+    if args.parts.strip("ABC") or not args.parts:
+        return _fail(p_study, f"--parts: one or more of A, B and C (e.g. ABC), got {args.parts!r}")
     problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
     problem = problem or (args.findings and _file_problem("--findings", args.findings))
     if args.workers is not None and args.workers < 1:
@@ -344,9 +344,10 @@ def main(argv=None) -> int:
     p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
     p_study.add_argument(
         "--parts",
-        default="AB",
-        help="A (the paper's grids), B (the regime map and part B′) or AB (default); "
-        "two processes may run A and B at once, then one more `study` run only summarises",
+        default="ABC",
+        help="A (the paper's grids), B (the regime map and part B′), C (the regime map that reaches answers, "
+        "and robustness), or several (default ABC); two processes may run parts at once, then one more "
+        "`study` run only summarises",
     )
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")

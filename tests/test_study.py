@@ -7,7 +7,7 @@ import pathlib
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from mac_core.experiments import study
+from mac_core.experiments import robustness, study
 from mac_core.experiments.sweep import COLUMNS
 from mac_core.presentation import study_report
 
@@ -90,7 +90,11 @@ def test_part_b_picks_each_methods_best_setting_on_the_tuning_runs_and_bounds_th
 def test_the_repository_findings_table_reads_and_draws():
     findings = study.read_findings()
     assert findings, "mac_core/data/findings.csv is missing: run python -m mac_core study"
-    assert {f["part"] for f in findings} == {"A", "B", "B′"}
+    assert {f["part"] for f in findings} == {"A", "B", "B′", "C"}
+    robust = robustness.read_table(study.ROBUSTNESS_CSV)
+    assert {(r["method"], r["formulation"]) for r in robust} == {
+        (m, f) for m in ("mac", "vanilla") for f in study.FORMULATION_NAMES
+    }
     for f in findings:
         study.finding_config(f)  # every row opens
         assert study_report.sentence(f)
@@ -208,7 +212,11 @@ def test_quick_study_writes_only_under_out(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     assert snapshot() == before, "study --quick changed a file of the repository"
     findings = study.read_findings(str(out / "findings.csv"))
-    assert {f["part"] for f in findings} == {"A", "B", "B′"}
+    assert {f["part"] for f in findings} == {"A", "B", "B′", "C"}
+    robust = robustness.read_table(str(out / "robustness.csv"))
+    assert {(r["method"], r["formulation"]) for r in robust} == {
+        (m, f) for m in ("mac", "vanilla") for f in study.FORMULATION_NAMES
+    }
     assert (out / "tables.md").is_file()
     # the plan's count is what ran
     size = study.plan_size(study.plan(quick=True))
@@ -216,6 +224,7 @@ def test_quick_study_writes_only_under_out(tmp_path):
         ("A", out / "sweep.csv"),
         ("B", out / "regime" / "sweep.csv"),
         ("B′", out / "regime-restart-3M" / "sweep.csv"),
+        ("C", out / "regime-reach" / "sweep.csv"),
     ):
         rows = study.read_rows(str(path))
         assert (len(rows), sum(int(r["budget"]) for r in rows)) == size[part], part

@@ -7,6 +7,10 @@ The plan (`plan`), run with the sweep engine:
 - **B. The regime map**: `REGIME_GRIDS`, MAC at each of `T_MAXES` against vanilla at each of `VANILLA_NS`, each
   setting at its own best step size (the `fair` protocol over `LRS_B`), in each formulation, `BUDGET_B` samples
   per run; and **B′**, its restart formulation again at `REGIME_RESTART_BUDGET`.
+- **C. The regime map that reaches answers, and robustness**: `GRIDS_C` (their goal is four steps from S, so
+  every formulation can reach it, while side rooms make the chains mix slowly), every setting at every step
+  size of `LRS_B` on the tuning and the report seeds, `BUDGET_C` samples per run. Its best settings give a
+  regime map of ratios; the fixed settings give the robustness table (`mac_core.experiments.robustness`).
 
 `summarise` turns the sweep rows into the findings table (`FINDINGS_CSV`, kept in the repository, shipped in
 the wheel and read by the app's Findings page). Everything that writes text or figures from it is in
@@ -68,14 +72,36 @@ BUDGET_B = 1_000_000
 
 REGIME_RESTART_BUDGET = 3_000_000
 """Part B′: the restart formulation of the regime map again, at this budget per run."""
-REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M"}
+GRIDS_C = (
+    "paper-6x6",
+    "paper-10x10",
+    "side-room-8x6",
+    "sticky-room-6x3",
+    "side-room-20x14",
+    "sticky-room-8x4",
+    "sticky-room-8x4-97",
+    "sticky-room-8x4-99",
+)
+"""Part C's grids, fastest-mixing first (τ_mix of the uniform policy from 23 to about 3,000)."""
+BUDGET_C = 3_000_000
+REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M", "C": "regime-reach"}
 """part -> the folder under the study's `out` that holds its sweep.csv (part A's is `out` itself)."""
 
 
-def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
-    """The study as a list of sweeps, each {"part", "kind" ("sweep" or "fair"), "options", "seeds", "protocol",
-    "lrs", "tune_seeds", "report_budgets", "dir"}; part B includes part B′. `quick` is a seconds-long version
-    (budgets / 200, fewer seeds and grids) for tests."""
+def robustness_path(findings_path: str) -> str:
+    """Where part C's robustness table goes: robustness.csv beside the findings table."""
+    return os.path.join(os.path.dirname(os.path.abspath(findings_path)), "robustness.csv")
+
+
+ROBUSTNESS_CSV = robustness_path(FINDINGS_CSV)
+"""The app's copy of part C's robustness table (`mac_core.experiments.robustness.ROBUSTNESS_COLUMNS`)."""
+
+
+def plan(quick: bool = False, parts: str = "ABC") -> list[dict]:
+    """The study as a list of sweeps, each {"part", "kind" ("sweep", "fair" or "grid": every step size on the
+    tuning and the report seeds), "options", "seeds", "protocol", "lrs", "tune_seeds", "report_budgets",
+    "dir"}; part B includes part B′. `quick` is a seconds-long version (budgets / 200, fewer seeds and grids)
+    for tests."""
     div = 200 if quick else 1
     seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
@@ -122,6 +148,29 @@ def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
                     "dir": REGIME_DIRS[part],
                 }
             )
+    for method, settings in (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)})):
+        if "C" not in parts:
+            break
+        options = {
+            "map": list(GRIDS_C[:2] if quick else GRIDS_C),
+            "method": [method],
+            **settings,
+            "formulation": list(FORMULATION_NAMES),
+            "budget": [BUDGET_C // div],
+        }
+        steps.append(
+            {
+                "part": "C",
+                "kind": "grid",
+                "options": options,
+                "seeds": seeds_b,
+                "protocol": "fair",
+                "lrs": LRS_B,
+                "tune_seeds": TUNE_SEEDS_B,
+                "report_budgets": None,
+                "dir": REGIME_DIRS["C"],
+            }
+        )
     return steps
 
 
@@ -138,6 +187,9 @@ def plan_size(steps: list[dict]) -> dict:
     for step in steps:
         if step["kind"] == "sweep":
             parts = [count(step["options"], step["seeds"], step["options"]["budget"])]
+        elif step["kind"] == "grid":
+            options = {**step["options"], "lr": step["lrs"]}
+            parts = [count(options, (*step["tune_seeds"], *step["seeds"]), step["options"]["budget"])]
         else:
             tune = count({**step["options"], "lr": step["lrs"]}, step["tune_seeds"], step["options"]["budget"])
             parts = [tune, count(step["options"], step["seeds"], step["report_budgets"] or step["options"]["budget"])]
@@ -171,6 +223,11 @@ def _run_steps(steps: list[dict], out: str, **kw) -> list[dict]:
                 report_budgets=step["report_budgets"],
                 **kw,
             )
+        elif step["kind"] == "grid":
+            options = {**step["options"], "lr": list(step["lrs"])}
+            runs = expand(options, step["tune_seeds"], protocol="fair", phase="tune")
+            runs += expand(options, step["seeds"], protocol="fair")
+            rows += run_sweep(runs, where, desc=f"part C {step['options']['method'][0]}", **kw)
         else:
             runs = expand(step["options"], step["seeds"], protocol=step["protocol"])
             rows += run_sweep(runs, where, desc=f"{step['options']['map'][0]} {step['protocol']}", **kw)
@@ -207,7 +264,7 @@ def _formulation(row: dict) -> str:
     return "custom"
 
 
-def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = ()) -> list[dict]:
+def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = (), rows_c: list[dict] = ()) -> list[dict]:
     """The findings table: part A rows (one per grid × protocol × formulation × budget: both methods' final
     J/J* with 95% intervals) and part B and B′ rows (one per grid × formulation: the best MAC and the best
     vanilla setting, their median samples to 0.9 and 0.5 J* and the vanilla/MAC ratio), each with the
@@ -238,6 +295,7 @@ def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = ()) 
         out.append(row)
     out += _summarise_regime(rows_b, "B")
     out += _summarise_regime(rows_b3, "B′")
+    out += _summarise_regime(rows_c, "C")
     return out
 
 
@@ -258,11 +316,16 @@ def _summarise_regime(rows_b: list[dict], part: str) -> list[dict]:
                 if not tuned:
                     break
                 scores, lrs = step_size_scores(tuned), best_step_sizes(tuned)
-                setting = dict(max(lrs, key=lambda g: scores[g][lrs[g]]))[col]  # each setting at its best lr
+                group = max(lrs, key=lambda g: scores[g][lrs[g]])  # each setting at its best lr
+                setting, lr = dict(group)[col], lrs[group]
                 rs = [
                     r
                     for r in report_b
-                    if r["map"] == grid and _formulation(r) == form and r["method"] == m and r[col] == setting
+                    if r["map"] == grid
+                    and _formulation(r) == form
+                    and r["method"] == m
+                    and r[col] == setting
+                    and float(r["lr_actor"]) == lr  # part C reports every step size; B and B′ the best alone
                 ]
                 if not rs:
                     break

@@ -84,6 +84,14 @@ def _serpentine(n_rows: int, width: int) -> str:
     return "\n".join(rows)
 
 
+def _side_room(width: int, height: int, sticky: bool = False) -> str:
+    """S and G four steps apart on the top row, above a room of `width` × `height` cells (sticky ones, with
+    `sticky`) behind a one-cell door: slow to mix (a uniform walker lingers in the room), quick to solve."""
+    top = "S...G" + "#" * (width - 5)
+    door = "#." + "#" * (width - 2)
+    return "\n".join([top, door, *[("~" if sticky else ".") * width] * height])
+
+
 STUDY_GRIDS = {
     "serpentine-7x8": GridSpec.from_text(_serpentine(7, 8), name="serpentine-7x8"),
     "serpentine-9x10": GridSpec.from_text(_serpentine(9, 10), name="serpentine-9x10"),
@@ -91,9 +99,16 @@ STUDY_GRIDS = {
     "sticky-corridor-20": GridSpec.from_text("S" + "~" * 18 + "G", name="sticky-corridor-20", stick=0.9),
     "sticky-corridor-30": GridSpec.from_text("S" + "~" * 28 + "G", name="sticky-corridor-30", stick=0.9),
     "sticky-corridor-30-95": GridSpec.from_text("S" + "~" * 28 + "G", name="sticky-corridor-30-95", stick=0.95),
+    "side-room-8x6": GridSpec.from_text(_side_room(8, 6), name="side-room-8x6"),
+    "side-room-20x14": GridSpec.from_text(_side_room(20, 14), name="side-room-20x14"),
+    "sticky-room-6x3": GridSpec.from_text(_side_room(6, 3, sticky=True), name="sticky-room-6x3", stick=0.9),
+    "sticky-room-8x4": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4", stick=0.9),
+    "sticky-room-8x4-97": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4-97", stick=0.97),
+    "sticky-room-8x4-99": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4-99", stick=0.99),
 }
-"""Slow-mixing grids of the regime map besides the presets: serpentine corridors (one path, folded), and
-1-wide corridors of sticky cells (a move succeeds with probability 1 - stick)."""
+"""Slow-mixing grids of the regime map besides the presets: serpentine corridors (one path, folded), 1-wide
+corridors of sticky cells (a move succeeds with probability 1 - stick), and side rooms (plain or sticky) beside a
+goal four steps from S, whose chains mix slowly though every rollout from S can reach the goal."""
 
 
 def config_map(name_or_text: str) -> str | GridSpec:

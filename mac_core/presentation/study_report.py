@@ -6,6 +6,7 @@ import math
 import os
 import time
 
+from mac_core.experiments import robustness
 from mac_core.experiments.study import (
     FINDINGS_CSV,
     FORMULATION_NAMES,
@@ -15,12 +16,15 @@ from mac_core.experiments.study import (
     PROTOCOL_NAMES,
     _num,
     read_findings,
+    robustness_path,
     run_study,
     summarise,
     write_findings,
 )
+from mac_core.experiments.sweep import RECORD_POINTS
 from mac_core.learning.config import METHOD_LABELS as LABELS
 
+from . import robustness_report
 from .figures import COLORS, new_figure
 
 FORMULATION_COLORS = {"continue": "#0072B2", "episodes": "#009E73", "restart": "#D55E00"}
@@ -118,9 +122,13 @@ def regime_figure(findings: list[dict], part: str = "B"):
     return fig
 
 
-def figures(findings: list[dict]) -> dict:
-    """{file stem: figure} of the study."""
+def figures(findings: list[dict], robust: list[dict] = ()) -> dict:
+    """{file stem: figure} of the study (with `robust`, part C's robustness table, its figure too)."""
     out = {"regime-map": regime_figure(findings), "regime-map-restart-3M": regime_figure(findings, "B′")}
+    if any(f["part"] == "C" for f in findings):
+        out["regime-map-reach"] = regime_figure(findings, "C")
+    if robust:
+        out["robustness"] = robustness_report.robustness_figure(robust)
     for grid in PAPER_GRIDS:
         out[f"{grid}-paper-budget"] = protocols_figure(findings, grid, 1)
         out[f"{grid}-5x-budget"] = protocols_figure(findings, grid, 5)
@@ -268,15 +276,21 @@ def _heading(rows: list[dict]) -> str:
 def _regime_summary(rows: list[dict]) -> str:
     """What a formulation's regime-map findings say, grid by grid: who reaches 0.9 J* (or 0.5) first."""
     parts = []
-    faster = {"vanilla": [], "MAC": []}
+    faster = {"vanilla": [], "MAC": [], "tie": []}
     for f in rows:
         if f["ratio_bound"] == "=":
-            r = float(f["ratio"])
+            r, level = float(f["ratio"]), f["ratio_level"]
+            gap = abs(_num(f[f"mac_to_{level}"]) - _num(f[f"vanilla_to_{level}"]))
+            if gap <= int(f["budget"]) / RECORD_POINTS:  # within one record of each other: no order to tell
+                faster["tie"].append(f"{f['map']} ({int(level)}% of J*)")
+                continue
             who, x = ("MAC", r) if r >= 1 else ("vanilla", 1 / r)
-            faster[who].append(f"{f['map']} ({x:.2g}× at {f['ratio_level']}% of J*)")
+            faster[who].append(f"{f['map']} ({x:.2g}× at {level}% of J*)")
     for who in ("vanilla", "MAC"):
         if faster[who]:
             parts.append(f"the best {who} gets there sooner on {_join(faster[who])}")
+    if faster["tie"]:
+        parts.append(f"both get there within one record of each other on {_join(faster['tie'])}")
     for bound, who in (("<", "vanilla"), (">", "MAC")):
         only = [f for f in rows if f["ratio_bound"] == bound]
         for level in ("90", "50"):
@@ -653,9 +667,10 @@ def _threats(findings: list[dict]) -> str:
 """
 
 
-def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
+def reproduction(findings: list[dict], figure_dir: str = "docs/study", robust: list[dict] = ()) -> str:
     """REPRODUCTION.md: the verdicts, the plan, the tables and figures, the disagreement with the paper and the
-    threats to validity. Every number in it is read from `findings` or from the study's plan."""
+    threats to validity. Every number in it is read from `findings`, from part C's robustness table `robust`
+    or from the study's plan."""
     from mac_core.experiments import study
 
     def img(stem: str, alt: str) -> str:
@@ -703,10 +718,41 @@ def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
             img("regime-map-restart-3M", "Regime map, restart, part B′") if b3 else "",
             "",
             regime_table(findings, "B′"),
+            *_part_c(findings, robust, img),
             _disagreement(findings),
             _threats(findings),
         ]
     )
+
+
+def _part_c(findings: list[dict], robust: list[dict], img) -> list[str]:
+    """Part C's blocks of REPRODUCTION.md: its regime map (ratios, not bounds) and the robustness section."""
+    from mac_core.experiments import study
+
+    c = _rows(findings, "C")
+    if not c:
+        return []
+    size = study.plan_size([s for s in study.plan() if s["part"] == "C"]).get("C", (0, 0))
+    return [
+        f"## Part C: a regime map that reaches answers ({_short(int(c[0]['budget']))} samples per run)",
+        "",
+        f"Grids whose goal is four steps from S, so that a rollout from S reaches it in every formulation, while "
+        f"side rooms (plain or sticky) make the uniform policy's chain mix slowly: {_join(sorted({f['map'] for f in c}))}. "
+        f"Every setting ran at every step size on the tuning seed and the report seeds ({size[0]:,} runs, "
+        f"{_short(size[1])} samples; into `OUT/{study.REGIME_DIRS['C']}`); each method's best setting is chosen on "
+        "the tuning seed.",
+        "",
+        *(
+            f"- *{form}*: {_regime_summary([f for f in c if f['formulation'] == form])}."
+            for form in FORMULATION_NAMES
+            if any(f["formulation"] == form for f in c)
+        ),
+        "",
+        img("regime-map-reach", "Regime map on grids that reach answers"),
+        "",
+        regime_table(findings, "C"),
+        robustness_report.markdown_section(robust, f"{img('robustness', 'Robustness')[len('![Robustness](') : -1]}"),
+    ]
 
 
 def _reflow(blocks: list[str], width: int = 110) -> str:
@@ -740,12 +786,12 @@ def _reflow(blocks: list[str], width: int = 110) -> str:
     return "\n\n".join(out) + "\n"
 
 
-def write_figures(findings: list[dict], png_dir: str) -> list[str]:
+def write_figures(findings: list[dict], png_dir: str, robust: list[dict] = ()) -> list[str]:
     """The study's figures as PNG files in `png_dir` (plotly's `write_image`, which needs kaleido and a Chrome
     or Chromium); returns the paths written."""
     os.makedirs(png_dir, exist_ok=True)
     paths = []
-    for name, fig in figures(findings).items():
+    for name, fig in figures(findings, robust).items():
         paths.append(os.path.join(png_dir, f"{name}.png"))
         fig.write_image(paths[-1], **FIGURE_SIZE)
     return paths
@@ -757,11 +803,12 @@ def write_report(findings_path: str = FINDINGS_CSV, report_path: str = REPORT_MD
     findings = read_findings(findings_path)
     if not findings:
         raise FileNotFoundError(f"--findings: no findings table at {findings_path}")
+    robust = robustness.read_table(robustness_path(findings_path))
     link_dir = os.path.relpath(os.path.abspath(png_dir or FIGURE_DIR), os.path.dirname(os.path.abspath(report_path)))
-    text = reproduction(findings, link_dir.replace(os.sep, "/"))
+    text = reproduction(findings, link_dir.replace(os.sep, "/"), robust)
     with open(report_path, "w", encoding="utf-8") as fh:
         fh.write(text)
-    figures_written = write_figures(findings, png_dir) if png_dir else []
+    figures_written = write_figures(findings, png_dir, robust) if png_dir else []
     return {"report": report_path, "figures": figures_written}
 
 
@@ -774,11 +821,13 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     run_study(out, quick=quick, **kw)
     wall = time.perf_counter() - t0
     rows = read_study_rows(out)
-    findings = summarise(rows["A"], rows["B"], rows["B′"])
+    findings = summarise(rows["A"], rows["B"], rows["B′"], rows["C"])
     findings_path = findings_path or os.path.join(out, "findings.csv")
     write_findings(findings, findings_path)
+    if rows["C"]:
+        robustness.write_table(robustness.summarise(rows["C"]), robustness_path(findings_path))
     with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
         fh.write(markdown_tables(read_findings(findings_path)))
     if png_dir:
-        write_figures(read_findings(findings_path), png_dir)
+        write_figures(read_findings(findings_path), png_dir, robustness.read_table(robustness_path(findings_path)))
     return {"wall_time": wall, "findings": len(findings), "findings_path": findings_path}
