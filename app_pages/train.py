@@ -11,7 +11,7 @@ from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_S
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
-from mac_core.presentation import figures
+from mac_core.presentation import figures, report
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
 from mac_core.truth import exact
@@ -268,11 +268,13 @@ with right:
         version, table = tu.records_table(tr, fresh(chart_period))
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
-            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
+            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min)
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
-        fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star), fresh(chart_period))
+                st.markdown(report.seed_markdown(v))  # each seed's value: what the means above are of
+        learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
+        fig = tu.cached("J", version, learning, fresh(chart_period))
         LC.chart(P.styled(fig), key="chart_J", static=static)
 
     details_period = min(30.0, 2.0 * charts)
@@ -285,7 +287,7 @@ with right:
             return
         version = tu.records_version(tr)
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
-        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns)  # noqa: E731
+        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
         LC.chart(P.styled(fig), key="chart_metrics", static=static)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731

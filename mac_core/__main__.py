@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
 from dataclasses import fields
+
+import numpy as np
 
 from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_config, protocol_config
 from mac_core.experiments.stats import t_interval
@@ -216,9 +219,11 @@ def _summary(results) -> list[str]:
         final = results.final(method)
         if len(final) == 0:
             continue
-        i = t_interval(final)
+        bounds = (results.j_min if results.j_min is not None else -math.inf, results.j_star)
+        i = t_interval(np.clip(final, *bounds), bounds)  # clipped to [the least J of any policy, J*]
         lines.append(
-            f"{LABELS[method]:>10}: final J = {i.mean:.5f} ± {i.half:.5f} (95%, {i.n} seeds) = {i.mean / results.j_star:.3f} J*"
+            f"{LABELS[method]:>10}: final J = {i.mean:.5f} (95% {i.low:.5f} to {i.high:.5f}, {i.n} seeds)"
+            f" = {i.mean / results.j_star:.3f} J*"
         )
     stops = [f"{k}: {v}" for k, v in results.stops.items() if v]
     return lines + [f"stopped: {s}" for s in stops]

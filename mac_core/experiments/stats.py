@@ -3,6 +3,12 @@
 Every page, the HTML report, the CLI and the study judge with these two: `t_interval` (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n
 over n seeds) and `ahead` (one method is ahead when its whole interval lies above the other's; with one seed
 there is no interval, so nothing is ahead).
+
+A quantity that cannot leave a range (J/J* lies in [J_min/J*, 1], J_min the least average reward any policy
+earns) gets the t interval clipped to that range (`bounds`), so no interval or band claims an impossible
+value; chart bands are clipped the same way (`band_edges`). Clipping never changes what `ahead` says: each
+mean lies in the range, so two intervals that overlap still overlap once clipped, and two that do not overlap
+do not start to (see `ahead`).
 """
 
 from __future__ import annotations
@@ -23,35 +29,48 @@ def t_quantile(df: int) -> float:
 
 @dataclass(frozen=True)
 class Interval:
-    """The mean of n values and the half-width of its 95% t interval (0 for one value: no interval)."""
+    """The mean of n values and the half-width of its 95% t interval (0 for one value: no interval), clipped
+    to [floor, ceiling], the values the quantity can take (unbounded unless given)."""
 
     mean: float
     half: float
     n: int
+    floor: float = -math.inf
+    ceiling: float = math.inf
 
     @property
     def low(self) -> float:
-        return self.mean - self.half
+        return max(self.mean - self.half, self.floor)
 
     @property
     def high(self) -> float:
-        return self.mean + self.half
+        return min(self.mean + self.half, self.ceiling)
+
+    @property
+    def clipped(self) -> bool:
+        """Does the range cut the t interval (on either side)?"""
+        return self.mean - self.half < self.floor or self.mean + self.half > self.ceiling
 
     @property
     def has_interval(self) -> bool:
         return self.n > 1
 
 
-def t_interval(values) -> Interval:
-    """Mean and 95% Student-t interval (n − 1 degrees of freedom) of `values`, one per seed."""
+def t_interval(values, bounds: tuple[float, float] | None = None) -> Interval:
+    """Mean and 95% Student-t interval (n − 1 degrees of freedom) of `values`, one per seed; with `bounds`
+    (floor, ceiling), the values can take no other, the interval is clipped to them (and the mean, which can
+    leave them only by rounding, is kept inside)."""
     v = np.asarray(values, dtype=float).ravel()
     n = len(v)
+    floor, ceiling = bounds if bounds is not None else (-math.inf, math.inf)
     if n == 0:
-        return Interval(math.nan, math.nan, 0)
+        return Interval(math.nan, math.nan, 0, floor, ceiling)
     mean = float(v.mean())
+    if bounds is not None:
+        mean = min(max(mean, floor), ceiling)
     if n < 2:
-        return Interval(mean, 0.0, n)
-    return Interval(mean, t_quantile(n - 1) * float(v.std(ddof=1)) / math.sqrt(n), n)
+        return Interval(mean, 0.0, n, floor, ceiling)
+    return Interval(mean, t_quantile(n - 1) * float(v.std(ddof=1)) / math.sqrt(n), n, floor, ceiling)
 
 
 def half_widths(sd: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -61,8 +80,18 @@ def half_widths(sd: np.ndarray, n: np.ndarray) -> np.ndarray:
     return q * np.asarray(sd) / np.sqrt(np.maximum(n, 1))
 
 
+def band_edges(mean, half, floor: float = -math.inf, ceiling: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+    """A band's (lower, upper) edges: mean ∓ half clipped to [floor, ceiling], as `Interval` clips."""
+    mean, half = np.asarray(mean, dtype=float), np.asarray(half, dtype=float)
+    return np.maximum(mean - half, floor), np.minimum(mean + half, ceiling)
+
+
 def ahead(a: Interval, b: Interval) -> str:
-    """ "a" or "b" when that one's whole interval lies above the other's, else "none" (overlap, or one seed)."""
+    """ "a" or "b" when that one's whole interval lies above the other's, else "none" (overlap, or one seed).
+
+    On clipped intervals the answer is the one on unclipped ones: with both means in [floor, ceiling], a.low ≤
+    b.high implies max(a.low, floor) ≤ min(b.high, ceiling) (a.low ≤ a.mean ≤ ceiling, floor ≤ b.mean ≤
+    b.high), and clipping only raises a low edge or lowers a high one."""
     if not (a.has_interval and b.has_interval):
         return "none"
     if a.low > b.high:

@@ -273,6 +273,15 @@ class Trainer:
             arrays[c] = arrays[c].astype(np.int64)
         return {c: arrays[c] for c in ("method", "seed", *COLUMNS)}
 
+    @functools.cached_property
+    def j_min(self) -> float:
+        """The least average reward any policy earns (`exact.gain_range`): the floor of J, below which no
+        interval or band is drawn (the least reward of a reachable state, if the solve does not converge)."""
+        try:
+            return float(exact.gain_range(self.mdp)[0]) + 0.0  # + 0.0: -0.0 reads 0
+        except exact.NotConverged:
+            return float(self.mdp.R[self.mdp.reachable].min())
+
     def results(self) -> Results:
         return Results(
             self.config,
@@ -280,6 +289,7 @@ class Trainer:
             self.j_star,
             {f"{r.method}/{r.seed}": r.stop_reason for r in self.runs},
             {f"{r.method}/{r.seed}": r.records.collapsed_at for r in self.runs if r.records.collapsed_at},
+            self.j_min,
         )
 
     # -- save / load ---------------------------------------------------------------------------
@@ -343,10 +353,20 @@ class Trainer:
 class Results:
     """Recorded metrics of a finished (or partial) experiment."""
 
-    def __init__(self, config: TrainConfig, table: dict, j_star: float, stops: dict, collapsed: dict | None = None):
+    def __init__(
+        self,
+        config: TrainConfig,
+        table: dict,
+        j_star: float,
+        stops: dict,
+        collapsed: dict | None = None,
+        j_min: float | None = None,
+    ):
         self.config = config
         self._table = table
         self.j_star = j_star
+        self.j_min = j_min
+        """The least average reward of any policy (None: not known), the floor of intervals and bands."""
         self.stops = stops
         self.collapsed = collapsed or {}
         """{"method/seed": samples at which the run was flagged collapsed} (runs that never collapsed: absent)."""

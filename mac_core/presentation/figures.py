@@ -1,7 +1,8 @@
 """Pure functions: recorded training metrics -> plotly Figures (used by the Train page and the CLI).
 
-Every curve is the mean over seeds with a 95% band (Student t, n − 1 degrees of freedom), drawn against
-samples per run, with MAC and vanilla AC in fixed colours.
+Every curve is the mean over seeds with a 95% band (Student t, n − 1 degrees of freedom, clipped to the values
+the metric can take), drawn against samples per run over the sample counts every seed has reached, with MAC
+and vanilla AC in fixed colours.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import textwrap
 import numpy as np
 import plotly.graph_objects as go
 
-from mac_core.experiments.stats import half_widths
+from mac_core.experiments.stats import band_edges, half_widths
 from mac_core.learning.config import METHOD_LABELS as LABELS
 from mac_core.truth.recorder import TAU_MAX_STATES
 
@@ -27,25 +28,37 @@ def new_figure() -> go.Figure:
     return go.Figure(layout={"template": {}}, _validate=False)  # no template: the app's theme styles it
 
 
-def seed_band(table: dict, method: str, metric: str, points: int = 120):
+def seed_band(
+    table: dict,
+    method: str,
+    metric: str,
+    points: int = 120,
+    stopped: set[tuple[str, int]] | None = None,
+    bounds: tuple[float, float] = (-math.inf, math.inf),
+):
     """(x, mean, low, high, n) of `metric` over the seeds of `method`, on a common grid of samples.
 
-    Each seed is interpolated linearly between its records; a seed counts only up to its last record
-    (a diverged run drops out). Infinite values (τ_mix not mixed by the cap) count as missing.
+    The grid runs up to the sample count that every seed still going has reached (the verdict's rule): a
+    mean is never one seed's value where the others have not got yet. Each seed is interpolated linearly
+    between its records; a run in `stopped` (diverged) counts only up to its last record and then drops out.
+    Infinite values (τ_mix not mixed by the cap) count as missing. The band's edges are clipped to `bounds`.
     """
     m = table["method"] == method
     seeds = np.unique(table["seed"][m])
     if len(seeds) == 0:
         return (np.empty(0),) * 4 + (np.empty(0, dtype=int),)
-    series = []
+    series, going = [], []
     for s in seeds:
         sel = m & (table["seed"] == s)
         x = table["samples"][sel].astype(float)
         y = table[metric][sel].astype(float)
         y = np.where(np.isfinite(y), y, np.nan)
         series.append((x, y))
-    x_max = max(x[-1] for x, _ in series)
-    grid = np.unique(np.concatenate([np.linspace(0.0, x_max, points), *[x for x, _ in series if len(x) < points]]))
+        if (method, int(s)) not in (stopped or ()):
+            going.append(x[-1])
+    x_max = min(going) if going else max(x[-1] for x, _ in series)
+    records = [x[x <= x_max] for x, _ in series if len(x) < points]
+    grid = np.unique(np.concatenate([np.linspace(0.0, x_max, points), *records]))
     values = np.full((len(series), len(grid)), np.nan)
     for i, (x, y) in enumerate(series):
         inside = grid <= x[-1]
@@ -55,13 +68,26 @@ def seed_band(table: dict, method: str, metric: str, points: int = 120):
         mean = np.nansum(values, axis=0) / n
         var = np.nansum((values - mean) ** 2, axis=0) / (n - 1)
     sd = np.where(n > 1, np.sqrt(np.where(n > 1, var, 0.0)), 0.0)
-    half = half_widths(sd, n)
-    return grid, mean, mean - half, mean + half, n
+    low, high = band_edges(mean, half_widths(sd, n), *bounds)
+    return grid, mean, low, high, n
 
 
-def _add_band(fig, table, method, metric, name=None, dash=None, band=True, axes=("x", "y"), showlegend=True):
-    """The seed mean of `metric` as a line, with its 95% band as a filled area, on the given axes."""
-    x, mean, lo, hi, n = seed_band(table, method, metric)
+def _add_band(
+    fig,
+    table,
+    method,
+    metric,
+    name=None,
+    dash=None,
+    band=True,
+    axes=("x", "y"),
+    showlegend=True,
+    stopped=None,
+    bounds=(-math.inf, math.inf),
+):
+    """The seed mean of `metric` as a line, with its 95% band as a filled area in the method's colour, on the
+    given axes (see `seed_band` for `stopped` and `bounds`)."""
+    x, mean, lo, hi, n = seed_band(table, method, metric, stopped=stopped, bounds=bounds)
     if len(x) == 0:
         return
     color = COLORS.get(method, "#444")
@@ -74,7 +100,8 @@ def _add_band(fig, table, method, metric, name=None, dash=None, band=True, axes=
                 y=np.concatenate([hi[keep], lo[keep][::-1]]),
                 fill="toself",
                 fillcolor=_rgba(color, 0.18),
-                line={"width": 0},
+                mode="lines",  # no markers (plotly's default below 20 points), in the default palette's colours
+                line={"width": 0, "color": _rgba(color, 0.18)},
                 hoverinfo="skip",
                 showlegend=False,
                 name=f"{label} 95% band",
@@ -164,12 +191,28 @@ PANEL = (
     ("eta", "Tracker η_t (dashed) against exact J(θ_t)", "average reward", False),
 )
 """The four panels of `metrics_panel`: (metric, title, y-axis title, log scale)."""
+NONNEGATIVE = {"grad_norm", "critic_error", "tau_mix"}
+"""Panel metrics that are never negative (norms, a mixing time): their bands stop at 0."""
 
 
-def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
+def panel_bounds(table: dict, metric: str, log: bool) -> tuple[float, float]:
+    """The range a panel's band is clipped to. A norm or a mixing time is never negative; on a log axis a
+    lower edge at or below 0 would run off the bottom, so the edge is clipped to the smallest positive value
+    the seeds recorded (the bottom of the axis's ticks, see `log_ticks`), not drawn in log space: the band
+    stays the t interval of the mean drawn, clipped where it leaves what the axis shows."""
+    if metric not in NONNEGATIVE:
+        return (-math.inf, math.inf)
+    if not log:
+        return (0.0, math.inf)
+    v = np.asarray(table[metric], dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    return (float(v.min()) if len(v) else 0.0, math.inf)
+
+
+def metrics_panel(table: dict, columns: int = 2, stopped: set[tuple[str, int]] | None = None) -> go.Figure:
     """‖∇J(θ_t)‖, critic error, τ_mix(θ_t) and η_t against J(θ_t), as one 2×2 figure (one chart for the
     browser to redraw instead of four; `columns=1`: the four stacked, for projector mode), mean and 95%
-    band over seeds."""
+    band over seeds (`stopped`: the runs that stopped early, see `seed_band`)."""
     fig = new_figure()
     if columns == 1:
         domains = tuple(((0, 1), (1 - (i + 1) / 4 + 0.075, 1 - i / 4 - 0.045)) for i in range(4))
@@ -184,10 +227,11 @@ def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
         axes = ("x" + k, "y" + k)
         for method in methods_in(table):
             if metric == "eta":
-                _add_band(fig, table, method, "J", band=False, axes=axes, showlegend=False)
-                _add_band(fig, table, method, "eta", dash="dash", axes=axes, showlegend=False)
+                _add_band(fig, table, method, "J", band=False, axes=axes, showlegend=False, stopped=stopped)
+                _add_band(fig, table, method, "eta", dash="dash", axes=axes, showlegend=False, stopped=stopped)
             else:
-                _add_band(fig, table, method, metric, axes=axes, showlegend=i == 0)
+                bounds = panel_bounds(table, metric, log)
+                _add_band(fig, table, method, metric, axes=axes, showlegend=i == 0, stopped=stopped, bounds=bounds)
         (x0, x1), (y0, y1) = domains[i]
         layout["xaxis" + k] = {"domain": [x0, x1], "anchor": axes[1], "title": {"text": "samples per run"}}
         yaxis = {"domain": [y0, y1], "anchor": axes[0], "title": {"text": ytitle}}
@@ -223,14 +267,34 @@ def methods_in(table: dict) -> list[str]:
     return [m for m in ("mac", "vanilla") if m in present]
 
 
-def learning_figure(table: dict, j_star: float | None = None, mean_reward: bool = True, title=None) -> go.Figure:
-    """Exact J(θ_t) (solid) and the running mean reward (dotted) against samples, with J* as a line."""
+def learning_figure(
+    table: dict,
+    j_star: float | None = None,
+    mean_reward: bool = True,
+    title=None,
+    j_min: float | None = None,
+    stopped: set[tuple[str, int]] | None = None,
+) -> go.Figure:
+    """Exact J(θ_t) (solid) and the running mean reward (dotted) against samples, with J* as a line. J's band
+    stays in [j_min, J*] (j_min: the least average reward of any policy), the values J can take; `stopped`:
+    the runs that stopped early (see `seed_band`)."""
     fig = new_figure()
+    ceiling = j_star if j_star is not None and math.isfinite(j_star) else math.inf
+    floor = min(j_min, ceiling) if j_min is not None and math.isfinite(j_min) else -math.inf
     for method in methods_in(table):
-        _add_band(fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ)")
+        _add_band(
+            fig, table, method, "J", name=f"{LABELS[method]}: exact J(θ)", stopped=stopped, bounds=(floor, ceiling)
+        )
         if mean_reward:
             _add_band(
-                fig, table, method, "mean_reward", name=f"{LABELS[method]}: running mean reward", dash="dot", band=False
+                fig,
+                table,
+                method,
+                "mean_reward",
+                name=f"{LABELS[method]}: running mean reward",
+                dash="dot",
+                band=False,
+                stopped=stopped,
             )
     _add_collapses(fig, table)
     if j_star is not None and math.isfinite(j_star):

@@ -638,7 +638,7 @@ def _verdict_reads(step: Step, outcome: str) -> Finding:
 
     r = train_run(step)
     stopped = {(k.split("/")[0], int(k.split("/")[1])) for k, why in r.stops.items() if why}
-    v = verdict(r.table(), r.j_star, stopped)
+    v = verdict(r.table(), r.j_star, stopped, r.j_min)
     return _f(f"the verdict at the end reads '{SENTENCES[outcome]}'", v.outcome == outcome, v.sentence)
 
 

@@ -80,34 +80,82 @@ def _finals(table: dict, method: str, metric: str) -> np.ndarray:
     return np.asarray(out)
 
 
-def _mean_interval(values: np.ndarray, digits: int = 4) -> str:
+def _mean_interval(values: np.ndarray, digits: int = 4, bounds: tuple[float, float] | None = None) -> str:
+    """ "mean ± half-width"; where the t interval passes `bounds` (the values the quantity can take), the
+    interval clipped to them, written "mean (low to high)"."""
     if len(values) == 0:
         return "–"
-    i = t_interval(values)
+    i = t_interval(np.clip(values, *bounds) if bounds is not None else values, bounds)
     if not i.has_interval:
         return f"{i.mean:.{digits}g} (one seed)"
+    if i.clipped:
+        return f"{i.mean:.{digits}g} ({i.low:.{digits}g} to {i.high:.{digits}g})"
     return f"{i.mean:.{digits}g} ± {i.half:.2g}"
 
 
+def _j_bounds(results) -> tuple[float, float]:
+    """[the least average reward of any policy, J*]: the values J can take (unbounded where not known)."""
+    j_min = results.j_min
+    floor = j_min if j_min is not None and math.isfinite(j_min) else -math.inf
+    ceiling = results.j_star if math.isfinite(results.j_star) else math.inf
+    return min(floor, ceiling), ceiling
+
+
 def final_rows(results) -> list[dict[str, str]]:
-    """The final-numbers table: one row per method (mean ± 95% half-width over seeds of each last record)."""
+    """The final-numbers table: one row per method (mean ± 95% half-width over seeds of each last record,
+    clipped to the values each quantity can take)."""
     t = results.table()
+    lo, hi = _j_bounds(results)
     rows = []
     for method in figures.methods_in(t):
         rows.append(
             {
                 "method": figures.LABELS[method],
                 "seeds": str(len(_finals(t, method, "J"))),
-                "final J(θ)": _mean_interval(_finals(t, method, "J")),
-                "final J/J*": _mean_interval(_finals(t, method, "J") / results.j_star, 3)
+                "final J(θ)": _mean_interval(_finals(t, method, "J"), bounds=(lo, hi)),
+                "final J/J*": _mean_interval(
+                    _finals(t, method, "J") / results.j_star, 3, (lo / results.j_star, hi / results.j_star)
+                )
                 if results.j_star > 0
                 else "–",
-                "final ‖∇J(θ)‖": _mean_interval(_finals(t, method, "grad_norm"), 3),
-                "final critic error": _mean_interval(_finals(t, method, "critic_error"), 3),
-                "final τ_mix(θ)": _mean_interval(_finals(t, method, "tau_mix"), 3),
+                "final ‖∇J(θ)‖": _mean_interval(_finals(t, method, "grad_norm"), 3, (0.0, math.inf)),
+                "final critic error": _mean_interval(_finals(t, method, "critic_error"), 3, (0.0, math.inf)),
+                "final τ_mix(θ)": _mean_interval(_finals(t, method, "tau_mix"), 3, (0.0, math.inf)),
             }
         )
     return rows
+
+
+def seed_rows(v) -> list[dict[str, str]]:
+    """Each seed's value in the verdict `v` (the values its means and intervals are of): one row per method,
+    one column per seed ("stopped" for a run that stopped before the verdict's sample count)."""
+    seeds = sorted({s for _, s in v.seeds})
+    rows = []
+    for method in ("mac", "vanilla"):
+        if not any(m == method for m, _ in v.seeds):
+            continue
+        row = {f"{v.unit} at {v.samples:,} samples": figures.LABELS[method]}
+        for s in seeds:
+            value = v.seeds.get((method, s))
+            if value is None:
+                row[f"seed {s}"] = "–"
+            elif math.isnan(value):
+                row[f"seed {s}"] = "stopped"
+            else:
+                row[f"seed {s}"] = f"{value:.3f}" if v.unit == "J/J*" else f"{value:.4g}"
+        rows.append(row)
+    return rows
+
+
+def seed_markdown(v) -> str:
+    """`seed_rows(v)` as a Markdown table (the Train page shows it under the verdict)."""
+    rows = seed_rows(v)
+    if not rows:
+        return ""
+    head = list(rows[0])
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(":--" if i == 0 else "--:" for i in range(len(head))) + "|"]
+    lines += ["| " + " | ".join(r[k] for k in head) + " |" for r in rows]
+    return "\n".join(lines)
 
 
 def _md(text: str) -> str:
@@ -140,7 +188,7 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
 
     t = results.table()
     config = results.config
-    v = verdict(t, results.j_star, _stopped(results))
+    v = verdict(t, results.j_star, _stopped(results), results.j_min)
     if v is None:
         verdict_html = "<p>No records yet.</p>"
     else:
@@ -151,6 +199,7 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
         verdict_html = (
             f'<p class="verdict">Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}.</p>'
             f'<ul>{lines}</ul><p class="rule">{_md(RULE)}</p>'
+            f"<p>Each seed's value, the values the means and intervals above are of:</p>{_table(seed_rows(v))}"
         )
     stops = [f"{k}: {r}" for k, r in results.stops.items() if r]
     stops_html = "".join(f"<li>{html.escape(s)}</li>" for s in stops)
@@ -159,7 +208,10 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
         go.Figure(fig.to_dict())
         .update_layout(template="plotly_white")  # validated, styled without the app
         .to_html(full_html=False, include_plotlyjs=False, config=plot_config)
-        for fig in (figures.learning_figure(t, results.j_star), figures.metrics_panel(t))
+        for fig in (
+            figures.learning_figure(t, results.j_star, j_min=_j_bounds(results)[0], stopped=_stopped(results)),
+            figures.metrics_panel(t, stopped=_stopped(results)),
+        )
     )
     spec = config.grid_spec()
     grid_name = spec.name or next((n for n, p in PRESETS.items() if p == spec), "") or "custom"
@@ -175,7 +227,9 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
 <h2>Verdict</h2>
 {verdict_html}
 <h2>Final numbers</h2>
-<p>Each run's last record; mean ± the 95% Student t half-width over seeds.</p>
+<p>Each run's last record; mean ± the 95% Student t half-width over seeds, or, where that interval would
+pass the values the quantity can take (J outside [the least J of any policy, J*], a norm or τ_mix below 0),
+the interval clipped to them, written "low to high".</p>
 {_table(final_rows(results))}
 {f"<p>Stopped early:</p><ul>{stops_html}</ul>" if stops else ""}
 <h2>Figures</h2>
