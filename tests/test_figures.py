@@ -86,3 +86,95 @@ def test_grid_and_lab_figures_are_valid(trained):
     sw = sweep(small, np.zeros((36, 5)), ["paper", "fixed"], [2, 4], 50, seed=0)
     _valid(figures.lab_figure(sw, "grad_bias", "bias", "bias", noise=True))
     _valid(figures.level_figure(8, np.array([0.5, 0.25, 0.125]), np.array([1, 2, 4]), "paper"))
+
+
+def _hand_table(ends: dict[int, int], finals: dict[int, float], metric: str = "J", start: float = 0.0) -> dict:
+    """MAC seeds with records at 0 (value `start`) and at ends[seed] (value finals[seed])."""
+    rows = {"method": [], "seed": [], "samples": [], metric: []}
+    for seed, end in ends.items():
+        for x, y in ((0, start), (end, finals[seed])):
+            rows["method"].append("mac")
+            rows["seed"].append(seed)
+            rows["samples"].append(x)
+            rows[metric].append(y)
+    return {k: np.array(v, dtype=object if k == "method" else float) for k, v in rows.items()}
+
+
+def _bands(fig) -> list:
+    return [t for t in fig.data if t.fill == "toself"]
+
+
+def test_the_j_band_stays_between_the_least_j_and_j_star():
+    # three seeds that end near J* = 0.1 and start spread around 0: the plain t band leaves [0, J*] at both ends
+    table = _hand_table({0: 1000, 1: 1000, 2: 1000}, {0: 0.098, 1: 0.1, 2: 0.1})
+    table["J"][table["samples"] == 0] = [0.0, 0.004, 0.0]
+    table["mean_reward"] = table["J"].copy()
+    _, _, lo, hi, _ = figures.seed_band(table, "mac", "J")
+    assert hi[-1] > 0.1 and lo[0] < 0  # the case is one a plain band gets wrong
+    (band,) = _bands(figures.learning_figure(table, 0.1, j_min=0.0))
+    assert min(band.y) >= 0.0 and max(band.y) <= 0.1
+    assert max(band.y) == 0.1 and min(band.y) == 0.0  # clipped, not dropped
+    (band,) = _bands(figures.learning_figure(table, 0.1, j_min=0.002))  # J_min > 0: the floor is J_min
+    assert min(band.y) == 0.002
+
+
+def test_the_mean_is_drawn_only_where_every_seed_has_got_to():
+    # seed 0 ran 6 samples past the others: its last record alone must not be the mean's last point
+    table = _hand_table({0: 1006, 1: 1000, 2: 1000}, {0: 0.04, 1: 0.043, 2: 0.043})
+    x, mean, lo, hi, n = figures.seed_band(table, "mac", "J")
+    assert x[-1] == 1000 and np.all(n == 3)
+    assert mean[-1] == pytest.approx((0.04 * 1000 / 1006 + 0.043 + 0.043) / 3)
+    table["mean_reward"] = table["J"].copy()
+    for trace in figures.learning_figure(table, 0.1).data:
+        assert max(trace.x) == 1000, trace.name
+    # a run that stopped early (diverged) does not hold the others back: it drops out past its last record
+    table = _hand_table({0: 1000, 1: 1000, 2: 500}, {0: 0.04, 1: 0.043, 2: 0.02})
+    x, _, _, _, n = figures.seed_band(table, "mac", "J")
+    assert x[-1] == 500 and np.all(n == 3)
+    x, _, _, _, n = figures.seed_band(table, "mac", "J", stopped={("mac", 2)})
+    assert x[-1] == 1000 and np.all(n[x <= 500] == 3) and np.all(n[x > 500] == 2)
+
+
+def test_log_axis_bands_stop_at_the_smallest_value_shown_and_norms_at_zero():
+    # ‖∇J‖ of 1e-3, 0.1 and 1 at the end: the t band's lower edge is far below 0
+    table = _hand_table({0: 1000, 1: 1000, 2: 1000}, {0: 1e-3, 1: 0.1, 2: 1.0}, "grad_norm", start=0.5)
+    table["grad_norm"][table["samples"] == 0] = [0.5, 0.2, 0.9]
+    for metric in ("J", "eta", "mean_reward", "critic_error", "tau_mix"):
+        table[metric] = table["grad_norm"].copy()
+    x, mean, lo, _, _ = figures.seed_band(table, "mac", "grad_norm")
+    assert lo[-1] < 0
+    fig = figures.metrics_panel(table)
+    by_axis = {t.yaxis: t for t in _bands(fig)}
+    assert min(by_axis["y"].y) == pytest.approx(1e-3)  # ‖∇J‖ (log): the smallest value recorded
+    assert min(by_axis["y3"].y) == pytest.approx(1e-3)  # τ_mix (log)
+    assert min(by_axis["y2"].y) == 0.0  # critic error (linear): a norm, never below 0
+    assert min(by_axis["y4"].y) < 0  # η_t is an estimate: its band is the plain t band
+    assert fig.layout.yaxis.type == "log" and min(fig.layout.yaxis.tickvals) <= 1e-3
+
+
+def test_every_band_has_its_methods_colour_with_transparency(trained):
+    t = trained.table()
+    rgb = {m: figures._rgb(c) for m, c in figures.COLORS.items()}
+    assert all(c in figures.OKABE_ITO for c in figures.COLORS.values())
+    bands = _bands(figures.learning_figure(t, trained.j_star)) + _bands(figures.metrics_panel(t))
+    assert len(bands) == 2 + 2 * 4  # J, and ‖∇J‖, critic error, τ_mix and η per method
+    for band in bands:
+        method = "mac" if band.name.startswith(figures.LABELS["mac"]) else "vanilla"
+        want = "rgba({},{},{},0.18)".format(*rgb[method])
+        assert band.fillcolor == want and band.line.color == want and band.mode == "lines", band.name
+
+
+def test_bands_of_a_real_run_stay_in_range_and_means_end_where_every_seed_is(trained):
+    t = trained.table()
+    j_min, j_star = trained.j_min, trained.j_star
+    fig = figures.learning_figure(t, j_star, j_min=j_min)
+    for band in _bands(fig):
+        assert j_min <= min(band.y) and max(band.y) <= j_star
+    ends = {
+        m: min(t["samples"][(t["method"] == m) & (t["seed"] == s)][-1] for s in (0, 1, 2)) for m in ("mac", "vanilla")
+    }
+    lines = [tr for tr in fig.data if tr.mode == "lines" and tr.fill != "toself"]
+    assert len(lines) == 4  # J and the running mean reward, per method
+    for trace in lines:
+        method = "mac" if trace.name.startswith(figures.LABELS["mac"]) else "vanilla"
+        assert max(trace.x) == ends[method], trace.name

@@ -96,3 +96,43 @@ def test_a_grid_without_a_positive_optimum_compares_j_itself():
         assert v.unit == "J" and v.outcome == "mac"
         assert v.estimates["mac"].mean == pytest.approx(-0.1)
     assert verdict(t, j_star=1.0).unit == "J/J*"
+
+
+def _numbers(text: str) -> list[float]:
+    import re
+
+    return [float(x) for x in re.findall(r"-?\d+\.\d+", text)]
+
+
+def test_intervals_near_j_star_are_clipped_at_one_and_the_printed_numbers_stay_in_range():
+    # three seeds at 0.982 … 1.0 of J*: the t interval would reach above 1 (J* is the best any policy earns)
+    finals = {"mac": [0.982, 1.0, 0.995], "vanilla": [0.02, 0.0, 0.01]}
+    v = verdict(_table(finals), j_star=1.0, j_min=0.0)
+    mac, van = v.estimates["mac"], v.estimates["vanilla"]
+    plain = estimate(finals["mac"], "mac")
+    assert plain.high > 1 and mac.high == 1.0 and mac.low == pytest.approx(plain.low)
+    assert van.low == 0.0 and van.high == pytest.approx(estimate(finals["vanilla"], "vanilla").high)
+    for e in (mac, van):
+        assert all(0.0 <= x <= 1.0 for x in _numbers(e.text())), e.text()
+    # J* = 2, J_min = 0.5: J/J* lies in [0.25, 1], and the intervals stop there
+    v2 = verdict(_table({"mac": [2.0, 1.9, 2.0], "vanilla": [0.5, 0.55, 0.5]}), j_star=2.0, j_min=0.5)
+    assert v2.estimates["mac"].high == 1.0 and v2.estimates["vanilla"].low == 0.25
+    # the rule is the same on clipped intervals: the outcome is the unclipped one
+    assert v.outcome == verdict(_table(finals), j_star=1.0).outcome == "mac"
+    assert "clipped" in RULE and "least average reward" in RULE
+
+
+def test_an_overlap_found_by_the_clipped_intervals_is_the_unclipped_one():
+    # both near J*: their t intervals overlap above 1; clipped at 1 they still overlap
+    t = _table({"mac": [0.99, 1.0, 0.97], "vanilla": [0.96, 1.0, 0.99]})
+    assert verdict(t, 1.0, j_min=0.0).outcome == verdict(t, 1.0).outcome == "none"
+    e = verdict(t, 1.0, j_min=0.0).estimates["mac"]
+    assert e.interval.low == e.low and e.interval.high == e.high == 1.0  # the asymmetric interval, kept
+
+
+def test_each_seeds_value_is_kept_beside_the_verdict():
+    t = _table({"mac": [0.8, 0.6], "vanilla": [0.4, 0.2]}, last={("vanilla", 1): 500})
+    v = verdict(t, j_star=2.0, stopped={("vanilla", 1)})
+    assert v.seeds[("mac", 0)] == pytest.approx(0.4) and v.seeds[("mac", 1)] == pytest.approx(0.3)
+    assert v.seeds[("vanilla", 0)] == pytest.approx(0.2) and math.isnan(v.seeds[("vanilla", 1)])  # stopped
+    assert v.estimates["mac"].mean == pytest.approx((0.4 + 0.3) / 2)
