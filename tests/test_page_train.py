@@ -1,5 +1,6 @@
 import time
 
+import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
@@ -218,14 +219,30 @@ def test_the_verdict_is_shown_and_kept_after_the_run(app_path):
     from mac_core.presentation import figures
 
     at, tr = _finished_run(app_path)
-    v = verdict.verdict(tr.table(), tr.j_star)
+    v = verdict.verdict(tr.table(), tr.j_star, set(), tr.j_min)
     text = _markdown(at)
     assert f"Verdict at 4,000 samples per run: {v.sentence}." in text
     verdict_md = next(m for m in at.markdown if "Verdict at" in m.value)
     assert verdict_md.help == verdict.RULE
     for m, e in v.estimates.items():
         assert e.n_seeds == 3 and f"{figures.LABELS[m]}: J/J* = {e.text()}" in text
-        assert e.low < e.mean < e.high
+        assert tr.j_min / tr.j_star <= e.low < e.mean < e.high <= 1
+
+
+def test_each_seeds_value_is_shown_under_the_verdict(app_path):
+    from mac_core.experiments import verdict
+    from mac_core.presentation import report
+
+    at, tr = _finished_run(app_path)
+    v = verdict.verdict(tr.table(), tr.j_star, set(), tr.j_min)
+    values = [m.value for m in at.markdown]
+    i = next(k for k, x in enumerate(values) if x.startswith("**Verdict at"))
+    assert values[i + 2] == report.seed_markdown(v)  # after the verdict and its estimates, in its container
+    t = tr.table()
+    for (method, seed), value in v.seeds.items():  # each seed's J/J* at 4,000 samples, read off its records
+        sel = (t["method"] == method) & (t["seed"] == seed)
+        assert value == pytest.approx(np.interp(4000, t["samples"][sel], t["J"][sel]) / tr.j_star, rel=1e-12)
+        assert f" {value:.3f} " in values[i + 2]
 
 
 def test_one_sample_count_per_run_with_separators(app_path):
@@ -376,8 +393,9 @@ def test_the_live_charts_carry_the_cores_figures_under_fixed_keys(app_path):
     charts = live_charts(at)
     assert set(charts) == {"chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla"}, set(charts)
     tr = at.session_state["trainer"]
-    assert charts["chart_J"] == json.loads(figures.learning_figure(tr.table(), tr.j_star).to_json())
-    assert charts["chart_metrics"] == json.loads(figures.metrics_panel(tr.table(), columns=2).to_json())
+    J = figures.learning_figure(tr.table(), tr.j_star, j_min=tr.j_min, stopped=set())
+    assert charts["chart_J"] == json.loads(J.to_json())
+    assert charts["chart_metrics"] == json.loads(figures.metrics_panel(tr.table(), columns=2, stopped=set()).to_json())
     run = next(r for r in tr.runs if r.method == "mac" and r.seed == 0)
     policy = gridviz.policy_figure(
         tr.mdp, exact.softmax(run.state.theta), title="MAC (seed 0): policy π_θ", path=None, path_name="last rollout"
