@@ -192,7 +192,8 @@ PANEL = (
 )
 """The four panels of `metrics_panel`: (metric, title, y-axis title, log scale)."""
 NONNEGATIVE = {"grad_norm", "critic_error", "tau_mix"}
-"""Panel metrics that are never negative (norms, a mixing time): their bands stop at 0."""
+"""Panel metrics that are never negative (norms, a mixing time): their bands stop at 0. The tracker η_t is not
+bounded so (MAC's MLMC estimates of the reward rate go below the least reward), and keeps the plain t band."""
 
 
 def panel_bounds(table: dict, metric: str, log: bool) -> tuple[float, float]:
