@@ -100,7 +100,7 @@ def _add_band(
                 y=np.concatenate([hi[keep], lo[keep][::-1]]),
                 fill="toself",
                 fillcolor=_rgba(color, 0.18),
-                mode="lines",  # no markers (plotly's default below 20 points), in the default palette's colours
+                mode="lines",  # lines only: below 20 points plotly adds markers, in its default palette
                 line={"width": 0, "color": _rgba(color, 0.18)},
                 hoverinfo="skip",
                 showlegend=False,
