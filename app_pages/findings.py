@@ -4,6 +4,8 @@ import streamlit as st
 
 from mac_core.experiments import study
 from mac_core.presentation import study_report
+from mac_core.presentation.lessons import LESSONS
+from ui import lessons as ul
 from ui import training as tu
 
 st.title("Findings: when does MAC beat vanilla actor-critic?")
@@ -24,16 +26,38 @@ the study's table (`mac_core/data/findings.csv`, made by `python -m mac_core stu
 """
 )
 
+
+def _set_up_lesson(i: int, k: int) -> None:
+    """Follow lesson i's step k (its guide in the sidebar) and set up its experiment."""
+    ul.go_to(i, k)
+    ul.prepare(LESSONS[i].steps[k])
+
+
 st.subheader("Headlines")
 st.caption(
     "Verdict rule: 'MAC ahead' or 'vanilla ahead' when the 95% intervals of final J/J* over seeds do not "
-    "overlap, else 'level'. *Open* loads the experiment (grid, both methods at their settings) into Train & compare."
+    "overlap, else 'no clear difference'. *Open* loads the experiment into Train & compare with the study's "
+    "settings, step sizes and seeds: Train then gives the headline's numbers."
 )
 for i, row in enumerate(study_report.headlines(findings)):
     text, button = st.columns([5, 1], vertical_alignment="center")
     text.markdown(study_report.sentence(row))
     if button.button("Open", key=f"findings_open_{i}", help="Open this experiment in Train & compare"):
         tu.open_in_train(study.finding_config(row))
+    lesson = study_report.restart_lesson(row)
+    if lesson is not None:
+        li, lk, _ = lesson
+        step = LESSONS[li].steps[lk]
+        if button.button(
+            f"Lesson {li + 1}.{lk + 1}",
+            key=f"findings_lesson_{i}",
+            icon=":material/school:",
+            help=f"Lesson {li + 1}, step {lk + 1} ({step.title}): from S with T_max {step.train.t_max}, which "
+            "reaches the goal, in Train & compare, with the lesson's guide",
+            on_click=_set_up_lesson,
+            args=(li, lk),
+        ):
+            ul.open_page(step)
 
 st.subheader("Where MLMC pays: the regime map")
 st.plotly_chart(study_report.regime_figure(findings), width="stretch", key="findings_regime")

@@ -268,7 +268,7 @@ with right:
         version, table = tu.records_table(tr, fresh(chart_period))
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
-            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
+            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), running=not tr.done)
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))

@@ -252,6 +252,8 @@ def _study(args, p_study) -> int:
             return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
         print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
         return 0
+    if args.rerun_headlines:
+        return _rerun_headlines(args, p_study)
     if args.parts.strip("AB") or not args.parts:
         return _fail(p_study, f"--parts: A, B or AB, got {args.parts!r}")
     problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
@@ -278,6 +280,42 @@ def _study(args, p_study) -> int:
     except OSError as e:
         return _fail(p_study, f"--out {args.out}: cannot write ({e.strerror}: {e.filename}); finished rows are kept")
     print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
+    return 0
+
+
+def _rerun_headlines(args, p_study) -> int:
+    """`study --rerun-headlines`: the headline findings trained again on this code, the table and the report."""
+    from mac_core.experiments.study import FINDINGS_CSV
+    from mac_core.experiments.sweep import SweepError
+    from mac_core.presentation.study_report import FIGURE_DIR, rerun_headlines, sentence, write_report
+
+    findings = args.findings or FINDINGS_CSV
+    png = None if args.no_png else (args.png or FIGURE_DIR)
+    problem = _folder_problem("--out", args.out) or _file_problem("--findings", findings)
+    problem = problem or _file_problem("--report", args.report) or (png and _folder_problem("--png", png))
+    if args.workers is not None and args.workers < 1:
+        problem = problem or f"--workers {args.workers}: must be 1 or more"
+    if problem:
+        return _fail(p_study, problem)
+    try:
+        info = rerun_headlines(args.out, findings, workers=args.workers, scheduler=args.scheduler)
+    except FileNotFoundError as e:
+        return _fail(p_study, f"--findings {findings}: {e}")
+    except SweepError as e:
+        return _fail(p_study, f"--{e.option} {e}")
+    except KeyboardInterrupt as e:
+        return _interrupted(p_study, e, args.out)
+    for key, old, new in info["changed"]:
+        print(f"{' · '.join(map(str, key))}:\n  was: {sentence(old)}\n  now: {sentence(new)}")
+    print(
+        f"study: {len(info['changed'])} headline findings trained again ({info['runs']:,} runs, "
+        f"{info['samples']:,} samples, {info['wall_time']:.0f} s) into {findings}"
+    )
+    try:
+        done = write_report(findings, args.report, png)
+    except (ImportError, ValueError, RuntimeError) as e:  # plotly's write_image without kaleido or a browser
+        return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
+    print(f"study: wrote {done['report']} and {len(done['figures'])} figures")
     return 0
 
 
@@ -360,7 +398,16 @@ def main(argv=None) -> int:
         default="REPRODUCTION.md",
         help="with --report-only: the markdown file to write (default: REPRODUCTION.md)",
     )
-    p_study.add_argument("--no-png", action="store_true", help="with --report-only: write the markdown only")
+    p_study.add_argument(
+        "--rerun-headlines",
+        action="store_true",
+        help="train the runs behind the Findings page's headlines again on this code (the study's settings, step "
+        "sizes and seeds; sweep rows under --out), write them into the findings table (default: the committed "
+        "one) and rewrite --report and the figures",
+    )
+    p_study.add_argument(
+        "--no-png", action="store_true", help="with --report-only or --rerun-headlines: write the markdown only"
+    )
     p_study.add_argument(
         "--ship-package", action="store_true", help="with --scheduler: upload this checkout's mac_core to workers"
     )

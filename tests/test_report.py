@@ -73,3 +73,17 @@ def test_reproduce_writes_the_report(tmp_path):
     text = (tmp_path / "fig1a.html").read_text()
     assert "Verdict at" in text and "Paper Figure 1a" in text and _external_refs(text) == []
     assert json.loads((tmp_path / "fig1a.config.json").read_text())["t_max"] == 8
+
+
+def test_the_report_says_yet_only_of_a_run_still_training(results):
+    from mac_core.learning.trainer import Trainer
+    from mac_core.presentation.report import _still_training
+
+    assert not _still_training(results, results.table())
+    assert "no clear difference yet" not in report_html(results)
+    tr = Trainer(CFG)
+    tr.advance(CFG.budget // 2)
+    partial = tr.results()
+    assert _still_training(partial, partial.table())
+    v = verdict.verdict(partial.table(), partial.j_star, _stopped(partial), running=True)
+    assert f"Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}." in report_html(partial)

@@ -57,7 +57,7 @@ def test_part_a_verdicts_follow_the_intervals():
     assert cont["mac_final"] == pytest.approx(0.91)
     # 95% t-interval of (0.5, 0.6, 0.7): 4.303 × 0.1 / √3
     assert rest["mac_final_ci"] == pytest.approx(4.303 * 0.1 / math.sqrt(3), abs=1e-3)
-    assert rest["verdict"] == "level"
+    assert rest["verdict"] == "no clear difference"
     cfg = study.finding_config({"config": cont["config"]})
     assert (cfg.method, cfg.t_max, cfg.vanilla_rollout, cfg.rollout_start) == ("both", 8, 3, "continue")
 
@@ -100,22 +100,82 @@ def test_the_repository_findings_table_reads_and_draws():
     assert len(study_report.headlines(findings)) >= 6
 
 
-def test_findings_page_opens_a_headline_in_train(app_path):
+def test_findings_page_opens_every_headline_in_train_with_the_studys_setting_and_seeds(app_path):
+    from mac_core.serving.links import LINK_FIELDS
+
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.run()
+    for i, row in enumerate(study_report.headlines(study.read_findings())):
+        at.switch_page("app_pages/findings.py").run()
+        assert not at.exception
+        at.button(key=f"findings_open_{i}").click().run()
+        assert not at.exception
+        cfg = study.finding_config(row)
+        ss = at.session_state
+        # the Train page builds its config from these controls (seeds 0 .. n-1 from the Seeds box)
+        assert {k: ss[k] for k in LINK_FIELDS} == {k: getattr(cfg, k) for k in LINK_FIELDS}, i
+        assert tuple(range(ss["seeds"])) == cfg.seeds == study.study_seeds(row), i
+        assert ss["grid_spec"] == cfg.grid_spec(), i
+
+
+def test_a_restart_headline_opens_lesson_3s_step_whose_t_max_reaches_the_goal(app_path):
+    from mac_core.presentation.lessons import LESSONS
+
+    heads = study_report.headlines(study.read_findings())
+    i = next(i for i, h in enumerate(heads) if h["map"] == "paper-10x10" and h["formulation"] == "restart")
     at = AppTest.from_file(app_path, default_timeout=60)
     at.run()
     at.switch_page("app_pages/findings.py").run()
+    assert [b.key for b in at.button if b.key.startswith("findings_lesson_")] == [
+        f"findings_lesson_{k}" for k, h in enumerate(heads) if h["formulation"] == "restart"
+    ]
+    at.button(key=f"findings_lesson_{i}").click().run()
     assert not at.exception
-    first = study_report.headlines(study.read_findings())[0]
-    at.button(key="findings_open_0").click().run()
-    assert not at.exception
-    cfg = study.finding_config(first)
-    ss = at.session_state
-    assert (ss["t_max"], ss["vanilla_rollout"], ss["rollout_start"], ss["method"]) == (
-        cfg.t_max,
-        cfg.vanilla_rollout,
-        cfg.rollout_start,
-        "both",
-    )
+    li, lk, _ = study_report.restart_lesson(heads[i])
+    step = LESSONS[li].steps[lk]
+    assert at.session_state["lesson_at"] == (li, lk) and at.session_state["t_max"] == step.train.t_max == 256
+    assert step.train.t_max >= step.grid.shortest_path() > int(heads[i]["mac_setting"].split()[-1])
+    assert any(step.title in m.value for m in at.sidebar.markdown)  # the lesson's guide beside the run
+
+
+def test_each_headline_leads_with_its_takeaway_and_the_restart_rows_say_what_t_max_must_reach():
+    from mac_core.presentation.lessons import calibration
+
+    heads = study_report.headlines(study.read_findings())
+    for h in heads:
+        text = study_report.sentence(h)
+        assert text.startswith(f"**{h['verdict'][0].upper()}{h['verdict'][1:]}: "), text
+        assert text.index("**", 2) < text.index(f"{float(h['mac_final']):.3f}")  # the takeaway, then the numbers
+        restart = h["formulation"] == "restart"
+        assert ("T_max must reach the goal" in text) == restart
+        if restart:
+            _, _, name = study_report.restart_lesson(h)
+            cal = calibration(name)
+            assert f"MAC reaches {cal.final['mac'].mean():.2f} J* while vanilla stays at " in text
+            assert f"{cal.final['vanilla'].mean():.3f}." in text
+    # the paper's T_max does not reach the goal from S on either paper grid: both restart rows of part A say so
+    paper_restart = [h for h in heads if h["part"] == "A" and h["formulation"] == "restart"]
+    assert {h["map"] for h in paper_restart} == set(study.PAPER_GRIDS)
+    for h in paper_restart:
+        assert study_report.goal_out_of_reach(h)
+        assert "the paper's T_max" in study_report.takeaway(h) and "uniform policy's J" in study_report.takeaway(h)
+    # a T_max that reaches the goal is not said to fall short
+    reach = next(h for h in heads if h["part"] == "B" and h["formulation"] == "restart")
+    assert not study_report.goal_out_of_reach(reach) and "shorter than" not in study_report.takeaway(reach)
+    short = {**reach, "mac_setting": "T_max 8", "vanilla_setting": "N 3"}
+    assert study_report.goal_out_of_reach(short) and "shorter than the 10 steps" in study_report.takeaway(short)
+    # the uniform policy's J is claimed only where both methods ended there
+    moved = {**paper_restart[0], "mac_final": "0.5"}
+    assert "uniform policy" not in study_report.takeaway(moved)
+
+
+def test_every_verdict_of_the_findings_table_is_one_of_the_train_pages_words():
+    from mac_core.experiments.verdict import SENTENCES
+
+    assert set(study.VERDICTS) == set(SENTENCES.values())
+    assert {f["verdict"] for f in study.read_findings()} <= set(study.VERDICTS)
+    text = " ".join(study_report.reproduction(study.read_findings()).split())
+    assert "level" not in text.replace("level j", "").replace("level rule", "").replace("levels", "")
 
 
 def test_findings_page_without_a_table_says_how_to_make_it(app_path, monkeypatch, tmp_path):
@@ -155,15 +215,13 @@ def test_the_report_prose_follows_the_findings():
     for f in findings:
         if f["part"] in ("B", "B′") and f["ratio_bound"] not in ("=", "<", ">"):
             pm = f"{study_report._pm(f, 'mac')} vs {study_report._pm(f, 'vanilla')} J*, "
-            cited = [
-                v for v in ("MAC ahead", "vanilla ahead", "level") if f"{f['map']} ({pm}{v})" in " ".join(text.split())
-            ]
+            cited = [v for v in study.VERDICTS if f"{f['map']} ({pm}{v})" in " ".join(text.split())]
             assert cited == [f["verdict"]], (f["part"], f["map"], f["formulation"], cited)
     # change the data, and the prose changes with it: a made-up MAC lead on 6×6 at the paper's budget
     key = ("A", "paper-6x6", "paper", "continue", 3_000_000)
     changed = _findings_with(rows={key: {"mac_final": "0.9991", "mac_final_ci": "0.0001", "verdict": "MAC ahead"}})
     text = " ".join(study_report.reproduction(changed).split())
-    assert "6×6 at 3M: MAC 0.999 ± 0.000 vs vanilla 0.985 ± 0.001 J*, MAC ahead" in text
+    assert "6×6 at 3M: MAC 0.999 ± 0.000 vs vanilla 0.983 ± 0.002 J*, MAC ahead" in text
     assert "**Continue (the paper's formulation): an edge at the paper's budget that is gone at 5× it.**" in text
     assert "level in all 8" not in text  # the disagreement section's tally of the continue cells moved too
 

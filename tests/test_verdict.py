@@ -43,7 +43,7 @@ def test_the_interval_is_the_t_interval_in_closed_form():
     [
         ({"mac": [0.8, 0.82, 0.79], "vanilla": [0.3, 0.31, 0.29]}, "mac", "MAC ahead"),
         ({"mac": [0.3, 0.31, 0.29], "vanilla": [0.8, 0.82, 0.79]}, "vanilla", "vanilla ahead"),
-        ({"mac": [0.3, 0.9, 0.5], "vanilla": [0.4, 0.8, 0.6]}, "none", "no clear difference yet"),
+        ({"mac": [0.3, 0.9, 0.5], "vanilla": [0.4, 0.8, 0.6]}, "none", "no clear difference"),
     ],
 )
 def test_each_outcome_occurs(finals, outcome, sentence):
@@ -85,7 +85,18 @@ def test_compared_at_the_samples_every_run_has_reached():
 
 def test_empty_table_has_no_verdict_and_the_rule_is_stated():
     assert verdict(_table({}), j_star=1.0) is None
-    assert "95%" in RULE and "ahead" in RULE and "no clear difference yet" in RULE
+    assert "95%" in RULE and "ahead" in RULE and "no clear difference" in RULE and "yet" in RULE
+
+
+def test_yet_only_while_the_runs_are_still_training():
+    overlap = _table({"mac": [0.3, 0.9, 0.5], "vanilla": [0.4, 0.8, 0.6]})
+    assert verdict(overlap, j_star=1.0, running=True).sentence == "no clear difference yet"
+    assert verdict(overlap, j_star=1.0, running=False).sentence == "no clear difference"
+    assert verdict(overlap, j_star=1.0).sentence == "no clear difference"  # a finished table by default
+    one_seed = verdict(_table({"mac": [0.9], "vanilla": [0.1]}), j_star=1.0, running=True)
+    assert one_seed.sentence.startswith("no clear difference yet (one seed")
+    ahead = _table({"mac": [0.8, 0.82, 0.79], "vanilla": [0.3, 0.31, 0.29]})
+    assert verdict(ahead, j_star=1.0, running=True).sentence == "MAC ahead"  # "yet" belongs to no difference only
 
 
 def test_a_grid_without_a_positive_optimum_compares_j_itself():

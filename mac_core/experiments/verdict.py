@@ -4,7 +4,8 @@ A pure function of a trainer's table (see `Trainer.table`): at the largest sampl
 still training has reached, each seed's exact J(θ_t) is read off its records (linearly between them, as
 the chart draws it), divided by J*, and each method gets the mean over its seeds with a 95% Student t
 interval (n − 1 degrees of freedom). The rule, stated on screen in `RULE`: one method is ahead when its
-interval lies wholly above the other's; otherwise there is no clear difference yet.
+interval lies wholly above the other's; otherwise there is no clear difference ("yet" while the runs are
+still training).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ RULE = (
     "At the samples per run every run has reached, each method's exact J(θ)/J* is averaged over its seeds, "
     "with a 95% Student t interval (n − 1 degrees of freedom). One method is **ahead** when its whole interval "
     "lies above the other's; when the intervals overlap, or there is only one seed (no interval), there is "
-    "**no clear difference yet**. (On a grid whose optimum J* is not positive, J itself is compared.)"
+    "**no clear difference** (*yet*, while the runs are still training). (On a grid whose optimum J* is not positive, J itself is compared.)"
 )
 """The verdict's rule, in words (the help text of the verdict on the Train page and in the report)."""
 
@@ -57,13 +58,16 @@ class Verdict:
     """Samples per run at which the methods are compared."""
     estimates: dict[str, Estimate]
     outcome: str
-    """"mac", "vanilla", "none" (no clear difference yet) or "single" (one method only: nothing to compare)."""
+    """"mac", "vanilla", "none" (no clear difference) or "single" (one method only: nothing to compare)."""
     sentence: str
     unit: str = "J/J*"
     """What the estimates measure: J/J*, or J itself on a grid whose optimum J* is not positive."""
 
 
-SENTENCES = {"mac": "MAC ahead", "vanilla": "vanilla ahead", "none": "no clear difference yet"}
+SENTENCES = {"mac": "MAC ahead", "vanilla": "vanilla ahead", "none": "no clear difference"}
+"""The verdict's words, the same on every page, in the report and in the study's findings table."""
+STILL = " yet"
+"""Added to "no clear difference" while the runs are still training."""
 
 
 def _value_at(x: np.ndarray, y: np.ndarray, at: float) -> float:
@@ -76,8 +80,13 @@ def estimate(values, method: str) -> Estimate:
     return Estimate(method, i.n, i.mean, i.low, i.high)
 
 
-def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = None) -> Verdict | None:
+def verdict(
+    table: dict, j_star: float, stopped: set[tuple[str, int]] | None = None, running: bool = False
+) -> Verdict | None:
     """The verdict at the samples per run that every run has reached (None for an empty table).
+
+    `running`: the runs are still training (a finished comparison with no clear difference says so without
+    "yet").
 
     `stopped` holds the (method, seed) of runs that stopped early (diverged): they do not hold the others
     back, and drop out of their method's seeds once the comparison passes their last record.
@@ -115,7 +124,7 @@ def verdict(table: dict, j_star: float, stopped: set[tuple[str, int]] | None = N
     outcome = "none"
     if mac is not None and van is not None:
         outcome = {"a": "mac", "b": "vanilla", "none": "none"}[ahead(mac.interval, van.interval)]
-    sentence = SENTENCES[outcome]
+    sentence = SENTENCES[outcome] + (STILL if running and outcome == "none" else "")
     if outcome == "none" and any(e is not None and not e.has_interval for e in (mac, van)):
         sentence += " (one seed: no interval to judge by)"
     return Verdict(int(at), estimates, outcome, sentence, unit)

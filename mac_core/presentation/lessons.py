@@ -830,7 +830,7 @@ CLAIM = Lesson(
             watch=(
                 "Both methods end at 0.96 J* or more on every seed; MAC's final J minus vanilla's is "
                 f"{_gap_band('continue-6').quote()} J* seed by seed, no difference to speak of, and the verdict "
-                "above the chart ends at *no clear difference yet*. Each rollout starts where the last one ended, "
+                "above the chart ends at *no clear difference*. Each rollout starts where the last one ended, "
                 "so vanilla's short rollouts still walk the whole grid over time and pass the goal."
             ),
             train=CLAIM_CONFIGS[0][1],
@@ -881,7 +881,7 @@ CLAIM = Lesson(
             watch=(
                 f"Vanilla ends at {_vanilla_band('continue-10').quote()} J*, MAC at "
                 f"{_mac_band('continue-10').quote()}: MAC's seeds spread far wider than vanilla's "
-                f"(sd {_spread('continue-10')}), and with three seeds the verdict ends at *no clear difference yet*. "
+                f"(sd {_spread('continue-10')}), and with three seeds the verdict ends at *no clear difference*. "
                 "Ten seeds do call MAC ahead here too, but by little: its lead, "
                 f"{_gap_band('continue-10').quote()} J* seed by seed, is far below its "
                 f"{_gap_band('restart-10').quote()} J* when every rollout has to start from S (step 3). MAC's large advantage belongs to a simulator that can only be reset, not "

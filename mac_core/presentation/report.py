@@ -60,6 +60,17 @@ def _grid_note(config: TrainConfig) -> str:
     )
 
 
+def _still_training(results, t: dict) -> bool:
+    """Some run has neither reached the budget nor stopped (a report of a partial experiment)."""
+    stopped = _stopped(results)
+    for m in results.config.methods:
+        for s in results.config.seeds:
+            sel = (t["method"] == m) & (t["seed"] == s)
+            if (m, s) not in stopped and (not sel.any() or t["samples"][sel].max() < results.config.budget):
+                return True
+    return False
+
+
 def _stopped(results) -> set[tuple[str, int]]:
     out = set()
     for key, reason in results.stops.items():
@@ -140,7 +151,7 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
 
     t = results.table()
     config = results.config
-    v = verdict(t, results.j_star, _stopped(results))
+    v = verdict(t, results.j_star, _stopped(results), running=_still_training(results, t))
     if v is None:
         verdict_html = "<p>No records yet.</p>"
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -13,6 +14,7 @@ from mac_core.experiments.study import (
     LONG_BUDGET,
     PAPER_GRIDS,
     PROTOCOL_NAMES,
+    VERDICTS,
     _num,
     read_findings,
     run_study,
@@ -20,6 +22,7 @@ from mac_core.experiments.study import (
     write_findings,
 )
 from mac_core.learning.config import METHOD_LABELS as LABELS
+from mac_core.learning.estimators import expected_rollout_length
 
 from .figures import COLORS, new_figure
 
@@ -98,7 +101,7 @@ def regime_figure(findings: list[dict], part: str = "B"):
                     hoverinfo="text",
                 )
             )
-    fig.add_hline(y=1, line={"color": "#555", "dash": "dash"}, annotation_text="level")
+    fig.add_hline(y=1, line={"color": "#555", "dash": "dash"}, annotation_text="equally fast")
     budgets = sorted({int(f["budget"]) for f in findings if f["part"] == part})
     per_run = f", {budgets[0]:,} samples per run" if len(budgets) == 1 else ""
     fig.update_layout(
@@ -140,25 +143,163 @@ def _samples(x: str) -> str:
     return "never (within the budget)" if not math.isfinite(v) else f"{v:,.0f}"
 
 
-def sentence(row: dict) -> str:
-    """One plain sentence for a finding, with its numbers."""
-    where = f"{row['map']}, {FORMULATION_WORDS.get(row['formulation'], row['formulation'])}"
-    nums = (
-        f"MAC ({row['mac_setting']}, step {float(row['mac_lr']):g}) {float(row['mac_final']):.2f} ± "
-        f"{float(row['mac_final_ci']):.2f} J* vs vanilla ({row['vanilla_setting']}, step {float(row['vanilla_lr']):g}) "
-        f"{float(row['vanilla_final']):.2f} ± {float(row['vanilla_final_ci']):.2f} J* after {int(row['budget']):,} samples"
+NAMES = {"mac": "MAC", "vanilla": "vanilla"}
+
+
+def _cap(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
+def _t_max(row: dict) -> int:
+    return int(row["mac_setting"].removeprefix("T_max "))
+
+
+def _n(row: dict) -> int:
+    return int(row["vanilla_setting"].removeprefix("N "))
+
+
+def _variant(row: dict) -> str:
+    from mac_core.experiments.study import finding_config
+
+    return finding_config(row).mlmc_variant
+
+
+def goal_distance(row: dict) -> int | None:
+    """Steps from S to the nearest goal on a finding's grid (None: no goal is reachable)."""
+    from mac_core.experiments.study import finding_config
+
+    return finding_config(row).grid_spec().shortest_path()
+
+
+def goal_out_of_reach(row: dict) -> bool:
+    """Every rollout restarts at S and neither MAC's longest rollout (T_max) nor vanilla's N reaches the goal:
+    no rollout ever sees the reward."""
+    d = goal_distance(row)
+    return row["formulation"] == "restart" and d is not None and max(_t_max(row), _n(row)) < d
+
+
+def _at_uniform(row: dict) -> bool:
+    """Both methods ended at the uniform policy's J/J* (to the table's rounding)."""
+    from mac_core.experiments.study import finding_config
+
+    u = _uniform_ratio_of(finding_config(row).grid_spec().to_json())
+    return all(abs(float(row[f"{m}_final"]) - u) < 0.0005 for m in ("mac", "vanilla"))
+
+
+def _reach(row: dict, m: str, level: str) -> float:
+    return _num(row.get(f"{m}_to_{level}", ""))
+
+
+def _why_ahead(row: dict, w: str) -> str:
+    """What the winner `w` does better, from the samples to 0.9 and 0.5 J*."""
+    lose = "vanilla" if w == "mac" else "mac"
+    W = NAMES[w]
+    for level, words in (("90", "0.9 J*"), ("50", "half of J*")):
+        a, b = _reach(row, w, level), _reach(row, lose, level)
+        if math.isfinite(a) and not math.isfinite(b):
+            return f"only {W} reaches {words} within the budget"
+        if math.isfinite(a) and math.isfinite(b) and a < b:
+            return f"{W} reaches {words} {b / a:.1f}× sooner"
+    if max(float(row["mac_final"]), float(row["vanilla_final"])) < 0.5:
+        return f"{W} ends higher, though neither gets halfway to J*"
+    return f"{W} ends higher"
+
+
+def restart_lesson(row: dict):
+    """For a finding whose rollouts restart at S: (lesson index, step index, the lesson's calibration name) of
+    lesson 3's restart step on the same grid (the 6×6 step on other grids), where T_max reaches the goal;
+    None for the other formulations."""
+    if row["formulation"] != "restart":
+        return None
+    from .lessons import CLAIM_CONFIGS, LESSONS
+
+    name = "restart-10" if row["map"] == "paper-10x10" else "restart-6"
+    cfg = dict(CLAIM_CONFIGS)[name]
+    i = len(LESSONS) - 1
+    k = next(k for k, step in enumerate(LESSONS[i].steps) if step.train == cfg)
+    return i, k, name
+
+
+def restart_note(row: dict) -> str:
+    """The sentence of a restart finding about T_max: it must reach the goal, and lesson 3's experiment whose
+    T_max does (its calibration's means)."""
+    where = restart_lesson(row)
+    if where is None:
+        return ""
+    from .lessons import LESSONS, calibration
+
+    i, k, name = where
+    cal = calibration(name)
+    d = goal_distance(row)
+    mac, van = (float(cal.final[m].mean()) for m in ("mac", "vanilla"))
+    return (
+        f"From S, T_max must reach the goal ({d} steps away): in lesson {i + 1}, step {k + 1} "
+        f"(“{LESSONS[i].steps[k].title}”, T_max {cal.config.t_max}) MAC reaches {mac:.2f} J* while vanilla "
+        f"stays at {van:.3f}."
     )
+
+
+def takeaway(row: dict) -> str:
+    """The finding in plain words, before its numbers: the verdict and what it comes from."""
     verdict = row["verdict"]
-    if row["part"] == "A":
-        return f"{where}, protocol {row['protocol']}: **{verdict}** — {nums}."
+    d = goal_distance(row)
+    if goal_out_of_reach(row):
+        paper = "the paper's " if PAPER_GRIDS.get(row["map"], (None,))[0] == _t_max(row) else ""
+        what = (
+            f"every rollout starts at S, and {paper}T_max {_t_max(row)} is shorter than the {d} steps from S to the "
+            "goal, so no rollout ever sees the reward"
+        )
+        if _at_uniform(row):
+            what += "; both stay at the uniform policy's J"
+        return f"**{_cap(verdict)}: {what}.**"
+    if verdict == "MAC ahead":
+        why = _why_ahead(row, "mac")
+        if row["formulation"] == "restart" and d is not None and _t_max(row) >= d:
+            if _n(row) < d:
+                why = (
+                    f"every rollout starts at S, and MAC's T_max {_t_max(row)} reaches the goal {d} steps away while "
+                    f"vanilla's N {_n(row)} does not; {why}"
+                )
+            else:
+                cost = expected_rollout_length(_variant(row), _t_max(row))
+                why = (
+                    f"from S both reach the goal {d} steps away, but a vanilla update costs {_n(row)} samples and a "
+                    f"MAC update {cost:.1f} on average; {why}"
+                )
+        return f"**MAC ahead: {why}.**"
+    if verdict == "vanilla ahead":
+        return f"**Vanilla ahead: {_why_ahead(row, 'vanilla')}.**"
+    finals = [float(row[f"{m}_final"]) for m in ("mac", "vanilla")]
+    if min(finals) >= 0.9:
+        return f"**{_cap(verdict)}: both methods end within {1 - min(finals):.0%} of J*.**"
+    if max(finals) < 0.5:
+        return f"**{_cap(verdict)}: neither method gets halfway to J* within the budget.**"
+    wide = max(("mac", "vanilla"), key=lambda m: float(row[f"{m}_final_ci"]))
+    if float(row[f"{wide}_final_ci"]) > 0.1:
+        return f"**{_cap(verdict)}: {NAMES[wide]}'s seeds spread too widely to tell the methods apart.**"
+    return f"**{_cap(verdict)}: the two methods' 95% intervals overlap.**"
+
+
+def sentence(row: dict) -> str:
+    """A finding in a few plain sentences: its takeaway, then where and its numbers (and for a restart finding
+    what T_max must reach)."""
+    where = f"{row['map']}, {FORMULATION_WORDS.get(row['formulation'], row['formulation'])}"
+    where += f", protocol {row['protocol']}" if row["part"] == "A" else ", each at its best"
+    nums = (
+        f"MAC ({row['mac_setting']}, step {float(row['mac_lr']):g}) {float(row['mac_final']):.3f} ± "
+        f"{float(row['mac_final_ci']):.3f} J* vs vanilla ({row['vanilla_setting']}, step {float(row['vanilla_lr']):g}) "
+        f"{float(row['vanilla_final']):.3f} ± {float(row['vanilla_final_ci']):.3f} J* after {int(row['budget']):,} "
+        f"samples, {row['seeds']} seeds"
+    )
     speed = ""
-    if row.get("ratio_bound") in ("=", ">", "<") and row.get("ratio") not in ("", "nan"):
+    if row["part"] != "A" and row.get("ratio_bound") in ("=", ">", "<") and row.get("ratio") not in ("", "nan"):
         level = row["ratio_level"]
         speed = (
             f"; samples to {level}% of J*: MAC {_samples(row[f'mac_to_{level}'])}, vanilla "
             f"{_samples(row[f'vanilla_to_{level}'])}"
         )
-    return f"{where}, each at its best: **{verdict}** — {nums}{speed}."
+    note = restart_note(row)
+    return f"{takeaway(row)} {where}: {nums}{speed}." + (f" {note}" if note else "")
 
 
 def headlines(findings: list[dict]) -> list[dict]:
@@ -237,7 +378,7 @@ def _cells(findings: list[dict], protocol: str, formulation: str, factors=(1, 5)
 
 
 def _tally(rows: list[dict]) -> str:
-    counts = {v: sum(1 for f in rows if f["verdict"] == v) for v in ("MAC ahead", "vanilla ahead", "level")}
+    counts = {v: sum(1 for f in rows if f["verdict"] == v) for v in VERDICTS}
     if len(rows) and max(counts.values()) == len(rows):
         return f"{next(v for v, n in counts.items() if n)} in all {len(rows)}"
     return ", ".join(f"{v} in {n}" for v, n in counts.items() if n) + f" (of {len(rows)})"
@@ -295,10 +436,17 @@ def _regime_summary(rows: list[dict]) -> str:
 def _uniform_ratio(grid: str) -> float:
     """J/J* of the uniform policy on a paper grid (what a learner that never sees a reward keeps)."""
     from mac_core.learning.config import TrainConfig
+
+    return _uniform_ratio_of(TrainConfig(map=grid).grid_spec().to_json())
+
+
+@functools.cache
+def _uniform_ratio_of(spec_json: str) -> float:
+    from mac_core.model.grid import GridSpec
     from mac_core.model.mdp import TabularMDP
     from mac_core.truth import exact
 
-    mdp = TabularMDP.from_grid(TrainConfig(map=grid).grid_spec())
+    mdp = TabularMDP.from_grid(GridSpec.from_json(spec_json))
     return exact.average_reward(mdp, exact.uniform_policy(mdp)) / exact.optimal_average_reward(mdp)[0]
 
 
@@ -432,7 +580,7 @@ def _verdicts(findings: list[dict]) -> str:
         g
         for g in far
         if all(
-            f["verdict"] == "level"
+            f["verdict"] == VERDICTS[2]
             and abs(float(f["mac_final"]) - uniform[g]) < 0.0005
             and abs(float(f["vanilla_final"]) - uniform[g]) < 0.0005
             for f in restart_a
@@ -644,13 +792,23 @@ def _threats(findings: list[dict]) -> str:
   chosen by the area under J/J*, which rewards early progress as well as the final value. A finer grid could
   move individual ratios; it would not let a fixed N see rewards beyond N steps from S under *restart*.
 - **Seeds.** {_rows(findings, "A")[0]["seeds"]} fresh seeds in part A, {b[0]["seeds"]} in part B; the 95%
-  intervals are t-intervals over seeds. Verdicts say "level" whenever the intervals overlap.
-- **Bit-reproducibility.** The findings table was computed with an earlier random stream than the runs'
-  xoshiro256+ stream (docs/design.md §4.3): rerunning the plan gives statistically equivalent, not
-  bit-identical, rows.{kept}
+  intervals are t-intervals over seeds. Verdicts say "{VERDICTS[2]}" whenever the intervals overlap.
+- **Bit-reproducibility.** {_reproducible(findings)}{kept}
 - **Collapse.** Large step sizes make some runs lock onto a loop with J ≈ 0; such runs are flagged
   (`collapsed_at`) and counted in the averages (they are part of what a step size does).
 """
+
+
+def _reproducible(findings: list[dict]) -> str:
+    heads = headlines(findings)
+    runs, samples = headline_cost(findings)
+    return (
+        f"The {len(heads)} headline findings (the Findings page's) were recomputed on this code's random stream, "
+        f"the runs' xoshiro256+ (docs/design.md §4.3), by `python -m mac_core study --rerun-headlines` ({runs:,} "
+        f"runs, {_short(samples)} samples): each one's Open button trains the same runs on the same seeds, and a "
+        "test trains every headline and finds its numbers. The other rows were computed with an earlier random "
+        "stream: rerunning the plan gives statistically equivalent, not bit-identical, rows."
+    )
 
 
 def reproduction(findings: list[dict], figure_dir: str = "docs/study") -> str:
@@ -782,3 +940,51 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     if png_dir:
         write_figures(read_findings(findings_path), png_dir)
     return {"wall_time": wall, "findings": len(findings), "findings_path": findings_path}
+
+
+# -- the headlines again on this code -------------------------------------------------------------------------
+def finding_key(row: dict) -> tuple:
+    """What names a finding in the table: (part, grid, protocol, formulation, budget)."""
+    return (row["part"], row["map"], row["protocol"], row["formulation"], int(row["budget"]))
+
+
+def headline_cost(findings: list[dict]) -> tuple[int, int]:
+    """(runs, samples) of training every headline again (each method × each seed at its budget)."""
+    from mac_core.experiments.study import finding_runs, runs_cost
+
+    return runs_cost([run for h in headlines(findings) for run in finding_runs(h)])
+
+
+def rerun_headlines(out: str, findings_path: str = FINDINGS_CSV, progress: bool = True, log=print, **kw) -> dict:
+    """`study --rerun-headlines`: train the runs behind every headline again on this code, with the study's
+    settings, step sizes and seeds (sweep rows under `out`, resumable; `kw` as `run_sweep`: workers, pool,
+    scheduler), and write their recomputed rows into the findings table at `findings_path`. A headline is
+    picked by its numbers (`headlines`), so a recomputed row can hand its place to another: that one is rerun
+    too, until the headlines are all recomputed rows. Every row's config is given the study's seeds.
+    Returns {"runs", "samples", "changed": [(key, old row, new row)], "wall_time"}."""
+    from mac_core.experiments.study import finding_runs, rerun_findings, runs_cost, with_study_seeds
+
+    t0 = time.perf_counter()
+    findings = [with_study_seeds(f) for f in read_findings(findings_path)]
+    if not findings:
+        raise FileNotFoundError(f"--findings: no findings table at {findings_path}")
+    done: dict[tuple, dict] = {}
+    total_runs = total_samples = 0
+    changed = []
+    while True:
+        todo = [h for h in headlines(findings) if finding_key(h) not in done]
+        if not todo:
+            break
+        runs, samples = runs_cost([run for h in todo for run in finding_runs(h)])
+        log(
+            f"findings: {len(todo)} headline(s) again: {runs:,} runs, {samples:,} samples (runs already in "
+            f"{os.path.join(out, 'sweep.csv')} are not trained again)"
+        )
+        total_runs, total_samples = total_runs + runs, total_samples + samples
+        for old, new in zip(todo, rerun_findings(todo, out, progress=progress, **kw), strict=True):
+            new = {k: str(v) for k, v in new.items()}
+            done[finding_key(old)] = new
+            findings = [new if finding_key(f) == finding_key(old) else f for f in findings]
+            changed.append((finding_key(old), old, new))
+    write_findings(findings, findings_path)
+    return {"runs": total_runs, "samples": total_samples, "changed": changed, "wall_time": time.perf_counter() - t0}

@@ -90,7 +90,7 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     seconds = time.monotonic() - t0
     text = verdict.first.inner_text()
     print(f"\nopening the app to the live verdict: {clicks} clicks, {seconds:.1f} s: {text.splitlines()[0]}")
-    assert re.search(r"(MAC ahead|vanilla ahead|no clear difference yet)", text)
+    assert re.search(r"(MAC ahead|vanilla ahead|no clear difference)", text)
     assert "95% interval" in text and "5 seeds" in text
     page.screenshot(path=str(artifacts / "verdict-live.png"))
 

@@ -1,0 +1,61 @@
+"""Every Findings headline, opened and trained: its config is the study's (settings, step sizes, seeds), and the
+Train page's verdict and the run's numbers are the headline's.
+
+The headlines were recomputed on this code (`python -m mac_core study --rerun-headlines`), so the numbers agree
+to the table's rounding; the verdict of the Train page (read where every run has reached) lies within each
+headline's interval. Cost: the runs behind the headlines, `study_report.headline_cost` (90 runs, 240M samples).
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from mac_core.experiments import study
+from mac_core.experiments.stats import t_interval
+from mac_core.experiments.verdict import SENTENCES, verdict
+from mac_core.learning.trainer import Trainer
+from mac_core.presentation import study_report
+
+HEADLINES = study_report.headlines(study.read_findings())
+
+
+def _trained(cfg):
+    tr = Trainer(cfg)
+    while not tr.done:
+        tr.advance(cfg.budget, workers=os.cpu_count() or 1)
+    return tr
+
+
+def _median_to(res, method: str, ratio: float) -> float:
+    hits = [x for (m, _), x in res.samples_to(ratio).items() if m == method]
+    return float(np.median([math.inf if math.isnan(x) else x for x in hits]))
+
+
+def _num(x: str) -> float:
+    return math.inf if x in ("", "inf") else float(x)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", HEADLINES, ids=[" · ".join(map(str, study_report.finding_key(h))) for h in HEADLINES])
+def test_a_headline_opened_and_trained_gives_its_numbers(row):
+    cfg = study.finding_config(row)
+    # the study's seeds, and a count the Train page's Seeds box can hold (it runs seeds 0 .. n-1)
+    assert cfg.seeds == study.study_seeds(row) == tuple(range(int(row["seeds"])))
+    tr = _trained(cfg)
+    res = tr.results()
+    v = verdict(tr.table(), tr.j_star, running=not tr.done)
+    assert v.sentence == row["verdict"], (v.sentence, row["verdict"])
+    assert v.outcome == next(k for k, s in SENTENCES.items() if s == row["verdict"])
+    for m in ("mac", "vanilla"):
+        mean, half = float(row[f"{m}_final"]), float(row[f"{m}_final_ci"])
+        # the run's final J/J* over seeds, as the study summarised it: the headline's numbers to its rounding
+        i = t_interval(res.final(m) / res.j_star)
+        assert (round(i.mean, 4), round(i.half, 4)) == (mean, half), m
+        assert _median_to(res, m, 0.9) == _num(row[f"{m}_to_90"]), m
+        if row["part"] != "A":
+            assert _median_to(res, m, 0.5) == _num(row[f"{m}_to_50"]), m
+        # the Train page's estimate lies within the headline's interval
+        e = v.estimates[m]
+        assert mean - half - 5e-4 <= e.mean <= mean + half + 5e-4, (m, e.mean, mean, half)
