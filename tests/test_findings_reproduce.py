@@ -59,3 +59,49 @@ def test_a_headline_opened_and_trained_gives_its_numbers(row):
         # the Train page's estimate lies within the headline's interval
         e = v.estimates[m]
         assert mean - half - 5e-4 <= e.mean <= mean + half + 5e-4, (m, e.mean, mean, half)
+
+
+def _shrunk(row: dict, budget: int) -> dict:
+    """A finding with a smaller budget (its config too): the same runs, cut short."""
+    import json
+
+    cfg = study.finding_config(row).replace(budget=budget)
+    return {**row, "budget": str(budget), "config": json.dumps(cfg.to_dict(), separators=(",", ":"))}
+
+
+def test_rerunning_a_finding_through_the_sweep_gives_what_its_open_button_trains(tmp_path):
+    row = _shrunk(next(h for h in HEADLINES if h["part"] == "B"), 20_000)
+    (new,) = study.rerun_findings([row], str(tmp_path), progress=False, workers=1)
+    res = _trained(study.finding_config(new)).results()
+    for m in ("mac", "vanilla"):
+        i = t_interval(res.final(m) / res.j_star)
+        assert (round(i.mean, 4), round(i.half, 4)) == (new[f"{m}_final"], new[f"{m}_final_ci"])
+        assert _median_to(res, m, 0.5) == new[f"{m}_to_50"]
+    assert study.finding_config(new) == study.finding_config(row)  # settings, step sizes and seeds kept
+
+
+def test_rerun_headlines_cli_retrains_only_the_headlines_and_says_what_it_costs(tmp_path, capsys):
+    from mac_core.__main__ import main
+
+    # every row cut short, budgets in the same order (part A's headlines are at its smaller budget): seconds
+    table = [_shrunk(f, int(f["budget"]) // 1000) for f in study.read_findings()]
+    path = tmp_path / "findings.csv"
+    study.write_findings(table, str(path))
+    args = ["study", "--rerun-headlines", "--findings", str(path), "--out", str(tmp_path / "runs")]
+    assert main([*args, "--report", str(tmp_path / "R.md"), "--no-png", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    runs, samples = study_report.headline_cost(table)
+    assert f"findings: {len(HEADLINES)} headline(s) again: {runs:,} runs, {samples:,} samples" in out
+    assert runs == sum(2 * int(h["seeds"]) for h in HEADLINES)
+    # a recomputed row can hand its place among the headlines to another, which is then trained too
+    rerun = {line.removesuffix(":") for line in out.splitlines() if " · " in line and line.endswith(":")}
+    after = study.read_findings(str(path))
+    first = study_report.headlines(table)
+    assert len(after) == len(table) and {" · ".join(map(str, study_report.finding_key(h))) for h in first} <= rerun
+    assert {" · ".join(map(str, study_report.finding_key(h))) for h in study_report.headlines(after)} <= rerun
+    for old, new in zip(table, after, strict=True):
+        if " · ".join(map(str, study_report.finding_key(old))) not in rerun:  # only its seeds and words change
+            assert {k: v for k, v in new.items() if k not in ("config", "verdict")} == {
+                k: v for k, v in old.items() if k not in ("config", "verdict")
+            }
+    assert (tmp_path / "R.md").is_file()
