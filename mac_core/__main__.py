@@ -306,7 +306,8 @@ def _rerun_headlines(args, p_study) -> int:
     except KeyboardInterrupt as e:
         return _interrupted(p_study, e, args.out)
     for key, old, new in info["changed"]:
-        print(f"{' · '.join(map(str, key))}:\n  was: {sentence(old)}\n  now: {sentence(new)}")
+        was, now = (sentence(r).replace("J\\*", "J*") for r in (old, new))
+        print(f"{' · '.join(map(str, key))}:\n  was: {was}\n  now: {now}")
     print(
         f"study: {len(info['changed'])} headline findings trained again ({info['runs']:,} runs, "
         f"{info['samples']:,} samples, {info['wall_time']:.0f} s) into {findings}"

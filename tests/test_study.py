@@ -144,6 +144,8 @@ def test_each_headline_leads_with_its_takeaway_and_the_restart_rows_say_what_t_m
     heads = study_report.headlines(study.read_findings())
     for h in heads:
         text = study_report.sentence(h)
+        assert "J*" not in text  # Markdown: an unescaped star would end the bold takeaway early
+        text = text.replace("J\\*", "J*")
         assert text.startswith(f"**{h['verdict'][0].upper()}{h['verdict'][1:]}: "), text
         assert text.index("**", 2) < text.index(f"{float(h['mac_final']):.3f}")  # the takeaway, then the numbers
         restart = h["formulation"] == "restart"

@@ -299,7 +299,8 @@ def sentence(row: dict) -> str:
             f"{_samples(row[f'vanilla_to_{level}'])}"
         )
     note = restart_note(row)
-    return f"{takeaway(row)} {where}: {nums}{speed}." + (f" {note}" if note else "")
+    text = f"{takeaway(row)} {where}: {nums}{speed}." + (f" {note}" if note else "")
+    return text.replace("J*", "J\\*")  # Markdown: the star of J* is not emphasis (it would end the bold)
 
 
 def headlines(findings: list[dict]) -> list[dict]:
