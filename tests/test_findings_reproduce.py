@@ -105,3 +105,12 @@ def test_rerun_headlines_cli_retrains_only_the_headlines_and_says_what_it_costs(
                 k: v for k, v in old.items() if k not in ("config", "verdict")
             }
     assert (tmp_path / "R.md").is_file()
+
+
+def test_the_readme_states_what_rerunning_the_headlines_costs():
+    import pathlib
+
+    runs, samples = study_report.headline_cost(study.read_findings())
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    line = next(line for line in readme.splitlines() if "--rerun-headlines" in line)
+    assert f"({study_report._short(samples)} samples)" in line, (line, samples)
