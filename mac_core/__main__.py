@@ -299,8 +299,8 @@ def _rerun_headlines(args, p_study) -> int:
         return _fail(p_study, problem)
     try:
         info = rerun_headlines(args.out, findings, workers=args.workers, scheduler=args.scheduler)
-    except FileNotFoundError as e:
-        return _fail(p_study, f"--findings {findings}: {e}")
+    except FileNotFoundError:
+        return _fail(p_study, f"--findings {findings}: no findings table there")
     except SweepError as e:
         return _fail(p_study, f"--{e.option} {e}")
     except KeyboardInterrupt as e:

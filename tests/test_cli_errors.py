@@ -95,6 +95,13 @@ def _cases(p):
         (["study", "--quick", "--out", p["ok"] + "-st", "--png", p["file"]], f"--png {p['file']}: is a file", "cli"),
         (["study", "--quick", "--out", p["locked"]], f"--out {p['locked']}: cannot write there", "cli"),
         (["study", "--quick", "--out", p["ok"] + "-st", "--workers", "0"], "--workers 0: must be 1 or more", "cli"),
+        (["study", "--rerun-headlines", "--out", p["ok"] + "-rh", "--findings", missing], "--findings", "cli"),
+        (
+            ["study", "--rerun-headlines", "--out", p["ok"] + "-rh", "--findings", p["ok"] + "-none.csv"],
+            "no findings table there",
+            "cli",
+        ),
+        (["study", "--rerun-headlines", "--out", p["file"]], f"--out {p['file']}: is a file, not a folder", "cli"),
         (
             ["study", "--quick", "--out", p["ok"] + "-sc", "--scheduler", nobody],
             f"--scheduler {nobody}: no Dask",
