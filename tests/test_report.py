@@ -123,3 +123,17 @@ def test_the_seed_table_marks_a_stopped_run():
     md = seed_markdown(v).splitlines()
     assert md[0] == "| J/J* at 1,000 samples | seed 0 | seed 1 | seed 2 |" and len(md) == 4
     assert md[3] == "| Vanilla AC | 0.020 | 0.000 | stopped |"
+
+
+def test_the_report_says_yet_only_of_a_run_still_training(results):
+    from mac_core.learning.trainer import Trainer
+    from mac_core.presentation.report import _still_training
+
+    assert not _still_training(results, results.table())
+    assert "no clear difference yet" not in report_html(results)
+    tr = Trainer(CFG)
+    tr.advance(CFG.budget // 2)
+    partial = tr.results()
+    assert _still_training(partial, partial.table())
+    v = verdict.verdict(partial.table(), partial.j_star, _stopped(partial), running=True)
+    assert f"Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}." in report_html(partial)
