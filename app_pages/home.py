@@ -2,7 +2,9 @@
 
 import streamlit as st
 
+from mac_core.presentation import showcase
 from ui import lessons
+from ui import training as tu
 
 st.title("MAC Lab")
 st.markdown(
@@ -14,6 +16,30 @@ Build a grid world, train MAC and a vanilla actor-critic side by side on the sam
 what the learners estimate with the *exact* average reward J(θ), the optimum J*, the policy-gradient norm,
 the critic's error and the mixing time of the chain the policy induces.
 """
+)
+
+st.subheader("See it in one click")
+st.markdown(
+    "Two experiments from the lessons and the study, side by side: each button opens **Train & compare** and "
+    "starts training at once (about a million samples per run, a few seconds); the page says under the verdict "
+    "why the methods compare as they do."
+)
+for col, show in zip(st.columns(2, border=True), showcase.SHOWCASES, strict=True):
+    with col:
+        st.markdown(f"**{show.title}**")
+        st.markdown(show.text())
+        if st.button(
+            show.button,
+            key=f"home_{show.key}",
+            type="primary" if show is showcase.WIN else "secondary",
+            icon=":material/play_arrow:",
+            help="Opens Train & compare with this experiment (3 seeds, both methods) and starts training.",
+        ):
+            tu.open_in_train(show.config, train=True)
+st.page_link(
+    "app_pages/findings.py",
+    label="Findings: every setting the study tried, and which method is ahead there",
+    icon=":material/fact_check:",
 )
 
 st.subheader("Start here")
@@ -45,6 +71,8 @@ with c2:
     st.caption("MAC vs vanilla AC, several seeds, exact diagnostics.")
     st.page_link("app_pages/mlmc.py", label="MLMC estimator lab", icon=":material/casino:")
     st.caption("Rollout levels, bias and variance of the estimator.")
+    st.page_link("app_pages/findings.py", label="Findings", icon=":material/fact_check:")
+    st.caption("The reproduction study's verdicts, each one click from Train & compare.")
 with c3:
     st.page_link("app_pages/mixing.py", label="Mixing explorer", icon=":material/cyclone:")
     st.caption("τ_mix as the policy sharpens; why fixed rollouts fail.")

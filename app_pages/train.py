@@ -19,6 +19,7 @@ from ui import live_chart as LC
 from ui import projector as P
 from ui import state
 from ui import training as tu
+from ui import why as why_ui
 from ui import widgets as W
 
 H = TrainConfig.help
@@ -48,6 +49,7 @@ with left:
     st.caption(
         f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
     )
+    why_ui.grid_note(spec)  # nothing to learn, or trivially easy: said before any training
     st.radio(
         L["method"],
         ["both", *METHODS],
@@ -142,6 +144,7 @@ try:
 except ValueError as e:
     wanted, config_error = None, tu.labelled(str(e))
 
+tu.autostart(wanted, ss["speed"])  # opened from Home's experiments: train at once
 if wanted is not None:
     st.query_params.from_dict(links.config_to_query(wanted, spec))
     with left:
@@ -272,6 +275,7 @@ with right:
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
+        why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star), fresh(chart_period))
         LC.chart(P.styled(fig), key="chart_J", static=static)
 

@@ -38,4 +38,5 @@ def test_home_renders_with_links(app_path):
     at = AppTest.from_file(app_path, default_timeout=60).run()
     assert not at.exception
     assert at.title[0].value == "MAC Lab"
-    assert len(at.get("page_link")) == 6  # every page but Home itself
+    pages = {"lessons", "grid_builder", "train", "mlmc", "mixing", "findings", "theory"}
+    assert {p.proto.page for p in at.get("page_link")} == pages  # every page but Home itself

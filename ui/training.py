@@ -93,11 +93,19 @@ def apply_protocol() -> None:
         ss[key] = getattr(cfg, key)
 
 
-def open_in_train(cfg: TrainConfig) -> None:
+def open_in_train(cfg: TrainConfig, train: bool = False) -> None:
     """Switch to Train & compare with `cfg` (its grid and every control), dropping this session's runs:
-    the one-click "open this experiment" of the theory, findings and lessons pages."""
+    the one-click "open this experiment" of the theory, findings and lessons pages; with `train`, the
+    training starts as the page opens (Home's experiments, see `autostart`)."""
     st.session_state["train_preset"] = cfg
+    st.session_state["train_autostart"] = train
     st.switch_page("app_pages/train.py")
+
+
+def autostart(cfg: TrainConfig | None, speed: str) -> None:
+    """Start training `cfg` (the page's controls, just set from the preset) when `open_in_train` asked to."""
+    if st.session_state.pop("train_autostart", False) and cfg is not None and trainer() is None:
+        start(cfg, speed)
 
 
 def save_controls() -> None:
