@@ -13,6 +13,8 @@ from mac_core.__main__ import main
 from mac_core.experiments import verdict
 from mac_core.learning.config import TrainConfig
 from mac_core.learning.trainer import train
+from mac_core.model.mdp import TabularMDP
+from mac_core.presentation import why
 from mac_core.presentation.report import _stopped, final_rows, report_html, rerun_command
 
 CFG = TrainConfig(map="paper-6x6", t_max=8, lr_actor=0.01, seeds=(0, 1, 2), budget=4_000, record_points=20)
@@ -38,6 +40,8 @@ def test_the_report_is_self_contained_with_verdict_config_and_numbers(results):
     assert f"Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}." in text
     for e in v.estimates.values():
         assert html.escape(e.text()) in text
+    because = why.why(CFG, TabularMDP.from_grid(CFG.grid_spec()), v, results.table(), results.j_star)
+    assert because and f"<b>Why.</b> {html.escape(because)}" in text  # the Train page's sentence, word for word
     assert html.escape(CFG.to_json()) in text
     assert html.escape(rerun_command(CFG)) in text
     rows = final_rows(results)

@@ -19,8 +19,9 @@ from mac_core.experiments.stats import t_interval
 from mac_core.experiments.verdict import RULE, verdict
 from mac_core.learning.config import TrainConfig
 from mac_core.model.grid import PRESETS
+from mac_core.model.mdp import TabularMDP
 
-from . import figures
+from . import figures, why
 
 
 def rerun_command(config: TrainConfig) -> str:
@@ -148,9 +149,10 @@ def report_html(results, title: str = "MAC vs vanilla actor-critic") -> str:
             f"<li>{html.escape(figures.LABELS[m])}: {v.unit} = {html.escape(e.text())}</li>"
             for m, e in v.estimates.items()
         )
+        because = why.why(config, TabularMDP.from_grid(config.grid_spec()), v, t, results.j_star)
         verdict_html = (
             f'<p class="verdict">Verdict at {v.samples:,} samples per run: {html.escape(v.sentence)}.</p>'
-            f'<ul>{lines}</ul><p class="rule">{_md(RULE)}</p>'
+            f'<ul>{lines}</ul><p class="why"><b>Why.</b> {html.escape(because)}</p><p class="rule">{_md(RULE)}</p>'
         )
     stops = [f"{k}: {r}" for k, r in results.stops.items() if r]
     stops_html = "".join(f"<li>{html.escape(s)}</li>" for s in stops)
