@@ -20,9 +20,9 @@ the critic's error and the mixing time of the chain the policy induces.
 
 st.subheader("See it in one click")
 st.markdown(
-    "Two experiments from the lessons and the study, side by side: each button opens **Train & compare** and "
-    "starts training at once (about a million samples per run, a few seconds); the page says under the verdict "
-    "why the methods compare as they do."
+    "Two experiments from lesson 3, side by side, the same but for where a rollout starts: each button opens "
+    f"**Train & compare** and starts training at once ({showcase.WIN.config.budget:,} samples per run, "
+    f"{len(showcase.WIN.config.seeds)} seeds); under the verdict the page says why the methods compare as they do."
 )
 for col, show in zip(st.columns(2, border=True), showcase.SHOWCASES, strict=True):
     with col:
