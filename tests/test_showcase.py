@@ -55,6 +55,7 @@ def test_the_experiments_are_lesson_3s_and_home_quotes_its_calibration():
     assert showcase.WIN.config == dict(lessons.CLAIM_CONFIGS)["restart-6"]
     assert showcase.TIE.config == dict(lessons.CLAIM_CONFIGS)["continue-6"]
     assert showcase.WIN.config.rollout_start == "restart" and showcase.TIE.config.rollout_start == "continue"
+    assert showcase.WIN.config.replace(rollout_start="continue") == showcase.TIE.config  # Home: "the same but for"
     for show in showcase.SHOWCASES:
         cal = lessons.calibration(show.calibration)
         for m in ("mac", "vanilla"):

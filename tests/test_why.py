@@ -134,7 +134,10 @@ def test_slip_1_has_nothing_to_learn():
     assert high - low < 1e-12
     tr, v, s = run(map=SLIP_1, budget=50_000)
     assert s.startswith("Nothing to learn on this grid: every policy earns the same average reward")
-    assert "with slip 1 every action is replaced by a uniformly random one" in s
+    assert "(slip 1 replaces every action by a uniformly random one: the policy's choice changes nothing)" in s
+    if v.outcome != "none":  # an "ahead" on equal J is rounding, and the sentence says so
+        assert abs(v.estimates["mac"].mean - v.estimates["vanilla"].mean) < 1e-12
+        assert f"the verdict's “{v.sentence}” rests on a gap of rounding size" in s
     assert why.grid_note(SLIP_1, why.gains(tr.mdp)).startswith("Nothing to learn")
 
 

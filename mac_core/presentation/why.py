@@ -41,9 +41,7 @@ def _same_gain(g: tuple[float, float] | None) -> bool:
 def _reason(spec: GridSpec) -> str:
     """Why every policy of `spec` earns the same J, as far as the map says (else "")."""
     if spec.slip >= 1:
-        return (
-            "with slip 1 every action is replaced by a uniformly random one, so what the policy chooses changes nothing"
-        )
+        return "slip 1 replaces every action by a uniformly random one: the policy's choice changes nothing"
     rewarding = [c for c, r in (("G", spec.goal_reward), ("H", spec.trap_reward)) if spec.find(c) and r != 0]
     if not rewarding:
         return "no cell pays a reward"
@@ -52,15 +50,16 @@ def _reason(spec: GridSpec) -> str:
     return ""
 
 
-def nothing_to_learn(spec: GridSpec, g: tuple[float, float] | None) -> str:
-    """A note that the grid is degenerate (every policy earns the same average reward `g`), with why; else ""."""
+def nothing_to_learn(spec: GridSpec, g: tuple[float, float] | None, short: bool = False) -> str:
+    """A note that the grid is degenerate (every policy earns the same average reward `g`), with why; else "".
+    `short`: without what it means for the verdict (the Train page's note beside the controls)."""
     if not _same_gain(g):
         return ""
     reason = _reason(spec)
     return (
         f"Nothing to learn on this grid: every policy earns the same average reward, J = {g[1]:.4g}"
-        + (f", because {reason}" if reason else "")
-        + ", so J/J* = 1 from the first sample says nothing about either method"
+        + (f" ({reason})" if reason else "")
+        + ("" if short else "; J/J* = 1 from the first sample says nothing about either method")
     )
 
 
@@ -76,7 +75,7 @@ def trivial_note(spec: GridSpec) -> str:
 
 def grid_note(spec: GridSpec, g: tuple[float, float] | None) -> str:
     """The Train page's note on a degenerate or trivially easy grid, one sentence ending in a full stop; else ""."""
-    note = nothing_to_learn(spec, g) or trivial_note(spec)
+    note = nothing_to_learn(spec, g, short=True) or trivial_note(spec)
     return note + "." if note else ""
 
 
