@@ -173,3 +173,19 @@ def test_the_mixing_clause_quotes_tau_against_n_and_t_max(tau):
     assert (
         clause == f"the chain mixes in τ_mix ≈ {tau:.0f} steps under the current policies (vanilla's N = 4, T_max 16)"
     )
+
+
+def test_long_vanilla_rollouts_cost_it_updates():
+    """Lesson 3's longer vanilla rollouts: both reach the goal, and MAC makes about 8× as many updates."""
+    from mac_core.presentation import lessons
+
+    cfg = dict(lessons.CLAIM_CONFIGS)["long-vanilla-10"]
+    tr = Trainer(cfg)
+    tr.advance(cfg.budget)
+    table = tr.table()
+    v = verdict.verdict(table, tr.j_star)
+    s = why.why(cfg, tr.mdp, v, table, tr.j_star)
+    updates = {m: np.mean([r.state.t for r in tr.runs if r.method == m]) for m in ("mac", "vanilla")}
+    assert v.outcome == "mac" and round(updates["mac"] / updates["vanilla"]) == 8
+    assert "within reach of vanilla's 64-sample rollouts and of MAC's" in s
+    assert "each of vanilla's updates costs 64 samples against MAC's 8.00 on average" in s and "about 8× as many" in s

@@ -133,7 +133,10 @@ def _reach(config: TrainConfig, d: int | None, outcome: str) -> tuple[str, bool]
     mean = estimators.expected_rollout_length(config.mlmc_variant, t_max)
     mac_long = f"one MAC rollout in {round(1 / p_long)} is {longest} samples long ({mean:.2f} on average)"
     seeing = {
-        "mac": f", and {mac_long} sees farther ahead",
+        "mac": f", and {mac_long} sees farther ahead"
+        if n < 2 * mean
+        else f", and each of vanilla's updates costs {n} samples against MAC's {mean:.2f} on average, so on the same "
+        f"budget MAC makes about {n / mean:.0f}× as many",
         "vanilla": ", and MAC's rare long rollouts, weighted up by 2ʲ, make its updates noisier than vanilla's",
     }.get(outcome, ", so neither gains from seeing farther")
     if d is None:
