@@ -34,6 +34,8 @@ def _open_from_home(page, app_url, show) -> float:
     # the page writes the config it trains into the URL (the fields that differ from the defaults)
     wanted = config_to_query(show.config, show.config.grid_spec())
     assert _query(page) == {k: str(v) for k, v in wanted.items()}, (_query(page), wanted)
+    # and the training is of those controls (no change pending for a Reset)
+    assert page.locator('[data-testid="stAlertContentInfo"]', has_text="apply on Reset").count() == 0
     return clicked
 
 
