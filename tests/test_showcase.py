@@ -44,6 +44,14 @@ def test_the_win_is_large_and_the_tie_is_close(trained):
     assert min(e.mean for e in tie.estimates.values()) > 0.95
 
 
+def test_in_the_win_vanilla_never_sees_a_reward(trained):
+    """Home: vanilla's rollouts never reach the goal, so it never sees a reward: its J stays at the uniform
+    policy's on every record of every seed, while MAC's moves."""
+    t = trained["win"].table()
+    van, mac = t["J"][t["method"] == "vanilla"], t["J"][t["method"] == "mac"]
+    assert np.all(van == t["J"][0]) and mac.max() > 10 * t["J"][0]
+
+
 def test_the_win_shows_before_the_budget_is_spent():
     """MAC is ahead by 80% of the budget, so the run reads "MAC ahead" a while before it ends."""
     tr = Trainer(showcase.WIN.config)

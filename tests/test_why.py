@@ -189,3 +189,13 @@ def test_long_vanilla_rollouts_cost_it_updates():
     assert v.outcome == "mac" and round(updates["mac"] / updates["vanilla"]) == 8
     assert "within reach of vanilla's 64-sample rollouts and of MAC's" in s
     assert "each of vanilla's updates costs 64 samples against MAC's 8.00 on average" in s and "about 8× as many" in s
+
+
+def test_with_traps_the_goal_s_reward_is_the_one_vanilla_misses():
+    """frozenlake-4x4 has traps: vanilla's short rollouts from S meet them (and learn from their penalty), so
+    the sentence says it never sees the goal's reward, not that it never moves."""
+    spec = PRESETS["frozenlake-4x4"]
+    tr, v, s = run(map="frozenlake-4x4", budget=100_000)
+    assert spec.shortest_path() == 6 > tr.config.learner("vanilla").rollout
+    assert "vanilla's 4-sample rollouts never get there, so it never sees the goal's reward, while" in s
+    assert "stays at the uniform policy" not in s

@@ -131,6 +131,10 @@ def _reach(config: TrainConfig, d: int | None, outcome: str) -> tuple[str, bool]
     longest = estimators.max_rollout(t_max)
     p_long = float(estimators.level_probabilities(config.mlmc_variant, t_max)[-1])
     mean = estimators.expected_rollout_length(config.mlmc_variant, t_max)
+    spec = config.grid_spec()
+    # with no trap a rollout that never reaches the goal sees no reward at all: its learner never moves
+    trap = bool(spec.find("H")) and spec.trap_reward != 0
+    reward = "the goal's reward" if trap else "a reward"
     mac_long = f"one MAC rollout in {round(1 / p_long)} is {longest} samples long ({mean:.2f} on average)"
     seeing = {
         "mac": f", and {mac_long} sees farther ahead"
@@ -146,14 +150,17 @@ def _reach(config: TrainConfig, d: int | None, outcome: str) -> tuple[str, bool]
         if d > longest:
             return (
                 f"{where}: farther than vanilla's N = {n} and than MAC's longest rollout ({longest} samples at "
-                f"T_max {t_max}), so neither method ever sees a reward and both stay at the uniform policy; a T_max "
+                f"T_max {t_max}), so neither method ever sees {reward}"
+                + ("" if trap else " and both stay at the uniform policy")
+                + "; a T_max "
                 f"of {1 << max(1, math.ceil(math.log2(d)))} or more lets MAC's longest rollouts reach it",
                 True,
             )
         if d > n:
             return (
-                f"{where}: vanilla's {n}-sample rollouts never get there, so it never sees a reward and stays at the "
-                f"uniform policy, while {mac_long} and reaches it",
+                f"{where}: vanilla's {n}-sample rollouts never get there, so it never sees {reward}"
+                + ("" if trap else " and stays at the uniform policy")
+                + f", while {mac_long} and reaches it",
                 False,
             )
         return f"{where}, within reach of vanilla's {n}-sample rollouts and of MAC's: both see rewards{seeing}", False
@@ -161,7 +168,7 @@ def _reach(config: TrainConfig, d: int | None, outcome: str) -> tuple[str, bool]
         length = config.episode_length
         where = f"Rollouts follow one another in episodes of {length} samples from S, {_steps(d)} from the goal"
         if d > length:
-            return f"{where}: farther than an episode reaches, so neither method ever sees a reward", True
+            return f"{where}: farther than an episode reaches, so neither method ever sees {reward}", True
         return (
             f"{where}: within an episode vanilla's {n}-sample rollouts walk on and reach it as MAC's do{seeing}",
             False,
