@@ -192,10 +192,11 @@ def test_long_vanilla_rollouts_cost_it_updates():
 
 
 def test_with_traps_the_goal_s_reward_is_the_one_vanilla_misses():
-    """frozenlake-4x4 has traps: vanilla's short rollouts from S meet them (and learn from their penalty), so
-    the sentence says it never sees the goal's reward, not that it never moves."""
-    spec = PRESETS["frozenlake-4x4"]
-    tr, v, s = run(map="frozenlake-4x4", budget=100_000)
-    assert spec.shortest_path() == 6 > tr.config.learner("vanilla").rollout
+    """frozenlake-4x4's holes, made to cost -1: vanilla's short rollouts from S meet them (and learn from their
+    penalty), so the sentence says it never sees the goal's reward, not that it never moves."""
+    spec = GridSpec(rows=PRESETS["frozenlake-4x4"].rows, trap_reward=-1.0)
+    tr, v, s = run(map=spec, budget=100_000)
+    van = tr.table()["J"][tr.table()["method"] == "vanilla"]
+    assert spec.shortest_path() == 6 > tr.config.learner("vanilla").rollout and np.ptp(van) > 0  # vanilla moves
     assert "vanilla's 4-sample rollouts never get there, so it never sees the goal's reward, while" in s
     assert "stays at the uniform policy" not in s
