@@ -192,9 +192,9 @@ def test_long_vanilla_rollouts_cost_it_updates():
 
 
 def test_with_traps_the_goal_s_reward_is_the_one_vanilla_misses():
-    """frozenlake-4x4's holes, made to cost -1: vanilla's short rollouts from S meet them (and learn from their
+    """frozenlake-4x4's holes, made to cost 0.01: vanilla's short rollouts from S meet them (and learn from their
     penalty), so the sentence says it never sees the goal's reward, not that it never moves."""
-    spec = GridSpec(rows=PRESETS["frozenlake-4x4"].rows, trap_reward=-1.0)
+    spec = GridSpec(rows=PRESETS["frozenlake-4x4"].rows, trap_reward=-0.01)
     tr, v, s = run(map=spec, budget=100_000)
     van = tr.table()["J"][tr.table()["method"] == "vanilla"]
     assert spec.shortest_path() == 6 > tr.config.learner("vanilla").rollout and np.ptp(van) > 0  # vanilla moves

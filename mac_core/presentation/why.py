@@ -236,8 +236,8 @@ def why(
         ]
         return (
             " and ".join(parts)
-            + ": its exact J fell below 1% of J*, and that, not the estimator, decides the comparison; a smaller "
-            "step size usually avoids it."
+            + f": {'its' if len(parts) == 1 else 'their'} exact J fell below 1% of J*, and that, not the estimator, "
+            "decides the comparison; a smaller step size usually avoids it."
         )
     trivial = trivial_note(spec)
     main, hopeless = (trivial, False) if trivial else _reach(config, spec.shortest_path(), v.outcome)
