@@ -17,7 +17,7 @@ from mac_core.serving import links
 from mac_core.truth import exact
 from ui import live_chart as LC
 from ui import projector as P
-from ui import state
+from ui import state, step_view
 from ui import training as tu
 from ui import widgets as W
 
@@ -196,6 +196,7 @@ with right:
         st.warning(ss.pop("wait_notice"), icon=":material/hourglass_empty:")
     if ss.get("worker_error"):
         st.error(f"Training stopped with an error: {ss['worker_error']}")
+    step_view.show(tr)  # what the last Step did, in Algorithm 1's lines (gone once the runs move on)
 
     running = tu.is_running()
 

@@ -24,6 +24,7 @@ from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
+from . import step_view
 from .state import current_grid, limits, set_grid
 
 SPEEDS = ("full speed", "50 it/s", "20 it/s", "10 it/s", "5 it/s", "2 it/s", "1 it/s")
@@ -272,11 +273,12 @@ def pause() -> None:
 
 
 def step(cfg: TrainConfig) -> None:
-    """One iteration of every run (creating the trainer if needed); pauses a running training first."""
+    """One iteration of every run (creating the trainer if needed), kept for the page to explain
+    (`step_view`); pauses a running training first."""
     st.session_state.pop("link_notice", None)
     st.session_state.pop("link_versions_note", None)
     pause()
-    _trainer_for(cfg).step()
+    step_view.step(_trainer_for(cfg))
 
 
 def _trainer_for(cfg: TrainConfig) -> Trainer:

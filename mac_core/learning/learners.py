@@ -105,10 +105,14 @@ def step_sizes(cfg: LearnerConfig, t: int, h_sq_sum: float) -> tuple[float, floa
 
 
 # -- Algorithm 1 -------------------------------------------------------------------------------------------
-def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState, draw, tables) -> None:
+def iteration(
+    mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState, draw, tables, trace: dict | None = None
+) -> None:
     """One iteration t of Algorithm 1 on `state` (in place), its uniforms from `draw()`.
 
-    `tables` is `(outcome_tables(mdp), initial_tables(mdp))`."""
+    `tables` is `(outcome_tables(mdp), initial_tables(mdp))`. A dict given as `trace` receives this
+    function's local variables before the divergence check (J, N, s, a, r, w, f, g, h, γ, β, α, the new η,
+    ω, θ, ...): `trace.py` reads them to explain one Step."""
     theta, omega, eta, t = state.theta, state.omega, state.eta, state.t
     out_tables, init = tables
     L = cfg.episode_length
@@ -184,6 +188,8 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: Learn
     norm = math.sqrt(squared_norm(omega_new))
     if norm > cfg.critic_radius:  # ... then Π onto the ball ‖ω‖ <= R_ω
         omega_new = omega_new * (cfg.critic_radius / norm)
+    if trace is not None:  # what this iteration computed, by the names above (`trace.py` explains a Step)
+        trace.update(locals())
 
     # a diverged step is not taken: the state stays as it was, and says what broke
     if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
