@@ -18,7 +18,6 @@ from mac_core.learning.trainer import Trainer
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.truth import exact
 
-from . import live_chart as LC
 from . import projector as P
 
 KEY = "step_traces"
@@ -207,7 +206,7 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
         "$s^{i+1}_t \\sim P(\\cdot|s^i_t, a^i_t)$, $r^i_t = r(s^i_t, a^i_t)$ for "
         f"$i = 1, \\dots, {x.n}$" + (f" (the episode ended at $i = {x.n}$)" if x.cut else "") + ":"
     )
-    st.dataframe(_rollout_table(tr, x), hide_index=True, key=f"step_rollout_{x.method}")
+    st.dataframe(_rollout_table(tr, x), hide_index=True)
     if tr.mdp.coords is not None:
         fig = gridviz.policy_figure(
             tr.mdp,
@@ -217,7 +216,7 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
             path_name="this rollout s¹ … sⁿ⁺¹",
             height=380,
         )
-        LC.chart(P.styled(fig), key=f"step_grid_{x.method}")
+        st.plotly_chart(P.styled(fig), key=f"step_grid_{x.method}")
     for line in _estimate_lines(x):
         st.markdown(line)
     st.markdown("\n".join(_update_lines(x)))
@@ -233,10 +232,10 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
         + (" (= α_t h(s,·))" if not x.cfg.adagrad else "")
         + "; every other state is unchanged."
     )
-    st.dataframe(_visited_table(tr, x), hide_index=True, key=f"step_visited_{x.method}")
+    st.dataframe(_visited_table(tr, x), hide_index=True)
     if not x.one_hot:
         st.caption(f"{x.cfg.features} features: ω is shared by every state, component by component:")
-        st.dataframe(_omega_table(x), hide_index=True, key=f"step_omega_{x.method}")
+        st.dataframe(_omega_table(x), hide_index=True)
 
 
 def show(tr: Trainer | None) -> None:
@@ -268,4 +267,4 @@ def show(tr: Trainer | None) -> None:
             else:
                 st.warning("The readable learner's replay did not end where the Step did: these numbers may be off.")
             st.markdown("**Every run's iteration**")
-            st.dataframe(_summary(traces), hide_index=True, key="step_summary")
+            st.dataframe(_summary(traces), hide_index=True)
