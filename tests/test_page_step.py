@@ -94,7 +94,8 @@ def test_step_shows_each_methods_iteration_in_algorithm_1s_symbols(app_path):
     assert f"P(j = {mac.level}) = 2^{{-{mac.level}}} = {v(mac.level_probability)}$" in text
     assert f"Vanilla AC rolls out a fixed $N = {van.n_drawn}$ samples" in text
     for x in (mac, van):
-        line = f"\\eta_{{t+1}} = \\eta_t + \\gamma_t f = {v(x.eta)} + {v(x.gamma)} \\times {v(x.f)} = {v(x.eta_next)}$"
+        f = f"({v(x.f)})" if x.f < 0 else v(x.f)
+        line = f"\\eta_{{t+1}} = \\eta_t + \\gamma_t f = {v(x.eta)} + {v(x.gamma)} \\times {f} = {v(x.eta_next)}$"
         assert line in text
         np.testing.assert_array_equal(x.theta_next, next(r for r in tr.runs if r.method == x.method).state.theta)
     assert "it ends where the Trainer's compiled Step ended" in text
@@ -104,7 +105,7 @@ def test_step_shows_each_methods_iteration_in_algorithm_1s_symbols(app_path):
     assert len(rollout) == mac.n
     assert list(rollout["δᵢ"]) == [v(d) for d in mac.delta] and list(rollout["wᵢ"]) == [v(w) for w in mac.weights]
     assert len(visited) == len(mac.visited)
-    assert list(visited["ω_t+1(s)"]) == [v(mac.omega_next[s]) for s in mac.visited]
+    assert list(visited["ωₜ₊₁(s)"]) == [v(mac.omega_next[s]) for s in mac.visited]
     assert list(visited["Δθ(s,→)"]) == [v(mac.theta_next[s, 4] - mac.theta[s, 4]) for s in mac.visited]
     summary = box.dataframe[-1].value
     assert len(summary) == 4 and set(summary["seed"]) == {0, 1}
@@ -153,6 +154,6 @@ def test_other_features_show_omega_by_component(app_path):
     _, visited, omega = (d.value for d in box.tabs[0].dataframe)
     mac = next(x for x in at.session_state[step_view.KEY][1] if (x.method, x.seed) == ("mac", 0))
     assert list(omega["component"]) == ["row", "column", "bias"]
-    assert list(omega["ω_t+1"]) == [step_view._v(w) for w in mac.omega_next]
-    assert "V_ω_t(s)" in visited.columns
+    assert list(omega["ωₜ₊₁"]) == [step_view._v(w) for w in mac.omega_next]
+    assert "φ(s)ᵀωₜ" in visited.columns
     assert "coords features: ω is shared by every state" in _text(box)

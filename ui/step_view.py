@@ -48,6 +48,11 @@ def _v(x: float) -> str:
     return "0" if x == 0 else f"{x:.4g}"
 
 
+def _p(x: float) -> str:
+    """`_v`, in parentheses when negative (a product or difference then reads as one)."""
+    return f"({_v(x)})" if x < 0 else _v(x)
+
+
 def _cell(tr: Trainer, s: int) -> str:
     mdp = tr.mdp
     if mdp.coords is None:
@@ -73,7 +78,7 @@ def _level_lines(x: IterationTrace) -> list[str]:
         size = f"$2^{{j_t}} = {1 << j} > T_{{\\max}} = {cfg.t_max}$: the correction is dropped, one sample, $l = l^0$"
     else:
         size = f"a rollout of $2^{{j_t}} = {x.n_drawn}$ samples ($T_{{\\max}} = {cfg.t_max}$)"
-    return [f"**Line 3 — level.** $j_t = {j}$, $j_t \\sim \\mathrm{{Geom}}(1/2)$ with {law}: {size}."]
+    return [f"**Line 3 — level.** $j_t \\sim \\mathrm{{Geom}}(1/2)$ drew $j_t = {j}$, with {law}: {size}."]
 
 
 def _start_line(tr: Trainer, x: IterationTrace) -> str:
@@ -116,7 +121,7 @@ def _estimate_lines(x: IterationTrace) -> list[str]:
         how = (
             f", combined as $l = l^0 + 2^{{j}}(l^{{j}} - l^{{j-1}}) = \\sum_i w_i l_i$ ($l^k$: the mean of the "
             f"first $2^k$ terms): $f = f^0 + 2^{{{j}}}(f^{{{j}}} - f^{{{j - 1}}}) = {_v(f0)} + {1 << j}"
-            f"\\,({_v(f2)} - {_v(f1)}) = {_v(x.f)}$."
+            f"\\,({_v(f2)} - {_p(f1)}) = {_v(x.f)}$."
         )
     elif x.correction_dropped:
         how = f": one sample, $l = l^0$, so $f = f_1 = {_v(x.f)}$."
@@ -138,7 +143,7 @@ def _update_lines(x: IterationTrace) -> list[str]:
     lines = [
         "**Line 10 — updates** (signs as corrected in docs/design.md §4.5: $\\eta$ and $\\omega$ move *along* "
         "$f$ and $g$, the actor steps with $\\alpha_t$):",
-        f"- $\\eta_{{t+1}} = \\eta_t + \\gamma_t f = {_v(x.eta)} + {_v(x.gamma)} \\times {_v(x.f)} = {_v(x.eta_next)}$",
+        f"- $\\eta_{{t+1}} = \\eta_t + \\gamma_t f = {_v(x.eta)} + {_v(x.gamma)} \\times {_p(x.f)} = {_v(x.eta_next)}$",
         f"- $\\omega_{{t+1}} = \\Pi_{{\\|\\omega\\| \\le R_\\omega}}(\\omega_t + {step_w})$ with $\\beta_t = {_v(x.beta)}$"
         + (" (the projection changed ω)" if x.projected else ""),
         f"- $\\theta_{{t+1}} = \\theta_t + {step_t}$ with $\\alpha_t = {_v(x.alpha)}$",
@@ -154,13 +159,13 @@ def _visited_table(tr: Trainer, x: IterationTrace) -> pd.DataFrame:
     """ω (tabular) or V_ω = φᵀω (other features) and θ at the states the rollout acted in."""
     cols: dict = {"s": [_cell(tr, int(s)) for s in x.visited]}
     if x.one_hot:
-        cols["ω_t(s)"] = [_v(x.omega[s]) for s in x.visited]
+        cols["ωₜ(s)"] = [_v(x.omega[s]) for s in x.visited]
         cols["g(s)"] = [_v(x.g[s]) for s in x.visited]
-        cols["ω_t+1(s)"] = [_v(x.omega_next[s]) for s in x.visited]
+        cols["ωₜ₊₁(s)"] = [_v(x.omega_next[s]) for s in x.visited]
     else:
         phi = tr.phi
-        cols["V_ω_t(s)"] = [_v(float(phi[s] @ x.omega)) for s in x.visited]
-        cols["V_ω_t+1(s)"] = [_v(float(phi[s] @ x.omega_next)) for s in x.visited]
+        cols["φ(s)ᵀωₜ"] = [_v(float(phi[s] @ x.omega)) for s in x.visited]
+        cols["φ(s)ᵀωₜ₊₁"] = [_v(float(phi[s] @ x.omega_next)) for s in x.visited]
     if x.theta.ndim == 2 and x.theta.shape[0] == tr.mdp.n_states:
         d = x.theta_next - x.theta
         for a in range(min(d.shape[1], len(ARROWS))):
@@ -174,9 +179,9 @@ def _omega_table(x: IterationTrace) -> pd.DataFrame:
     return pd.DataFrame(
         {
             "component": list(names),
-            "ω_t": [_v(v) for v in x.omega],
+            "ωₜ": [_v(v) for v in x.omega],
             "g": [_v(v) for v in x.g],
-            "ω_t+1": [_v(v) for v in x.omega_next],
+            "ωₜ₊₁": [_v(v) for v in x.omega_next],
         }
     )
 
@@ -186,13 +191,13 @@ def _summary(traces: tuple[IterationTrace, ...]) -> pd.DataFrame:
         {
             "method": [METHOD_LABELS.get(x.method, x.method) for x in traces],
             "seed": [x.seed for x in traces],
-            "j_t": ["—" if x.level is None else str(x.level) for x in traces],
-            "P(j = j_t)": ["—" if x.level_probability is None else _v(x.level_probability) for x in traces],
+            "jₜ": ["—" if x.level is None else str(x.level) for x in traces],
+            "P(j = jₜ)": ["—" if x.level_probability is None else _v(x.level_probability) for x in traces],
             "samples": [x.n for x in traces],
             "f": [_v(x.f) for x in traces],
             "‖g‖": [_v(float(np.linalg.norm(x.g))) for x in traces],
             "‖h‖": [_v(float(np.linalg.norm(x.h))) for x in traces],
-            "η_t+1": [_v(x.eta_next) for x in traces],
+            "ηₜ₊₁": [_v(x.eta_next) for x in traces],
         }
     )
 
@@ -228,8 +233,8 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
         )
     what = "ω(s)" if x.one_hot else "V_ω(s) = φ(s)ᵀω"
     st.caption(
-        f"At the states the rollout acted in: {what} before and after, and Δθ(s,·) = θ_t+1(s,·) − θ_t(s,·)"
-        + (" (= α_t h(s,·))" if not x.cfg.adagrad else "")
+        f"At the states the rollout acted in: {what} before and after, and Δθ(s,·) = θₜ₊₁(s,·) − θₜ(s,·)"
+        + (" (= αₜ h(s,·))" if not x.cfg.adagrad else "")
         + "; every other state is unchanged."
     )
     st.dataframe(_visited_table(tr, x), hide_index=True)
