@@ -99,6 +99,9 @@ def test_step_shows_each_methods_iteration_in_algorithm_1s_symbols(app_path):
         assert line in text
         np.testing.assert_array_equal(x.theta_next, next(r for r in tr.runs if r.method == x.method).state.theta)
     assert "it ends where the Trainer's compiled Step ended" in text
+    for tab, x in zip(box.tabs, (mac, van), strict=True):  # the "nothing moves" note only where nothing moves
+        still = not (x.delta.any() or x.f_terms.any())
+        assert ("Every δᵢ and fᵢ is 0 here" in _text(tab)) == still
     # the rollout, sample by sample, and the updates at the states it visited
     rollout, visited = (d.value for d in box.tabs[0].dataframe)
     assert list(rollout.columns) == ["i", "sⁱ", "aⁱ", "rⁱ", "sⁱ⁺¹", "δᵢ", "wᵢ"]

@@ -157,7 +157,8 @@ def test_the_level_and_its_probability_are_the_level_law(variant, start):
         x = trace_iteration(mdp, cfg, phi, state)
         assert x.level == sample_level(u, variant, cfg.t_max)
         assert x.n_drawn == rollout_length(x.level, cfg.t_max) == x.n
-        assert x.level_probability == level_probability(x.level, variant, cfg.t_max)
+        law = level_probabilities(variant, cfg.t_max)  # P(j) for j <= j_max; the paper's law goes on as 2^-j
+        assert x.level_probability == (law[x.level - 1] if x.level <= len(law) else 2.0**-x.level)
         counts[x.level] += 1
         learners.run(mdp, cfg, phi, state, 10**12, 1)
     p = level_probabilities(variant, cfg.t_max)
