@@ -66,6 +66,12 @@ def _text(block) -> str:
     return "\n".join([m.value for m in block.markdown] + [c.value for c in block.caption])
 
 
+def _traces(at) -> list:
+    """Every run's trace of the session's last Step."""
+    record = at.session_state[step_view.KEY][1]
+    return [record.trace(*key) for key in record.keys]
+
+
 def _trained(**kw) -> Trainer:
     """A paper-6x6 trainer a few thousand samples in (θ, ω, η away from 0), as the page would make it."""
     cfg = TrainConfig(map="paper-6x6", t_max=8, seeds=(0, 1), budget=10_000_000, record_points=500, **kw)
@@ -81,7 +87,7 @@ def test_step_shows_each_methods_iteration_in_algorithm_1s_symbols(app_path):
     _step(at)
     box = _block(at, "step_trace")
     assert box is not None
-    traces = at.session_state[step_view.KEY][1]
+    traces = _traces(at)
     assert len(traces) == 4 and all(x.matches for x in traces)
     text = _text(box)
     for symbol in SYMBOLS:
@@ -117,7 +123,7 @@ def test_step_shows_each_methods_iteration_in_algorithm_1s_symbols(app_path):
 def test_the_rollouts_cells_are_drawn_on_the_grid(app_path):
     at = _step(_open(app_path))
     box = _block(at, "step_trace")
-    traces = at.session_state[step_view.KEY][1]
+    traces = _traces(at)
     charts = {c.proto.id.rsplit("-", 1)[-1]: json.loads(c.proto.spec) for c in box.get("plotly_chart")}
     assert set(charts) == {"step_grid_mac", "step_grid_vanilla"}, set(charts)
     tr = at.session_state["trainer"]
@@ -133,7 +139,7 @@ def test_the_rollouts_cells_are_drawn_on_the_grid(app_path):
 
 def test_an_untrained_step_says_why_nothing_moves(app_path):
     at = _step(_open(app_path))
-    traces = at.session_state[step_view.KEY][1]
+    traces = _traces(at)
     still = [x for x in traces if x.seed == 0 and not (x.delta.any() or x.f_terms.any())]
     assert still  # a fresh run has seen no reward
     assert "Every δᵢ and fᵢ is 0 here" in _text(_block(at, "step_trace"))
@@ -155,8 +161,23 @@ def test_other_features_show_omega_by_component(app_path):
     at = _step(_open(app_path, tr, features="coords"))
     box = _block(at, "step_trace")
     _, visited, omega = (d.value for d in box.tabs[0].dataframe)
-    mac = next(x for x in at.session_state[step_view.KEY][1] if (x.method, x.seed) == ("mac", 0))
+    mac = next(x for x in _traces(at) if (x.method, x.seed) == ("mac", 0))
     assert list(omega["component"]) == ["row", "column", "bias"]
     assert list(omega["ωₜ₊₁"]) == [step_view._v(w) for w in mac.omega_next]
     assert "φ(s)ᵀωₜ" in visited.columns
     assert "coords features: ω is shared by every state" in _text(box)
+
+
+def test_a_long_step_replays_the_seed_shown_and_the_others_when_picked(app_path):
+    at = _step(_open(app_path, seeds="3", vanilla_rollout="1024"))
+    record = at.session_state[step_view.KEY][1]
+    assert record.samples > step_view.REPLAY_ALL_UP_TO
+    assert sorted(record.replayed) == [("mac", 0), ("vanilla", 0)]
+    box = _block(at, "step_trace")
+    assert len(box.dataframe[-1].value) == 2
+    assert "replays a seed's runs when you pick it" in _text(box)
+    at.selectbox(key="step_seed").set_value(2).run()
+    assert sorted(record.replayed) == [("mac", 0), ("mac", 2), ("vanilla", 0), ("vanilla", 2)]
+    summary = _block(at, "step_trace").dataframe[-1].value
+    assert sorted(set(summary["seed"])) == [0, 2]
+    assert all(record.trace(*key).matches for key in record.replayed)

@@ -13,7 +13,7 @@ import streamlit as st
 
 from mac_core.learning.config import METHOD_LABELS
 from mac_core.learning.estimators import j_max
-from mac_core.learning.trace import IterationTrace, traced_step
+from mac_core.learning.trace import IterationTrace, StepRecord, record_step
 from mac_core.learning.trainer import Trainer
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.truth import exact
@@ -23,23 +23,25 @@ from . import projector as P
 KEY = "step_traces"
 """Where the session keeps (id of the trainer, the traces of its last Step)."""
 ARROWS = ("stay", "↑", "↓", "←", "→")
+REPLAY_ALL_UP_TO = 2_000
+"""A Step of at most this many samples over all runs is replayed whole at once (well under a second)."""
 
 
 def step(tr: Trainer) -> None:
-    """One iteration of every run of `tr`, remembering what each did (for `show`)."""
-    st.session_state[KEY] = (id(tr), traced_step(tr))
+    """One iteration of every run of `tr`, remembering where each started and ended (for `show`)."""
+    st.session_state[KEY] = (id(tr), record_step(tr))
 
 
-def current(tr: Trainer | None) -> tuple[IterationTrace, ...]:
-    """The last Step's traces if the runs are still where it left them, else ()."""
+def current(tr: Trainer | None) -> StepRecord | None:
+    """The last Step if the runs are still where it left them, else None."""
     kept = st.session_state.get(KEY)
     if tr is None or kept is None or kept[0] != id(tr):
-        return ()
+        return None
     runs = {(r.method, r.seed): r.state for r in tr.runs}
-    for x in kept[1]:
-        s = runs.get((x.method, x.seed))
-        if s is None or (s.t, s.samples) != ((x.t, x.samples) if x.rejected else (x.t + 1, x.samples + x.n)):
-            return ()
+    for key, (_, _, after) in kept[1].runs.items():
+        s = runs.get(key)
+        if s is None or (s.t, s.samples) != (after.t, after.samples):
+            return None
     return kept[1]
 
 
@@ -244,26 +246,33 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
 
 
 def show(tr: Trainer | None) -> None:
-    """The box of the last Step (nothing once the runs have moved on)."""
-    traces = current(tr)
-    if not traces:
+    """The box of the last Step (nothing once the runs have moved on). The seed explained is replayed at once;
+    the others too when the Step was short (`REPLAY_ALL_UP_TO`), else when picked."""
+    record = current(tr)
+    if record is None or not record.keys:
         return
     with st.container(key="step_trace"):
-        t = traces[0].t
-        title = f"What this Step did: iteration t = {t} of Algorithm 1, line by line (the paper's line numbers)"
+        seeds = sorted({seed for _, seed in record.keys})
+        seed = st.session_state.get("step_seed")
+        seed = seed if seed in seeds else seeds[0]
+        shown = [record.trace(m, s) for m, s in record.keys if s == seed]
+        title = (
+            f"What this Step did: iteration t = {shown[0].t} of Algorithm 1, line by line (the paper's line numbers)"
+        )
         with st.expander(title, expanded=True):
-            seeds = sorted({x.seed for x in traces})
-            seed = st.selectbox(
+            st.selectbox(
                 "Seed explained",
                 seeds,
+                index=seeds.index(seed),
                 key="step_seed",
-                help="Which seed's iteration to show line by line; the table at the bottom has every seed.",
+                help="Which seed's iteration to show line by line; the table at the bottom has every seed replayed.",
             )
-            shown = [x for x in traces if x.seed == seed]
             tabs = st.tabs([f"{METHOD_LABELS.get(x.method, x.method)}, seed {x.seed}" for x in shown])
             for tab, x in zip(tabs, shown, strict=True):
                 with tab:
                     _one(tr, x)
+            keys = record.keys if record.samples <= REPLAY_ALL_UP_TO else record.replayed
+            traces = [record.trace(*k) for k in keys]
             if all(x.matches for x in traces):
                 st.caption(
                     "Replayed by the readable learner (learners.py) from the state and random stream the Step started "
@@ -271,5 +280,12 @@ def show(tr: Trainer | None) -> None:
                 )
             else:
                 st.warning("The readable learner's replay did not end where the Step did: these numbers may be off.")
-            st.markdown("**Every run's iteration**")
+            st.markdown(
+                "**Every run's iteration**" if len(keys) == len(record.keys) else "**The runs replayed so far**"
+            )
             st.dataframe(_summary(traces), hide_index=True)
+            if len(keys) < len(record.keys):
+                st.caption(
+                    f"This Step took {record.samples:,} samples over {len(record.keys)} runs; the readable learner "
+                    "replays a seed's runs when you pick it."
+                )

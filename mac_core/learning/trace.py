@@ -15,7 +15,7 @@ state, counters and stream); tests hold it on every formulation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -208,15 +208,54 @@ def _same(a: LearnerState, b: LearnerState) -> bool:
     )
 
 
-def traced_step(trainer: Trainer) -> tuple[IterationTrace, ...]:
-    """`trainer.step()` (one iteration of every unfinished run, by the kernel), and what each of those
-    iterations did, replayed by the readable learner from the state and stream it started from."""
+@dataclass(eq=False)
+class StepRecord:
+    """One Step of a Trainer: each stepped run's config and its state before and after, replayed on demand
+    (`trace`, kept once made): a long rollout takes the readable learner a while, so a page replays only
+    the runs it shows."""
+
+    mdp: TabularMDP
+    phi: np.ndarray
+    runs: dict
+    """{(method, seed): (its LearnerConfig, its state before the Step, its state after)} (copies)."""
+    _traces: dict = field(default_factory=dict)
+
+    @property
+    def keys(self) -> list[tuple[str, int]]:
+        return list(self.runs)
+
+    @property
+    def samples(self) -> int:
+        """Samples the Step took over all its runs (what replaying all of them costs)."""
+        return sum(after.samples - before.samples for _, before, after in self.runs.values())
+
+    @property
+    def replayed(self) -> list[tuple[str, int]]:
+        """The runs `trace` has replayed so far."""
+        return [key for key in self.runs if key in self._traces]
+
+    def trace(self, method: str, seed: int) -> IterationTrace:
+        key = (method, seed)
+        if key not in self._traces:
+            cfg, before, after = self.runs[key]
+            self._traces[key] = trace_iteration(self.mdp, cfg, self.phi, before, seed=seed, after=after)
+        return self._traces[key]
+
+
+def record_step(trainer: Trainer) -> StepRecord:
+    """`trainer.step()` (one iteration of every unfinished run, by the kernel), remembering where each run
+    started and ended so that `StepRecord.trace` can replay it."""
     before = [(run, run.state.copy()) for run in trainer.runs if not trainer.run_done(run)]
     trainer.step()
-    return tuple(
-        trace_iteration(trainer.mdp, run.cfg, trainer.phi, state, seed=run.seed, after=run.state)
-        for run, state in before
-    )
+    runs = {(run.method, run.seed): (run.cfg, state, run.state.copy()) for run, state in before}
+    return StepRecord(trainer.mdp, trainer.phi, runs)
 
 
-__all__ = ["IterationTrace", "level_probability", "trace_iteration", "traced_step"]
+def traced_step(trainer: Trainer) -> tuple[IterationTrace, ...]:
+    """`trainer.step()`, and what each of its iterations did, replayed by the readable learner from the state
+    and stream it started from."""
+    record = record_step(trainer)
+    return tuple(record.trace(*key) for key in record.keys)
+
+
+__all__ = ["IterationTrace", "StepRecord", "level_probability", "record_step", "trace_iteration", "traced_step"]
