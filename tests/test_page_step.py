@@ -181,3 +181,16 @@ def test_a_long_step_replays_the_seed_shown_and_the_others_when_picked(app_path)
     summary = _block(at, "step_trace").dataframe[-1].value
     assert sorted(set(summary["seed"])) == [0, 2]
     assert all(record.trace(*key).matches for key in record.replayed)
+
+
+def test_features_the_replay_does_not_know_get_a_message_not_a_traceback(app_path, monkeypatch):
+    from mac_core.learning import trace
+
+    def unknown(*args, **kwargs):
+        raise KeyError("h")
+
+    monkeypatch.setattr(step_view, "REPLAYED_FEATURES", ("coords",))  # as if tabular were a kind it does not know
+    monkeypatch.setattr(trace, "trace_iteration", unknown)
+    at = _step(_open(app_path))
+    assert [r.state.t for r in at.session_state["trainer"].runs] == [1, 1, 1, 1]
+    assert any("with tabular features it is not shown (the Step itself ran)" in i.value for i in at.info)

@@ -23,6 +23,8 @@ from . import projector as P
 KEY = "step_traces"
 """Where the session keeps (id of the trainer, the traces of its last Step)."""
 ARROWS = ("stay", "↑", "↓", "←", "→")
+REPLAYED_FEATURES = ("tabular", "coords")
+"""The feature kinds the replay is tested on (tests/test_trace.py)."""
 REPLAY_ALL_UP_TO = 2_000
 """A Step of at most this many samples over all runs is replayed whole at once (well under a second)."""
 
@@ -177,7 +179,10 @@ def _visited_table(tr: Trainer, x: IterationTrace) -> pd.DataFrame:
 
 def _omega_table(x: IterationTrace) -> pd.DataFrame:
     """ω component by component (features other than one-hot: a few weights shared by every state)."""
-    names = ("row", "column", "bias") if len(x.omega) == 3 else tuple(str(k) for k in range(len(x.omega)))
+    if x.cfg.features != "coords":  # many weights: their norms
+        norm = lambda v: _v(float(np.linalg.norm(v)))  # noqa: E731
+        return pd.DataFrame({"‖ωₜ‖": [norm(x.omega)], "‖g‖": [norm(x.g)], "‖ωₜ₊₁‖": [norm(x.omega_next)]})
+    names = ("row", "column", "bias")
     return pd.DataFrame(
         {
             "component": list(names),
@@ -255,7 +260,16 @@ def show(tr: Trainer | None) -> None:
         seeds = sorted({seed for _, seed in record.keys})
         seed = st.session_state.get("step_seed")
         seed = seed if seed in seeds else seeds[0]
-        shown = [record.trace(m, s) for m, s in record.keys if s == seed]
+        try:
+            shown = [record.trace(m, s) for m, s in record.keys if s == seed]
+        except Exception:  # a feature kind the replay does not know: say so, never a traceback
+            if tr.config.features in REPLAYED_FEATURES:
+                raise
+            st.info(
+                f"The line-by-line view of a Step covers {' and '.join(REPLAYED_FEATURES)} features; with "
+                f"{tr.config.features} features it is not shown (the Step itself ran)."
+            )
+            return
         title = (
             f"What this Step did: iteration t = {shown[0].t} of Algorithm 1, line by line (the paper's line numbers)"
         )
