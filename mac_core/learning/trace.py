@@ -1,8 +1,9 @@
 """What one iteration of Algorithm 1 did, line by line: the explanation behind the Train page's Step (docs/design.md §4).
 
 The Trainer steps with the compiled kernel, and the kernel makes the same iteration as the readable learner
-from the same state and stream, bit for bit (§8). So `traced_step` copies each run's state, lets the Trainer
-step, and replays the copy through `learners.iteration`, which hands over what it computed on the way:
+from the same state and stream, bit for bit (§8). So `record_step` copies each run's state, lets the Trainer
+step, and `StepRecord.trace` replays the copy through `learners.iteration`, which hands over what it
+computed on the way:
 
     line 3      the level j_t ~ Geom(1/2) and its probability P(j = j_t) under the run's level law
     lines 4-8   the rollout s^1 .. s^{n+1}, its actions and rewards (cut where an episode ended)
