@@ -154,6 +154,7 @@ def test_the_box_follows_the_seed_chosen_and_goes_when_the_runs_move_on(app_path
     assert "iteration t = 1 " in _block(at, "step_trace").expander[0].label
     next(b for b in at.button if b.key == "train_reset").click().run()
     assert _block(at, "step_trace") is None
+    assert step_view.KEY not in at.session_state  # the record goes with the runs
 
 
 def test_other_features_show_omega_by_component(app_path):

@@ -301,6 +301,7 @@ def reset() -> None:
     st.session_state.pop("fresh_run_notice", None)
     st.session_state.pop("figure_cache", None)
     st.session_state.pop("report_job", None)
+    st.session_state.pop(step_view.KEY, None)  # the last Step's record (two copies of every run's state)
 
 
 def labelled(message: str) -> str:
