@@ -26,7 +26,9 @@ import numpy as np
 
 from mac_core.experiments import mixing as mx
 from mac_core.experiments import mlmc_lab as lab
-from mac_core.experiments import stats
+from mac_core.experiments import robustness, stats
+from mac_core.experiments.study import GRIDS_C, ROBUSTNESS_CSV
+from mac_core.experiments.sweep import STUDY_GRIDS
 from mac_core.learning import estimators
 from mac_core.learning.config import TrainConfig
 from mac_core.model.grid import PRESETS, GridSpec
@@ -446,6 +448,11 @@ def _train_config(map_: str, t_max: int, lr: float, budget: int, rollout_start: 
 
 CONTINUE_6 = _train_config("paper-6x6", 16, 0.05, 1_000_000, "continue")
 RESTART_10 = _train_config("paper-10x10", 256, 0.05, 2_000_000, "restart")
+ONE_SETTING = _train_config(
+    STUDY_GRIDS["side-room-8x6"], 16, 0.1, 300_000, "restart", vanilla_rollout=64, lr_vanilla=0.5
+)
+"""The settings each method is given for every grid of the study's part C when τ_mix is unknown (restart), on one
+of those grids."""
 CLAIM_CONFIGS = (
     ("continue-6", CONTINUE_6),
     ("restart-6", CONTINUE_6.replace(rollout_start="restart")),
@@ -453,6 +460,7 @@ CLAIM_CONFIGS = (
     ("long-vanilla-10", RESTART_10.replace(vanilla_rollout=64)),
     ("continue-10", RESTART_10.replace(rollout_start="continue")),
     ("episodes-6", CONTINUE_6.replace(episode_length=200)),
+    ("one-setting", ONE_SETTING),
 )
 """Lesson 3's experiments, one a step and in its order, by the name their calibration is kept under."""
 
@@ -811,6 +819,60 @@ def _check_episodes_6(step: Step) -> list[Finding]:
     ]
 
 
+@cache
+def _robust() -> tuple[dict, ...]:
+    return tuple(robustness.read_table(str(ROBUSTNESS_CSV)))
+
+
+def _chosen(method: str, formulation: str) -> dict:
+    """The fixed setting the study gives `method` in `formulation` (its row of robustness.csv)."""
+    rows = [r for r in _robust() if (r["method"], r["formulation"], r["chosen"]) == (method, formulation, "yes")]
+    return rows[0] if rows else {"setting": "?", "lr": "nan", "geomean_vs_any": "nan", "worst_vs_any": "nan"}
+
+
+def _cost(method: str, formulation: str) -> str:
+    r = _chosen(method, formulation)
+    return f"{float(r['geomean_vs_any']):.2g}× the best on average (worst grid {float(r['worst_vs_any']):.2g}×)"
+
+
+def _samples_to_90(step: Step) -> dict[str, np.ndarray]:
+    s = train_run(step).samples_to(0.9)
+    return {m: np.array([s[(m, seed)] for seed in step.train.seeds]) for m in ("mac", "vanilla")}
+
+
+def _check_one_setting(step: Step) -> list[Finding]:
+    cal, made = _calibration_of(step)
+    reach = _samples_to_90(step)
+    cfg = step.train
+    chosen = {m: _chosen(m, "restart") for m in ("mac", "vanilla")}
+    return [
+        made,
+        _f(
+            "the study gives MAC T_max 16 at step 0.1 and vanilla N 64 at step 0.5 for every grid (restart)",
+            (chosen["mac"]["setting"], float(chosen["mac"]["lr"]), chosen["vanilla"]["setting"])
+            == (f"T_max {cfg.t_max}", cfg.lr_actor, f"N {cfg.vanilla_rollout}")
+            and float(chosen["vanilla"]["lr"]) == cfg.lr_vanilla,
+            {m: (r["setting"], r["lr"]) for m, r in chosen.items()},
+        ),
+        _f("the goal is 4 steps from S", step.grid.shortest_path() == 4, step.grid.shortest_path()),
+        _f(
+            "MAC reaches 0.9 J* at least twice as fast as vanilla on every seed",
+            bool(np.all(2 * reach["mac"] <= reach["vanilla"])),
+            {m: v.tolist() for m, v in reach.items()},
+        ),
+        _f(
+            "over the study's grids, MAC's one T_max is the safer choice when every rollout starts from S",
+            (robustness.safer(list(_robust()), "restart") or {}).get("outcome") == "mac",
+            _cost("mac", "restart") + " vs " + _cost("vanilla", "restart"),
+        ),
+        _f(
+            "… and vanilla's one N the safer choice with a continuing chain",
+            (robustness.safer(list(_robust()), "continue") or {}).get("outcome") == "vanilla",
+            _cost("mac", "continue") + " vs " + _cost("vanilla", "continue"),
+        ),
+    ]
+
+
 CLAIM = Lesson(
     title="3. The paper's claim: when MAC beats vanilla actor-critic, and when it does not",
     goal=(
@@ -905,6 +967,27 @@ CLAIM = Lesson(
             ),
             train=CLAIM_CONFIGS[5][1],
             check=_check_episodes_6,
+        ),
+        _train_step(
+            title="One setting for every grid, τ_mix unknown",
+            setup=(
+                "Opens Train & compare on side-room-8x6 (the goal 4 steps from S, and a room behind a door that "
+                "makes the chain mix slowly), every rollout from S: MAC with T_max 16 at step size 0.1, vanilla "
+                "with N = 64 at step size 0.5, 300k samples per run, 3 seeds. Press **Train**."
+            ),
+            watch=(
+                "These are the settings each method is given when τ_mix is unknown: one setting for all "
+                f"{len(GRIDS_C)} grids of the study's part C, chosen on a tuning seed (Findings page, *One setting "
+                "for every grid*). Here MAC reaches 0.9 J* at least twice as fast as vanilla on every "
+                "seed: vanilla's 64-sample rollouts, which grids with a far goal need, cost 64 samples an update "
+                "where a few would do. Over those grids, MAC's one T_max costs "
+                f"{_cost('mac', 'restart')}, vanilla's one N {_cost('vanilla', 'restart')}: when every rollout "
+                "starts from S, MAC is the safer choice. With a continuing chain it is the other way round: "
+                f"vanilla's one N costs {_cost('vanilla', 'continue')}, MAC's one T_max "
+                f"{_cost('mac', 'continue')}."
+            ),
+            train=CLAIM_CONFIGS[6][1],
+            check=_check_one_setting,
         ),
     ),
 )
