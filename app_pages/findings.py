@@ -60,7 +60,22 @@ for i, row in enumerate(study_report.headlines(findings)):
             ul.open_page(step)
 
 st.subheader("Where MLMC pays: the regime map")
-st.plotly_chart(study_report.regime_figure(findings), width="stretch", key="findings_regime")
+maps = {
+    "B": "part B: paper and slow grids, 1M samples",
+    "B′": "part B′: restart, 3M samples",
+    "C": "part C: goal near S, 3M samples",
+}
+part = st.radio(
+    "Regime map",
+    [p for p in maps if any(f["part"] == p for f in findings)],
+    format_func=maps.get,
+    horizontal=True,
+    key="findings_regime_part",
+    help="Part B: the paper's grids and slow corridors, where many runs never reach 0.9 J* within 1M samples (the "
+    "triangles are bounds). Part C: grids whose goal is four steps from S but whose chains mix slowly (side "
+    "rooms), every setting at every step size, 3M samples per run: ratios where part B had bounds.",
+)
+st.plotly_chart(study_report.regime_figure(findings, part), width="stretch", key="findings_regime")
 st.caption(
     "One marker per grid and formulation: the best vanilla setting's median samples to 0.9 J* divided by the "
     "best MAC setting's (to 0.5 J* where neither reached 0.9). Triangles are bounds: ▲ vanilla never got there "

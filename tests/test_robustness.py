@@ -155,3 +155,38 @@ def test_the_choice_guards_the_worst_grid_before_the_average():
     a, b = _by(robust, "mac", "T_max 16"), _by(robust, "mac", "T_max 64")
     assert a["geomean_slowdown"] < b["geomean_slowdown"] and a["worst_slowdown"] > b["worst_slowdown"]
     assert b["chosen"] == "yes" and a["chosen"] == ""
+
+
+def test_the_findings_page_shows_the_robustness_verdicts_and_each_regime_map(app_path):
+    from streamlit.testing.v1 import AppTest
+
+    from mac_core.experiments import study
+    from mac_core.presentation import robustness_report
+
+    robust = R.read_table(study.ROBUSTNESS_CSV)
+    assert robust, "mac_core/data/robustness.csv is missing: run python -m mac_core study"
+    at = AppTest.from_file(app_path, default_timeout=60)
+    at.run()
+    at.switch_page("app_pages/findings.py").run()
+    assert not at.exception, at.exception
+    shown = " ".join(m.value for m in at.markdown)
+    for form in robustness_report.FORMULATIONS:
+        assert robustness_report.verdict_sentence(robust, form) in shown
+    radio = at.radio(key="findings_regime_part")
+    assert radio.options == [
+        "part B: paper and slow grids, 1M samples",
+        "part B′: restart, 3M samples",
+        "part C: goal near S, 3M samples",
+    ]
+    radio.set_value("C").run()
+    assert not at.exception, at.exception
+
+
+def test_the_study_says_which_method_is_safer_in_each_formulation():
+    """The committed table's answers, as the Findings page and lesson 3 state them."""
+    from mac_core.experiments import study
+
+    robust = R.read_table(study.ROBUSTNESS_CSV)
+    outcome = {f: R.safer(robust, f)["outcome"] for f in ("continue", "episodes", "restart")}
+    assert outcome == {"continue": "vanilla", "episodes": "vanilla", "restart": "mac"}
+    assert len({r["worst_grid"] for r in robust}) > 1 and all(int(r["grids"]) == len(study.GRIDS_C) for r in robust)

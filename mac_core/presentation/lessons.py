@@ -35,6 +35,8 @@ from mac_core.model.grid import PRESETS, GridSpec
 from mac_core.model.mdp import TabularMDP
 from mac_core.truth import exact
 
+from .robustness_report import times
+
 PAGES = {
     "builder": "Grid builder",
     "mixing": "Mixing explorer",
@@ -832,7 +834,7 @@ def _chosen(method: str, formulation: str) -> dict:
 
 def _cost(method: str, formulation: str) -> str:
     r = _chosen(method, formulation)
-    return f"{float(r['geomean_vs_any']):.2g}× the best on average (worst grid {float(r['worst_vs_any']):.2g}×)"
+    return f"{times(float(r['geomean_vs_any']))} the best on average (worst grid {times(float(r['worst_vs_any']))})"
 
 
 def _samples_to_90(step: Step) -> dict[str, np.ndarray]:

@@ -24,6 +24,11 @@ def _f(row: dict, key: str) -> float:
     return float(row[key])
 
 
+def times(x: float) -> str:
+    """A slowdown as the page prints it: 2.5×, 14×, 120×."""
+    return f"{x:.2g}×" if x < 10 else f"{x:.0f}×"
+
+
 def _setting(row: dict) -> str:
     return f"{row['setting']} @ {_f(row, 'lr'):g}"
 
@@ -115,9 +120,9 @@ def verdict_sentence(robust: list[dict], formulation: str) -> str | None:
 
     def part(r: dict) -> str:
         return (
-            f"{LABELS[r['method']]} at {_setting(r)}: {_f(r, 'geomean_vs_any'):.2g}× the best on average "
-            f"(95% {_f(r, 'geomean_vs_any_low'):.2g}–{_f(r, 'geomean_vs_any_high'):.2g}), "
-            f"{_f(r, 'worst_vs_any'):.2g}× on its worst grid ({r['worst_grid']})"
+            f"{LABELS[r['method']]} at {_setting(r)}: {times(_f(r, 'geomean_vs_any'))} the best on average "
+            f"(95% {times(_f(r, 'geomean_vs_any_low'))}–{times(_f(r, 'geomean_vs_any_high'))}), "
+            f"{times(_f(r, 'worst_vs_any'))} on its worst grid ({r['worst_grid']})"
         )
 
     return f"*{formulation}*: {OUTCOME_WORDS[v['outcome']]} — {part(mac)}; {part(van)}."
