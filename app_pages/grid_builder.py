@@ -8,7 +8,7 @@ import streamlit as st
 
 from mac_core import PRESETS, GridError, GridSpec
 from mac_core.field_help import field_docs
-from mac_core.model.grid import CELL_KINDS, empty_grid
+from mac_core.model.grid import CELL_KINDS, PARAM_RANGES, empty_grid
 from mac_core.presentation import grid_figures as gv
 from ui import projector as P
 from ui import widgets as W
@@ -145,9 +145,13 @@ with right:
     )
     c1, c2, c3 = st.columns([1, 1, 1.3], vertical_alignment="bottom")
     side = limits().grid_side
-    c1.number_input("Rows", 2, side, step=1, key="n_rows", help=f"2 to {side} rows.")
-    c2.number_input("Columns", 2, side, step=1, key="n_cols", help=f"2 to {side} columns.")
+    for col, (key, label) in zip((c1, c2), (("n_rows", "Rows"), ("n_cols", "Columns")), strict=True):
+        W.number_box(
+            label, key, 1, side, step=1, help=f"1 to {side} {label.lower()}.", uses="the box keeps", where=col,
+            notice=False,
+        )  # fmt: skip
     c3.button("New empty grid", on_click=_on_new_empty, help="An open grid of this size, S top-left, G bottom-right.")
+    W.box_notices("n_rows", "n_cols")
     _error("size")
 
     st.markdown("**Dynamics and rewards**")
@@ -157,12 +161,14 @@ with right:
         "Stick probability (~ cells)", 0.0, 0.99, step=0.01, key="stick", on_change=_on_params, help=DOCS.get("stick")
     )
     p3, p4 = st.columns(2)
-    p3.number_input(
-        "Goal reward", -100.0, 100.0, step=0.5, key="goal_reward", on_change=_on_params, help=DOCS.get("goal_reward")
-    )
-    p4.number_input(
-        "Trap reward", -100.0, 100.0, step=0.5, key="trap_reward", on_change=_on_params, help=DOCS.get("trap_reward")
-    )
+    for col, (key, label) in zip(
+        (p3, p4), (("goal_reward", "Goal reward"), ("trap_reward", "Trap reward")), strict=True
+    ):
+        W.number_box(
+            label, key, *PARAM_RANGES[key], step=0.5, help=DOCS.get(key), uses="the grid keeps", where=col,
+            on_change=_on_params, notice=False,
+        )  # fmt: skip
+    W.box_notices("goal_reward", "trap_reward")
     _error("params")
 
     legend = ", ".join(f"`{ch}` {kind}" for ch, kind in CELL_KINDS.items())

@@ -34,7 +34,7 @@ st.markdown(
 
 top = st.columns([2, 1, 1], vertical_alignment="bottom")
 choice = top[0].selectbox("Grid", [CURRENT, *PRESETS], key="mix_grid")
-beta = top[1].slider("Sharpness β", 0.0, 8.0, 4.0, 0.5, key="beta", help="Logit of the shortest-path move.")
+beta = top[1].slider("Sharpness β", *mx.BETA_RANGE, 4.0, 0.5, key="beta", help="Logit of the shortest-path move.")
 spec = _spec_named(choice)
 spec_json = spec.to_json()
 mdp = W.mdp_from_json(spec_json)
@@ -159,9 +159,14 @@ st.markdown(
 cfg = st.columns(4)
 opts = [CURRENT, *PRESETS]
 ga = cfg[0].selectbox("Setup A: grid", opts, index=opts.index("paper-6x6"), key="bias_grid_a")
-ba = cfg[1].number_input("A: β", 0.0, 8.0, 0.0, 0.5, key="bias_beta_a")
+BETA_HELP = "Sharpness β of this setup's policy π_β (0: the uniform random walk)."
+ba = W.number_box(
+    "A: β", "bias_beta_a", *mx.BETA_RANGE, step=0.5, default=0.0, help=BETA_HELP, uses="A uses", where=cfg[1]
+)
 gb = cfg[2].selectbox("Setup B: grid", opts, index=opts.index("four-rooms"), key="bias_grid_b")
-bb_ = cfg[3].number_input("B: β", 0.0, 8.0, 0.0, 0.5, key="bias_beta_b")
+bb_ = W.number_box(
+    "B: β", "bias_beta_b", *mx.BETA_RANGE, step=0.5, default=0.0, help=BETA_HELP, uses="B uses", where=cfg[3]
+)
 tol = st.select_slider("Tolerance on b_N", [0.01, 0.02, 0.05, 0.1, 0.2], value=0.05, key="bias_tol")
 
 setups = []

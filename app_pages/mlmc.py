@@ -42,8 +42,7 @@ with c1:
     )
     beta = st.slider(
         "β (sharpness)",
-        0.0,
-        8.0,
+        *mixing.BETA_RANGE,
         3.0,
         0.5,
         key="lab_beta",
@@ -73,7 +72,9 @@ with c3:
         key="lab_n",
         help="More estimates: less sampling noise, longer wait.",
     )
-    seed = st.number_input("Seed", 0, 2**31 - 1, 0, key="lab_seed", help="Same seed, same estimates.")
+    seed = W.number_box(
+        "Seed", "lab_seed", 0, lab.MAX_SEED, step=1, default=0, help="Same seed, same estimates.", uses="the lab uses"
+    )
 
 theta = np.zeros((mdp.n_states, mdp.n_actions))
 policy_note = "uniform policy"

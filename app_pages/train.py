@@ -7,7 +7,7 @@ import streamlit as st
 from mac_core.experiments import verdict
 from mac_core.experiments.protocols import PROTOCOLS, protocol_of
 from mac_core.learning.config import FIELD_LABELS as L
-from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_STARTS, SCHEDULES, VARIANTS, TrainConfig
+from mac_core.learning.config import METHODS, OPTIMIZERS, ROLLOUT_STARTS, SCHEDULES, VARIANTS, TrainConfig
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
@@ -45,9 +45,8 @@ for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
 # -- controls -----------------------------------------------------------------------------------------
 left, right = st.columns([1, 3], gap="large")
 with left:
-    st.caption(
-        f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
-    )
+    on_screen = tu.trainer()
+    st.caption(W.grid_caption(on_screen.spec if on_screen is not None else None, spec))
     st.radio(
         L["method"],
         ["both", *METHODS],
@@ -69,7 +68,11 @@ with left:
     st.selectbox(L["mlmc_variant"], VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
     auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
     mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
-    st.number_input(L["vanilla_rollout"] + " (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
+    USES = "Train uses" if on_screen is None else "the next run (after Reset) uses"
+    W.number_box(
+        L["vanilla_rollout"] + " (0 = auto)", "vanilla_rollout", *limits.field_range("vanilla_rollout"), step=1,
+        help=H("vanilla_rollout"), uses=USES,
+    )  # fmt: skip
     st.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
     fmt = "{:g}".format
     st.select_slider(L["lr_actor"], LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
@@ -93,12 +96,13 @@ with left:
         help=H("rollout_start"),
         format_func={"continue": "where the last ended", "restart": "at S, every time"}.get,
     )
-    st.number_input(
-        L["episode_length"] + " (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
-    )
-    for key, low, step in (("seeds", 1, 1), ("budget", 1_000, 100_000), ("record_points", 20, 50)):
+    W.number_box(
+        L["episode_length"] + " (0 = none)", "episode_length", *limits.field_range("episode_length"), step=50,
+        help=H("episode_length"), uses=USES,
+    )  # fmt: skip
+    for key, step in (("seeds", 1), ("budget", 100_000), ("record_points", 50)):
         # capped by the host (limits), which the help text says
-        st.number_input(L[key], low, getattr(limits, key), step=step, key=key, help=H(key) + limits.note(key))
+        W.number_box(L[key], key, *limits.field_range(key), step=step, help=H(key) + limits.note(key), uses=USES)
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, taus = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)

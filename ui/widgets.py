@@ -1,4 +1,5 @@
-"""Helpers shared by the pages: painting cells, reading plotly selections, cached exact facts.
+"""Helpers shared by the pages: number boxes that say what they use, painting cells, reading plotly
+selections, cached exact facts.
 
 The painting and selection helpers are plain functions of their inputs (no Streamlit calls), so tests
 exercise them directly; the cached wrappers key on a grid's JSON so each grid is solved once.
@@ -17,6 +18,106 @@ from mac_core.experiments import mixing as mx
 
 BRUSHES = {"wall": "#", "free": ".", "start": "S", "goal": "G", "trap": "H", "sticky": "~"}
 """Brush name -> map character (grid.CELL_KINDS)."""
+
+
+# -- number boxes -----------------------------------------------------------------------------------------
+def fmt_number(x) -> str:
+    """A number as a box's message writes it: whole numbers with thousands separators, else 4 digits."""
+    if isinstance(x, bool) or x is None:
+        return str(x)
+    if float(x) == int(x) and abs(x) < 1e15:
+        return f"{int(x):,}"
+    return f"{x:.4g}"
+
+
+def box_problem(label: str, value, low, high, kept, uses: str) -> str:
+    """What a number box says when `value` cannot be used ("" when it can): the field, its range, and the
+    value `kept` instead ("Seeds: 100 is outside 1 to 10; Train uses 5.")."""
+    rng = f"{fmt_number(low)} to {fmt_number(high)}"
+    if value is None:
+        return f"{label}: the box was left empty (it takes {rng}); {uses} {fmt_number(kept)}."
+    if not (low <= value <= high):
+        return f"{label}: {fmt_number(value)} is outside {rng}; {uses} {fmt_number(kept)}."
+    return ""
+
+
+def number_box(
+    label: str,
+    key: str,
+    low,
+    high,
+    *,
+    step,
+    help: str,
+    uses: str,
+    on_change=None,
+    where=None,
+    notice: bool = True,
+    default=None,
+):
+    """A number box that never holds one value and uses another.
+
+    Streamlit's own bounds act in the browser only: a cleared bounded box silently becomes its minimum,
+    and a number past a bound stays in the box (a small red mark) while the server keeps the old value.
+    So the box is drawn without bounds and clearable, and the server checks what arrives: an empty box
+    or a number outside [low, high] puts the box back to the value in use and leaves a message naming
+    the field, its range and that value (`box_notices`; drawn under the box unless `notice` is False).
+    `uses` says who uses the value ("Train uses", "the grid keeps"). `on_change` runs for good values only.
+    The box's value is `st.session_state[key]` (`default` when the session has none).
+    """
+    ss = st.session_state
+    where = st if where is None else where
+    good = ss.setdefault("_box_good", {})
+    value = ss.get(key, default)
+    if value is None or not (low <= value <= high):  # set out of range by other code: the nearest bound
+        value = (
+            good.get(key)
+            if good.get(key) is not None and low <= good[key] <= high
+            else min(max(value or low, low), high)
+        )
+    if key not in ss or ss[key] != value:
+        ss[key] = value
+    good[key] = value
+
+    def check():
+        new = ss.get(key)
+        problem = box_problem(label, new, low, high, good[key], uses)
+        notices = ss.setdefault("_box_notice", {})
+        if problem:
+            ss[key] = good[key]
+            notices[key] = problem
+            return
+        notices.pop(key, None)
+        good[key] = new
+        if on_change is not None:
+            on_change()
+
+    rng = f"{fmt_number(low)} to {fmt_number(high)}"
+    where.number_input(label, value=None, step=step, key=key, help=help, on_change=check, placeholder=rng)
+    if notice:
+        box_notices(key, where=where)
+    return ss[key]
+
+
+def box_notices(*keys: str, where=None) -> None:
+    """The messages of the number boxes `keys` whose last entry could not be used (shown once)."""
+    notices = st.session_state.get("_box_notice", {})
+    for key in keys:
+        if notices.get(key):
+            (where or st).warning(notices.pop(key), icon=":material/pin:")
+
+
+def grid_caption(run_spec: GridSpec | None, pending: GridSpec) -> str:
+    """The Train page's grid line: the grid of the run on screen, and apart the one the next run will use."""
+
+    def name(g: GridSpec) -> str:
+        return f"**{g.name or 'custom'}** {g.shape[0]}×{g.shape[1]}"
+
+    if run_spec is None:
+        return f"Grid: {name(pending)} (change it on the Grid builder page)"
+    if run_spec == pending:
+        return f"Run on screen: {name(run_spec)} (change the grid on the Grid builder page)"
+    return f"Run on screen: {name(run_spec)} · pending for the next run: {name(pending)} (applies on Reset)"
 
 
 # -- painting -------------------------------------------------------------------------------------------

@@ -20,6 +20,8 @@ from mac_core.truth import recorder as metrics
 from mac_core.truth.recorder import TAU_MAX_STATES
 
 TAU_CAP = exact.TAU_CAP
+BETA_RANGE = (0.0, 8.0)
+"""The sharpness β of π_β the explorer and the lab offer (at 8 the policy is all but deterministic)."""
 """Largest t tried when computing a mixing time; slower (or periodic) chains report "not mixed"."""
 
 

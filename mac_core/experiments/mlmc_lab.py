@@ -17,6 +17,8 @@ from mac_core.model.mdp import TabularMDP
 from mac_core.truth import exact
 
 MAX_CHUNK_FLOATS = 4_000_000
+MAX_SEED = 2**31 - 1
+"""The lab's seeds are 0 to this."""
 """Largest (estimates × S × A) block held in memory at once (32 MB)."""
 
 

@@ -29,6 +29,17 @@ MAX_STEP = 1000.0
 MAX_SEEDS = 10
 MAX_BUDGET = 1_000_000_000
 MAX_RECORD_POINTS = 5_000
+FIELD_RANGES = {
+    "t_max": (2, 1024),
+    "vanilla_rollout": (0, 1024),
+    "episode_length": (0, MAX_EPISODE),
+    "seeds": (1, MAX_SEEDS),
+    "budget": (1_000, MAX_BUDGET),
+    "record_points": (20, MAX_RECORD_POINTS),
+    "tau_points": (0, 5_000),
+}
+"""(smallest, largest) whole number of each numeric field ("seeds": how many); `validate` and the number
+boxes of the Train page read these (a host may lower some: `mac_core.serving.limits.Limits.field_range`)."""
 
 
 FIELD_LABELS = {
@@ -109,11 +120,11 @@ class LearnerConfig:
         _choice("optimizer", self.optimizer, OPTIMIZERS)
         _choice("features", self.features, FEATURES)
         _choice("rollout_start", self.rollout_start, ROLLOUT_STARTS)
-        _integer("t_max", self.t_max, 2, 1024)
+        _integer("t_max", self.t_max, *FIELD_RANGES["t_max"])
         if self.t_max & (self.t_max - 1):
             raise ConfigError(f"t_max: must be a power of two (2, 4, 8, ..., 1024), got {self.t_max}")
-        _integer("vanilla_rollout", self.vanilla_rollout, 0, 1024)
-        _integer("episode_length", self.episode_length, 0, MAX_EPISODE)
+        _integer("vanilla_rollout", self.vanilla_rollout, *FIELD_RANGES["vanilla_rollout"])
+        _integer("episode_length", self.episode_length, *FIELD_RANGES["episode_length"])
         for name in ("lr_actor", "lr_critic", "lr_reward"):
             _step(name, getattr(self, name))
         if self.lr_vanilla is False or self.lr_vanilla != 0:  # 0: vanilla uses MAC's step sizes
@@ -199,15 +210,16 @@ class TrainConfig(LearnerConfig):
         except GridError as e:
             raise ConfigError(f"map: {e}") from None
         super().validate()
-        if not (1 <= len(self.seeds) <= MAX_SEEDS):
-            raise ConfigError(f"seeds: give 1 to {MAX_SEEDS} seeds, got {len(self.seeds)}")
+        lo, hi = FIELD_RANGES["seeds"]
+        if not (lo <= len(self.seeds) <= hi):
+            raise ConfigError(f"seeds: give {lo} to {hi} seeds, got {len(self.seeds)}")
         for s in self.seeds:
             _integer("seeds", s, 0, 2**32 - 1)
         if len(set(self.seeds)) != len(self.seeds):
             raise ConfigError("seeds: must be distinct")
-        _integer("budget", self.budget, 1_000, MAX_BUDGET)
-        _integer("record_points", self.record_points, 20, MAX_RECORD_POINTS)
-        _integer("tau_points", self.tau_points, 0, 5_000)
+        _integer("budget", self.budget, *FIELD_RANGES["budget"])
+        _integer("record_points", self.record_points, *FIELD_RANGES["record_points"])
+        _integer("tau_points", self.tau_points, *FIELD_RANGES["tau_points"])
         if self.features == "coords" and self.grid_spec() is None:
             raise ConfigError("features: 'coords' needs a grid map")
 

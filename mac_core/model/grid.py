@@ -24,6 +24,9 @@ from dataclasses import asdict, dataclass, field, replace
 
 MAX_SIZE = 60
 """Largest number of rows or columns a grid may have."""
+PARAM_RANGES = {"slip": (0.0, 1.0), "stick": (0.0, 1.0), "goal_reward": (-100.0, 100.0), "trap_reward": (-100.0, 100.0)}
+"""[smallest, largest] of each number of a grid's dynamics and rewards (`stick` stays below 1); the
+validation and the Grid builder's boxes read these."""
 MAX_UPLOAD_BYTES = 200_000
 """Largest uploaded map or grid file (a host may lower it: `limits.Limits.upload_kb`)."""
 MAX_JSON_DEPTH = 8
@@ -286,10 +289,8 @@ def _validate(spec: GridSpec) -> None:
         raise GridError(f"several starts at {where}; the map needs exactly one 'S'")
     if not spec.find("G"):
         raise GridError("no goal: put at least one 'G' on the map")
-    _check_number("slip", spec.slip, 0.0, 1.0)
-    _check_number("stick", spec.stick, 0.0, 1.0, hi_open=True)
-    _check_number("goal_reward", spec.goal_reward, -100.0, 100.0)
-    _check_number("trap_reward", spec.trap_reward, -100.0, 100.0)
+    for name, (lo, hi) in PARAM_RANGES.items():
+        _check_number(name, getattr(spec, name), lo, hi, hi_open=name == "stick")
     if _bfs(rows) is None:
         r, c = starts[0]
         raise GridError(

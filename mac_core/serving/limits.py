@@ -16,7 +16,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
-from mac_core.learning.config import MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
+from mac_core.learning.config import FIELD_RANGES, MAX_BUDGET, MAX_RECORD_POINTS, MAX_SEEDS, ConfigError, TrainConfig
 from mac_core.model.grid import MAX_SIZE, MAX_UPLOAD_BYTES, GridError, GridSpec
 
 log = logging.getLogger(__name__)
@@ -133,6 +133,12 @@ class Limits:
         """ " On this server: at most N (set by MACLAB_...)." when the host lowered cap `name`, else "" (for help texts)."""
         value, ceiling = getattr(self, name), BOUNDS[name][1]
         return f" On this server: at most {value:,} (its host sets {ENV[name]})." if value < ceiling else ""
+
+    def field_range(self, name: str) -> tuple[int, int]:
+        """(smallest, largest) value of a config field on this server: `FIELD_RANGES`, lowered to this server's
+        cap for the capped ones (budget, seeds, record points)."""
+        lo, hi = FIELD_RANGES[name]
+        return lo, min(hi, getattr(self, name)) if name in CAPS else hi
 
     def check_grid(self, spec: GridSpec) -> GridSpec:
         """`spec` if it fits this server's grid-size cap, else GridError."""
