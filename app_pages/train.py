@@ -45,8 +45,7 @@ for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
 # -- controls -----------------------------------------------------------------------------------------
 left, right = st.columns([1, 3], gap="large")
 with left:
-    on_screen = tu.trainer()
-    st.caption(W.grid_caption(on_screen.spec if on_screen is not None else None, spec))
+    grid_line = st.empty()  # filled once the buttons have acted: it names the run they leave on screen
     st.radio(
         L["method"],
         ["both", *METHODS],
@@ -68,7 +67,7 @@ with left:
     st.selectbox(L["mlmc_variant"], VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
     auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
     mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
-    USES = "Train uses" if on_screen is None else "the next run (after Reset) uses"
+    USES = lambda: "Train uses" if tu.trainer() is None else "the next run (after Reset) uses"  # noqa: E731
     W.number_box(
         L["vanilla_rollout"] + " (0 = auto)", "vanilla_rollout", *limits.field_range("vanilla_rollout"), step=1,
         help=H("vanilla_rollout"), uses=USES,
@@ -188,6 +187,7 @@ with right:
     ):
         tu.reset()
     tr = tu.trainer()
+    grid_line.caption(W.grid_caption(tr.spec if tr is not None else None, spec))
     if config_error:
         st.error(f"These settings cannot run: {config_error}")
     if tr is not None and wanted is not None:

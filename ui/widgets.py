@@ -49,7 +49,7 @@ def number_box(
     *,
     step,
     help: str,
-    uses: str,
+    uses,
     on_change=None,
     where=None,
     notice: bool = True,
@@ -62,7 +62,8 @@ def number_box(
     So the box is drawn without bounds and clearable, and the server checks what arrives: an empty box
     or a number outside [low, high] puts the box back to the value in use and leaves a message naming
     the field, its range and that value (`box_notices`; drawn under the box unless `notice` is False).
-    `uses` says who uses the value ("Train uses", "the grid keeps"). `on_change` runs for good values only.
+    `uses` says who uses the value ("Train uses", "the grid keeps"; a callable is asked when the message is
+    made). `on_change` runs for good values only.
     The box's value is `st.session_state[key]` (`default` when the session has none).
     """
     ss = st.session_state
@@ -81,7 +82,7 @@ def number_box(
 
     def check():
         new = ss.get(key)
-        problem = box_problem(label, new, low, high, good[key], uses)
+        problem = box_problem(label, new, low, high, good[key], uses() if callable(uses) else uses)
         notices = ss.setdefault("_box_notice", {})
         if problem:
             ss[key] = good[key]

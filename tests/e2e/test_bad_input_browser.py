@@ -1,7 +1,8 @@
 """Bad input that only a real browser can give: clicks on the grid chart that would break the
-map, numbers typed past a widget's bounds (the browser refuses them before they reach the server), and a
-hostile upload through the real file picker. Each shows a message naming the setting and the rule, no
-exception, and leaves the grid and the URL as they were. The whole session never talks to another host."""
+map, number boxes cleared or typed past their range (Enter or Tab), and a hostile upload through the real
+file picker. Each shows a message naming the setting and the rule, no exception, and leaves the grid and
+the URL as they were; a number box goes back to the value in use. The whole session never talks to
+another host."""
 
 from __future__ import annotations
 
@@ -23,15 +24,15 @@ def _error(page, *says: str) -> str:
     return text
 
 
-def _type_number(page, key: str, value: str) -> str:
-    """Type `value` into the number input `key` and press Enter; return the browser's validation message."""
+def _type_number(page, key: str, value: str, press: str = "Enter") -> tuple[str, str]:
+    """Type `value` into the number box `key` and press `press`; return (what the box then holds, the
+    box's message, "" if none)."""
     field = page.locator(f".st-key-{key} input").first
     field.fill(value)
-    field.press("Enter")
+    field.press(press)
     wait_idle(page)
-    assert field.get_attribute("aria-invalid") == "true", f"{key}: {value} was accepted"
-    message = page.locator(f'[id="{field.get_attribute("aria-describedby")}"]').first.text_content()
-    return message.strip()
+    warnings = page.locator('[data-testid="stAlertContentWarning"]').all_inner_texts()
+    return field.input_value(), " ".join(warnings)
 
 
 def test_bad_clicks_numbers_and_uploads(page, app_url, artifacts, tmp_path):
@@ -57,11 +58,23 @@ def test_bad_clicks_numbers_and_uploads(page, app_url, artifacts, tmp_path):
     assert _map_text(page) == good
     assert_no_exception(page)
 
-    # a number past its bounds: refused by the browser with the rule; the server's grid is unchanged
-    message = _type_number(page, "goal_reward", "500")
-    assert "between -100.00 and 100.00" in message, message
-    j_star = page.locator('[data-testid="stMetric"]', has_text="J* (optimal)").first.inner_text()
-    assert "0.05556" in j_star, j_star
+    # numbers: cleared (Enter or Tab) or out of range, the box goes back to the value the grid keeps and says so
+    def j_star():
+        return page.locator('[data-testid="stMetric"]', has_text="J* (optimal)").first.inner_text()
+
+    for typed, press, says in (
+        ("", "Tab", "the box was left empty (it takes -100 to 100); the grid keeps 1."),
+        ("", "Enter", "the box was left empty"),
+        ("1e9", "Enter", "1,000,000,000 is outside -100 to 100; the grid keeps 1."),
+        ("500", "Tab", "500 is outside -100 to 100"),
+    ):
+        box, message = _type_number(page, "goal_reward", typed, press)
+        assert box == "1.00" and f"Goal reward: {says}" in message, (typed, press, box, message)
+        assert "0.05556" in j_star(), j_star()  # J* of the grid in use: goal reward 1
+    box, message = _type_number(page, "goal_reward", "2", "Tab")  # a good value is used, silently
+    assert box == "2.00" and message == "" and "0.1111" in j_star(), (box, message, j_star())
+    box, message = _type_number(page, "n_rows", "0")
+    assert box == "10" and "Rows: 0 is outside 1 to 60; the box keeps 10." in message, message
 
     # a hostile upload through the real file picker
     deep = tmp_path / "deep.json"
@@ -73,15 +86,25 @@ def test_bad_clicks_numbers_and_uploads(page, app_url, artifacts, tmp_path):
     assert_no_exception(page)
     screenshot(page, artifacts / "bad-input-builder.png")
 
-    # the Train page: a budget and a seed count past their bounds never reach the URL
+    # the Train page: bad seeds and budgets go back to the value Train uses, and never reach the URL
     goto_page(page, "Train & compare")
     url = page.url
-    assert "between 1000 and 1000000000" in _type_number(page, "budget", "1000000000000").replace(",", "")
-    assert "between 1 and 10" in _type_number(page, "seeds", "0")
+    box, message = _type_number(page, "budget", "1000000000000")
+    assert box == "10000000", box
+    assert "Sample budget per run: 1,000,000,000,000 is outside 1,000 to 1,000,000,000; Train uses 10,000,000." in (
+        message
+    )
+    for typed, press in (("100", "Enter"), ("0", "Tab"), ("", "Tab")):
+        box, message = _type_number(page, "seeds", typed, press)
+        assert box == "5" and "Seeds: " in message and "Train uses 5." in message, (typed, box, message)
+        assert "between 1 and 10" not in message
     wait_idle(page)
-    assert page.url == url and "budget" not in page.url
+    assert page.url == url and "budget" not in page.url and "seeds" not in page.url
     assert_no_exception(page)
     screenshot(page, artifacts / "bad-input-train.png")
+    box, message = _type_number(page, "seeds", "2", "Tab")  # a good value: used, and in the URL
+    assert box == "2" and message == ""
+    page.wait_for_function("() => location.href.includes('seeds=2')", timeout=10_000)
 
     # nothing phones home: every request went to the app's own server
     host = app_url.split("/")[2]
