@@ -4,6 +4,7 @@ import streamlit as st
 
 from ui import projector, state, style
 from ui.lessons import sidebar as lesson_sidebar
+from ui.widgets import glossary_sidebar
 
 st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
 state.warm_up_kernels()  # once per server: the compiled training code ready before the first Train
@@ -22,5 +23,6 @@ page = st.navigation(pages)
 style.page_style()  # live charts are never left hidden (see ui/style.py)
 projector.sidebar()  # projector mode: a toggle on every page, kept in the URL
 lesson_sidebar(page.title)  # the step being followed, beside the page it is about
+glossary_sidebar()  # every symbol and its meaning (the pages' tooltips define the ones they print)
 page.run()
 projector.keep_in_url()  # after a page that rewrote the query parameters

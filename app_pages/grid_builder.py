@@ -128,7 +128,7 @@ if any(k not in ss for k in ("map_text", "preset", "n_rows", "n_cols", *PARAMS))
     _sync_widgets(spec)
 
 st.title("Grid builder")
-st.caption(
+W.caption(
     "Build the grid world every other page uses. Click cells to paint them, or edit the map as text — "
     "both stay in sync. An invalid edit is explained in red and the last valid grid stays in use."
 )
@@ -154,7 +154,7 @@ with right:
     W.box_notices("n_rows", "n_cols")
     _error("size")
 
-    st.markdown("**Dynamics and rewards**")
+    W.md("**Dynamics and rewards**")
     p1, p2 = st.columns(2)
     p1.slider("Slip probability", 0.0, 1.0, step=0.01, key="slip", on_change=_on_params, help=DOCS.get("slip"))
     p2.slider(
@@ -232,29 +232,31 @@ with left:
         config={"displayModeBar": False},
     )
 
-st.subheader("Live facts (exact, uniform random policy unless stated)")
+W.subheader("Live facts (exact, uniform random policy unless stated)")
 with st.spinner("Solving the grid exactly…"):
     facts = W.grid_facts(spec.to_json())
 m = st.columns(5)
-m[0].metric("States", facts.n_states, help=f"Non-wall cells; {facts.n_reachable} are reachable from S.")
-m[1].metric("Shortest path S→G", f"{facts.shortest_path} steps", help="Fewest moves avoiding walls and traps.")
-m[2].metric("J* (optimal)", f"{facts.J_star:.4g}", help="Best long-run average reward (relative value iteration).")
-m[3].metric("J (uniform)", f"{facts.J_uniform:.3g}", help="Average reward of the uniform random policy.")
+W.metric(m[0], "States", facts.n_states, help=f"Non-wall cells; {facts.n_reachable} are reachable from S.")
+W.metric(m[1], "Shortest path S→G", f"{facts.shortest_path} steps", help="Fewest moves avoiding walls and traps.")
+W.metric(m[2], "J* (optimal)", f"{facts.J_star:.4g}", help="Best long-run average reward (relative value iteration).")
+W.metric(m[3], "J (uniform)", f"{facts.J_uniform:.3g}", help="Average reward of the uniform random policy.")
 tau = facts.tau_uniform
 if not facts.mixing_computed:
-    m[4].metric(
+    W.metric(
+        m[4],
         "τ_mix (uniform)",
         "skipped",
         help=f"Left out above {W.mx.TAU_MAX_STATES:,} reachable states: the mixing time takes dense matrix "
         "powers, over a minute on a 60×60 grid.",
     )
-    st.caption(
+    W.caption(
         f"This grid has {facts.n_reachable:,} reachable states: the mixing time and the total-variation curve "
         f"are computed up to {W.mx.TAU_MAX_STATES:,} (a 30×30 grid), so they are left out here. Training "
         "records every other exact metric."
     )
 else:
-    m[4].metric(
+    W.metric(
+        m[4],
         "τ_mix (uniform)",
         f"{tau} steps" if tau is not None else "not mixed",
         help="Smallest t with max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4 for the uniform policy"
@@ -270,7 +272,7 @@ else:
         ),
         key="builder_tv",
     )
-    st.caption(
+    W.caption(
         "The curve is the worst-case (over start states) total-variation distance between the law of the state "
         "after t steps and the stationary distribution d. Where it crosses ε = 1/4 is the mixing time τ_mix. "
         "The Mixing explorer shows how it changes as the policy sharpens."

@@ -4,10 +4,11 @@ import streamlit as st
 
 from mac_core.presentation.lessons import LESSONS
 from ui import lessons as ul
+from ui import widgets as W
 
 ss = st.session_state
 st.title("Lessons")
-st.caption(
+W.caption(
     "Each step sets up one experiment with one click and says what to watch. Every sentence about a result is "
     "checked by a test that runs the same experiment with the same seeds."
 )
@@ -24,16 +25,16 @@ st.selectbox(
 )
 lesson = LESSONS[i]
 step = lesson.steps[k]
-st.markdown(lesson.goal)
-st.markdown(
+W.md(lesson.goal)
+W.md(
     "\n".join(
         f"{n + 1}. " + (f"**{s.title}** ← you are here" if n == k else s.title) for n, s in enumerate(lesson.steps)
     )
 )
 
 with st.container(border=True, key="lesson_step"):
-    st.subheader(f"Step {k + 1} of {len(lesson.steps)}: {step.title}")
-    st.markdown(step.setup)
+    W.subheader(f"Step {k + 1} of {len(lesson.steps)}: {step.title}")
+    W.md(step.setup)
     if st.button(
         f"Set it up: open {ul.PAGE_NAMES[step.page]}",
         key="lesson_run",
@@ -44,7 +45,7 @@ with st.container(border=True, key="lesson_step"):
         help="Sets the grid and the page's controls for this step, then opens the page.",
     ):
         ul.open_page(step)
-    st.markdown(f"**What to watch.** {step.watch}")
+    W.md(f"**What to watch.** {step.watch}")
 
 c1, c2, _ = st.columns([1, 1, 4])
 if c1.button("Previous", key="lesson_prev", disabled=k == 0, icon=":material/chevron_left:", width="stretch"):

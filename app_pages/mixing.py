@@ -22,7 +22,7 @@ def _spec_named(choice: str) -> GridSpec:
 
 
 st.title("Mixing explorer")
-st.markdown(
+W.md(
     "The mixing time τ_mix(θ) is how many steps the chain of policy π_θ needs before the state no longer "
     "remembers where it started (worst start, total-variation distance ≤ 1/4). It depends on the policy, so it "
     "changes during training; MAC assumes no bound on it in advance. Here the policy is "
@@ -71,9 +71,9 @@ with left:
     )
 with right:
     k = st.columns(3)
-    k[0].metric("τ_mix(π_β)", W.fmt_tau(facts.tau), help="Steps until max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4.")
-    k[1].metric("J(π_β)", f"{facts.J:.4g}", help="Exact average reward of π_β.")
-    k[2].metric("τ_mix uniform (β=0)", W.fmt_tau(facts0.tau))
+    W.metric(k[0], "τ_mix(π_β)", W.fmt_tau(facts.tau), help="Steps until max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4.")
+    W.metric(k[1], "J(π_β)", f"{facts.J:.4g}", help="Exact average reward of π_β.")
+    W.metric(k[2], "τ_mix uniform (β=0)", W.fmt_tau(facts0.tau))
     betas = [0, 1, 2, 3, 4, 5, 6, 7, 8] if not big else [0, 2, 4, 6, 8]
     if heavy:
         with st.spinner("τ_mix for each β…"):
@@ -101,12 +101,12 @@ with right:
         figj.add_vline(x=beta, line=dict(color="#888", dash="dot"))
         st.plotly_chart(P.styled(figj), key="mix_J_beta")
         if any(np.isnan(taus)):
-            st.caption(f"Missing points: the chain had not mixed by t = {mx.TAU_CAP} (nearly periodic).")
+            W.caption(f"Missing points: the chain had not mixed by t = {mx.TAU_CAP} (nearly periodic).")
     else:
         st.info("This grid is large: switch on **Compute sweeps** to draw τ_mix(β) and J(β).")
 
 # -- 2. slip and TV curves -----------------------------------------------------------------------------------
-st.subheader("Distance to stationarity for a few β")
+W.subheader("Distance to stationarity for a few β")
 a, b = st.columns(2, gap="large")
 with a:
     if heavy:
@@ -123,7 +123,7 @@ with a:
         st.plotly_chart(
             P.styled(gv.tv_figure(curves, taus=taus, title="max_s ‖Pᵗ(s,·) − d‖_TV (diamonds: τ_mix)")), key="mix_tv"
         )
-        st.caption(
+        W.caption(
             "A sharp policy's chain goes round the same loop S → … → G → S: the distance stays high for a long "
             "time (it is nearly periodic), so τ_mix explodes."
         )
@@ -141,15 +141,15 @@ with b:
             markers=True,
         )
         st.plotly_chart(P.styled(fig), key="mix_slip")
-        st.caption(
+        W.caption(
             "Slip replaces the action by a random one: it breaks the loop of a sharp policy and so *speeds up* "
             "mixing; for the uniform walk (β = 0) it changes nothing, since a random action replaced by a random "
             "action is still random."
         )
 
 # -- 3. fixed rollout lengths -----------------------------------------------------------------------------------
-st.subheader("Why one fixed rollout length cannot fit every mixing time")
-st.markdown(
+W.subheader("Why one fixed rollout length cannot fit every mixing time")
+W.md(
     "Vanilla actor-critic averages a **fixed** number N of consecutive samples. Because consecutive states are "
     "correlated, that average is biased, and the bias shrinks only once N is large compared with the chain's "
     "memory. Below, computed exactly from Pᵗ (no sampling): the worst-case bias over start states of an N-step "
@@ -222,8 +222,8 @@ if setups:
             "N = 2ʲ with a level j ~ Geom(1/2), so long rollouts happen (rarely) whatever the mixing time is, and the "
             "MLMC weights 2ʲ make the average as if N were T_max (Prop. 3.1)."
         )
-    st.markdown("\n".join(lines))
-    st.caption(
+    W.md("\n".join(lines))
+    W.caption(
         "Try A = B = paper-10x10 with β = 0 and β = 6: τ_mix grows 13×, yet the sharp policy needs *shorter* "
         "rollouts. Its chain is nearly periodic (it loops S → … → G → S): that keeps the distance of Pᵗ itself "
         "high for long (so τ_mix is large) but averages out within a rollout. τ_mix is a worst case and an upper "

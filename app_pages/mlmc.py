@@ -13,7 +13,7 @@ from ui import training as tu
 from ui import widgets as W
 
 st.title("MLMC estimator lab")
-st.markdown(
+W.md(
     r"""
 Fix a policy π_θ. Each **estimate** rolls out a fresh trajectory and combines its per-sample policy-gradient terms
 $h_i = \delta_i \nabla\log\pi_\theta(a_i|s_i)$ (with the *exact* critic, so only the estimator is on trial).
@@ -109,8 +109,8 @@ if result is None:
     st.stop()
 done_inputs, note, sweep, exact_means = result
 if done_inputs != inputs:
-    st.caption("The charts show the last comparison; press the button again for the current settings.")
-st.subheader(f"Results for the {note}")
+    W.caption("The charts show the last comparison; press the button again for the current settings.")
+W.subheader(f"Results for the {note}")
 far = exact_means[max(exact_means)]
 if done_inputs[2] != "stationary" and far["level"] < 0.5 * far["J"]:
     st.info(
@@ -159,8 +159,8 @@ with g4:
         key="lab_levels",
     )
 
-st.subheader("Proposition 3.1, seen exactly")
-st.markdown(
+W.subheader("Proposition 3.1, seen exactly")
+W.md(
     r"""
 **In words:** with levels drawn as in the paper ($j \sim \mathrm{Geom}(1/2)$, the correction dropped when $2^j > T_{\max}$), the MLMC
 estimate costs only about log₂T_max samples on average, yet its *expectation equals that of the plain average of
@@ -186,7 +186,7 @@ for t in sorted(exact_means):
         }
     )
 st.dataframe(rows, hide_index=True, width="stretch")
-st.caption(
+W.caption(
     "Reward estimators of J(θ), computed exactly from P_θ^t (no sampling), beside the sampled means. "
     "'paper' equals 'average of T_max' to rounding; 'reference code' does not, unless the rollout starts at stationarity "
     "(then every average is unbiased and so is every combination)."

@@ -72,7 +72,7 @@ with left:
         L["vanilla_rollout"] + " (0 = auto)", "vanilla_rollout", *limits.field_range("vanilla_rollout"), step=1,
         help=H("vanilla_rollout"), uses=USES,
     )  # fmt: skip
-    st.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
+    W.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
     fmt = "{:g}".format
     st.select_slider(L["lr_actor"], LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
     st.select_slider(L["lr_critic"], LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
@@ -110,7 +110,7 @@ with left:
             if taus
             else f"τ_mix not at all (over {W.mx.TAU_MAX_STATES:,} states its dense matrix powers take minutes)"
         )
-        st.caption(f"{n_states} states: the exact metrics are recorded {points} times per run, {tau_note}.")
+        W.caption(f"{n_states} states: the exact metrics are recorded {points} times per run, {tau_note}.")
     st.select_slider(
         "Speed",
         tu.SPEEDS,
@@ -148,7 +148,7 @@ except ValueError as e:
 if wanted is not None:
     st.query_params.from_dict(links.config_to_query(wanted, spec))
     with left:
-        st.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
+        W.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 
 with right:
     tr = tu.trainer()
@@ -274,9 +274,9 @@ with right:
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
             if v is not None:
-                st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
-                st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
-                st.markdown(report.seed_markdown(v))  # each seed's value: what the means above are of
+                W.md(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
+                W.md("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
+                W.md(report.seed_markdown(v))  # each seed's value: what the means above are of
         learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached("J", version, learning, fresh(chart_period))
         LC.chart(P.styled(fig), key="chart_J", static=static)
@@ -306,7 +306,7 @@ with right:
         tr = tu.trainer()
         if tr is None:
             return
-        st.subheader("The learners' grids")
+        W.subheader("The learners' grids")
         g1, g2 = st.columns(2)
         view = g1.segmented_control(
             "Show",

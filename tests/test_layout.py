@@ -8,7 +8,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 CORE = ROOT / "mac_core"
 
 # From the model up. presentation and serving stand side by side: neither may import the other.
-LAYERS = {"field_help": 0, "model": 1, "truth": 2, "learning": 3, "experiments": 4, "presentation": 5, "serving": 5}
+LAYERS = {
+    "field_help": 0,
+    "glossary": 0,
+    "model": 1,
+    "truth": 2,
+    "learning": 3,
+    "experiments": 4,
+    "presentation": 5,
+    "serving": 5,
+}
 
 
 def imported_parts(path: pathlib.Path, part: str) -> list[tuple[int, str]]:

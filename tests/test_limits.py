@@ -81,13 +81,16 @@ def test_the_train_page_reads_the_caps_once_per_session(app_path, monkeypatch):
     assert not at.exception
     # defaults lowered to the caps; the widgets stop there
     assert at.session_state["budget"] == 2_000_000 and at.session_state["seeds"] == 3
-    assert at.number_input(key="budget").max == 2_000_000 and at.number_input(key="seeds").max == 3
+    for key, over, says in (("budget", 2_000_001, "outside 1,000 to 2,000,000"), ("seeds", 4, "outside 1 to 3")):
+        kept = at.session_state[key]
+        at.number_input(key=key).set_value(over).run()
+        assert at.session_state[key] == kept and any(says in w.value for w in at.warning)
     assert "On this server: at most 2,000,000 (its host sets MACLAB_MAX_BUDGET)" in at.number_input(key="budget").help
     assert "On this server" not in at.number_input(key="record_points").help
     # read once: a change of the environment does not reach a running session
     monkeypatch.setenv("MACLAB_MAX_BUDGET", "1000000000")
-    at.run()
-    assert at.number_input(key="budget").max == 2_000_000
+    at.number_input(key="budget").set_value(3_000_000).run()
+    assert at.session_state["budget"] == 2_000_000 and any("outside 1,000 to 2,000,000" in w.value for w in at.warning)
 
 
 def _session(app_path):

@@ -1,14 +1,18 @@
-"""What the pages say is true and readable: notation defined and rendered, notices in the controls' words,
-positions counted as on the axes, no lesson of their own on Home, the falls-then-climbs of τ_mix."""
+"""What the pages say is true and readable: notation defined and rendered, every symbol in the glossary and
+defined where it is printed, notices in the controls' words, positions counted as on the axes, no lesson of
+their own on Home, the falls-then-climbs of τ_mix."""
 
 import json
+import pathlib
 import re
 
 import numpy as np
 import pytest
+from page_text import printed
 from streamlit.testing.v1 import AppTest
 
 from mac_core import PRESETS, GridError, GridSpec
+from mac_core import glossary as G
 from mac_core.learning.config import TrainConfig
 from mac_core.presentation import grid_figures as gv
 from ui import training as tu
@@ -150,3 +154,109 @@ def test_mixing_explorer_sharp_policy_needs_shorter_rollouts_as_its_caption_says
         taus = [int(x) for x in re.findall(r"\(τ_mix (\d+)\) needs", text)]
         assert len(taus) == 2 and round(taus[1] / taus[0]) == factor  # the growth the caption states
         assert len(need) == 2 and need[1] < need[0], (tol, need)
+
+
+# -- the glossary: every symbol printed is defined, and defined where it is printed ---------------------------
+APP = str(pathlib.Path(__file__).resolve().parents[1] / "app.py")
+PAGES = {
+    "app_pages/home.py": None,
+    "app_pages/grid_builder.py": None,
+    "app_pages/train.py": "train_step",  # after one Step: the verdict, the charts, the learners' grids
+    "app_pages/mlmc.py": "lab_run_button",  # after one comparison: its charts and table
+    "app_pages/mixing.py": None,
+    "app_pages/theory.py": None,
+    "app_pages/findings.py": None,
+    "app_pages/lessons.py": None,
+}
+TOOLTIPS_ELSEWHERE = {"app_pages/home.py", "app_pages/findings.py"}
+"""Pages whose symbols are defined in the sidebar's Symbols box only (their texts carry no tooltips yet)."""
+HELPED = ("markdown", "caption", "latex", "subheader", "metric")
+"""The elements that show help text beside them."""
+
+
+@pytest.fixture(scope="module")
+def shown():
+    out = {}
+    for page, button in PAGES.items():
+        at = AppTest.from_file(APP, default_timeout=300).run()
+        if page != "app_pages/home.py":
+            at.switch_page(page).run()
+        if button:
+            next(b for b in at.button if b.key == button).click().run()
+        assert not at.exception, (page, at.exception)
+        out[page] = printed(at)
+    return out
+
+
+def _missing_definitions(items) -> list[str]:
+    out = []
+    for p in items:
+        if p.kind in HELPED and p.text != G.glossary_markdown():  # the sidebar's Symbols box defines them all
+            for t in G.terms_in(p.text, latex=p.kind == "latex"):
+                if f"**{t.symbol}**" not in p.help:
+                    out.append(f"{p.kind} {p.text[:50]!r}: {t.symbol}")
+    return out
+
+
+def test_every_symbol_the_pages_print_is_in_the_glossary(shown):
+    missing = {
+        page: sorted({s for p in items for s in G.undefined(p.text, latex=p.kind == "latex")})
+        for page, items in shown.items()
+    }
+    assert {page: m for page, m in missing.items() if m} == {}
+    assert sum(len(items) for items in shown.values()) > 300  # the pages were read (charts and all)
+
+
+def test_every_symbol_the_lessons_print_is_in_the_glossary():
+    from mac_core.presentation.lessons import LESSONS
+
+    missing = set()
+    for lesson in LESSONS:
+        for text in (lesson.title, lesson.goal, *(x for s in lesson.steps for x in (s.title, s.setup, s.watch))):
+            missing |= set(G.undefined(text))
+    assert missing == set()
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if p not in TOOLTIPS_ELSEWHERE])
+def test_where_a_page_prints_a_symbol_its_help_defines_it(shown, page):
+    assert _missing_definitions(shown[page]) == []
+    assert any(p.kind in HELPED and G.terms_in(p.text) for p in shown[page]) or page.endswith("lessons.py")
+
+
+def test_every_lesson_step_defines_its_symbols_where_it_prints_them():
+    from mac_core.presentation.lessons import LESSONS
+
+    for i, lesson in enumerate(LESSONS):
+        for k in range(len(lesson.steps)):
+            at = AppTest.from_file(APP, default_timeout=120)
+            at.session_state["lesson_at"] = (i, k)
+            at.run()
+            at.switch_page("app_pages/lessons.py").run()
+            assert not at.exception
+            assert _missing_definitions(printed(at)) == [], (i, k)
+
+
+def test_the_sidebar_lists_the_whole_glossary(app_path):
+    at = AppTest.from_file(app_path, default_timeout=60).run()
+    box = next(e for e in at.sidebar.expander if e.label == "Symbols")
+    text = "\n".join(m.value for m in box.markdown)
+    for t in (*G.TERMS, *G.PHRASES):
+        assert f"**{t.symbol}**: {t.meaning}" in text
+
+
+def test_the_reader_finds_symbols_the_glossary_lacks():
+    assert G.undefined("ξ_t rises, κ falls, and Z* is the best") == ["ξ_t", "κ", "Z*"]
+    assert G.undefined(r"$\xi_{t+1} = \kappa$", latex=False) == ["ξ_t+1", "κ"]
+    assert G.undefined(r"\lambda_{\max}", latex=True) == ["λ_max"]
+    # defined ones, as the pages write them: index subscripts, LaTeX, norms, stars
+    assert G.undefined(r"θ_t, $\eta_{t+1}$, $l_t^{j_t}$, ‖Pᵗ(s,·) − d‖_TV, J*, $\tau_{mix}$ and N") == []
+    assert G.symbols_in("max_s ‖Pᵗ(s,·) − d‖_TV") == ["max_s", "Pᵗ", "s", "d", "_TV"]
+    # not symbols: words, emphasis, code, abbreviations, the setups A and B
+    assert G.symbols_in("**Train** a *fresh* run, e.g. `mac_core` or eq. mlmc_2, setup A and B") == []
+
+
+def test_each_symbol_is_defined_once():
+    forms = [f for t in (*G.TERMS, *G.PHRASES) for f in (t.symbol, *t.forms)]
+    assert len(forms) == len(set(forms))
+    for symbol in ("d", "Pᵗ", "TV", "η", "J_t", "noise floor", "J*", "θ", "ω", "τ_mix", "T_max", "N", "∇J"):
+        assert G.help_for(symbol) and f"**{symbol}**" in G.help_for(symbol), symbol

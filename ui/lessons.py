@@ -7,6 +7,7 @@ import streamlit as st
 from mac_core.presentation.lessons import LESSONS, PAGES, Step
 
 from .state import set_grid
+from .widgets import md
 
 PAGE_FILES = {
     "builder": "app_pages/grid_builder.py",
@@ -70,7 +71,7 @@ def sidebar(page_title: str) -> None:
     if PAGES[step.page] != page_title:
         return
     with st.sidebar.container(border=True, key="lesson_guide"):
-        st.markdown(f"**Lesson {i + 1}, step {k + 1} of {len(LESSONS[i].steps)}: {step.title}**")
+        md(f"**Lesson {i + 1}, step {k + 1} of {len(LESSONS[i].steps)}: {step.title}**")
         c1, c2 = st.columns(2)
         if c1.button("Lesson", key="lesson_back", icon=":material/arrow_back:", help="Back to the lesson's text."):
             st.switch_page(LESSONS_PAGE)
@@ -78,4 +79,4 @@ def sidebar(page_title: str) -> None:
         if c2.button("Next step", key="lesson_bar_next", disabled=last, help="Read the next step of the lesson."):
             go_to(i, k + 1)
             st.switch_page(LESSONS_PAGE)
-        st.markdown(f"**What to watch.** {step.watch}")
+        md(f"**What to watch.** {step.watch}")

@@ -14,10 +14,45 @@ import numpy as np
 import streamlit as st
 
 from mac_core import GridSpec, TabularMDP
+from mac_core import glossary as G
 from mac_core.experiments import mixing as mx
 
 BRUSHES = {"wall": "#", "free": ".", "start": "S", "goal": "G", "trap": "H", "sticky": "~"}
 """Brush name -> map character (grid.CELL_KINDS)."""
+
+
+# -- text that defines its symbols -----------------------------------------------------------------------
+def defined(own: str | None, *texts: str, latex: bool = False) -> str | None:
+    """Help text: `own` (the element's own help, if any), then the glossary's definition of every symbol
+    `texts` print (mac_core.glossary), so hovering the element explains its notation."""
+    found = G.help_for(*texts, own or "", latex=latex)
+    return "\n\n".join(h for h in (own, found) if h) or None
+
+
+def _defining(method: str, latex: bool = False):
+    def draw(body, *args, where=None, **kw):
+        kw["help"] = defined(kw.get("help"), str(body), latex=latex)
+        return getattr(st if where is None else where, method)(body, *args, **kw)
+
+    draw.__doc__ = f"st.{method}(body, ...) with help text defining the symbols it prints (`where`: a column)."
+    return draw
+
+
+md = _defining("markdown")
+caption = _defining("caption")
+subheader = _defining("subheader")
+latex = _defining("latex", latex=True)
+
+
+def metric(where, label: str, value, help: str | None = None, **kw):
+    """`where.metric` with help text defining the symbols of its label and help."""
+    return where.metric(label, value, help=defined(help, label), **kw)
+
+
+def glossary_sidebar() -> None:
+    """Every symbol of the app and its meaning, in a collapsed box of the sidebar (on every page)."""
+    with st.sidebar.expander("Symbols", icon=":material/functions:"):
+        st.markdown(G.glossary_markdown())
 
 
 # -- number boxes -----------------------------------------------------------------------------------------
