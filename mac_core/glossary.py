@@ -31,7 +31,10 @@ TERMS: tuple[Term, ...] = (
     Term("s", "a state (a free cell of the grid); s′ the next state.", ("s′",)),
     Term("a", "an action: stay, up, down, left or right."),
     Term("r", "a reward; r_i the reward of the i-th sample of a rollout.", ("r_θ",)),
-    Term("t", "the iteration (or, in Pᵗ and a TV curve, the number of steps)."),
+    Term(
+        "t",
+        "the iteration (in Pᵗ and a TV curve, the number of steps; a Student t interval: the t law of a mean over few seeds).",
+    ),
     Term("i", "the index of a sample within one rollout."),
     Term("T", "the number of iterations a bound averages over (the convergence-rate theorem)."),
     Term("P", "a probability: P(s, a, s′) of moving to s′, or P(j) of drawing level j.", ("P_θ", "P_π", "p")),
@@ -69,8 +72,9 @@ TERMS: tuple[Term, ...] = (
     Term("J*", "the optimal average reward: the best J any policy reaches on this grid."),
     Term(
         "V",
-        "the differential value V(s): how much more reward starting at s collects than the average; V_ω(s) = φ(s)ᵀω is the critic's.",
-        ("V_ω",),
+        "the differential value V(s): how much more reward starting at s collects than the average; V_θ is the "
+        "policy's true one, V_ω(s) = φ(s)ᵀω the critic's.",
+        ("V_ω", "V_θ"),
     ),
     Term("Q", "the differential action value Q(s, a)."),
     Term(
@@ -116,7 +120,10 @@ TERMS: tuple[Term, ...] = (
     Term("O", "O(·), Õ(·): grows at most like (Õ ignores log factors).", ("Õ",)),
     Term("G_L", "a bound on the per-sample policy-gradient terms (Prop. 3.1)."),
     Term("E_app", "the approximation error of the critic's features (0 for tabular features).", ("ℰ_app",)),
-    Term("n", "the number of estimates drawn per point in the MLMC lab."),
+    Term(
+        "n",
+        "a count: the seeds a mean is taken over (n − 1 degrees of freedom), or the estimates per point in the MLMC lab.",
+    ),
     Term("m", "in 'm ± s': the mean over ten calibration seeds ± their standard deviation s."),
 )
 """Every symbol, once. tests/test_notation.py reads every page and lesson and fails on a symbol missing here."""
@@ -155,7 +162,7 @@ _INDEX = r"(?:t|i|k|0|1|j|t\+1|t-1|i\+1|j-1|j_t|j_t-1|j_max|θ_t|θt|N)"
 _STRIP = re.compile(rf"(?:_{_INDEX}|\^{_INDEX}|\^MLMC|\^2|²|₀|\^\(θ_t\))$")
 _SUB = rf"[_^](?:\([^()\s]*\)|[A-Za-z0-9{GREEK}]+(?:[+\-]1(?![0-9]))?)"
 LATIN = "A-Za-zÀ-ÖØ-öø-ɏ"  # with accented letters (ĝ), without × and ÷
-_TOKEN = re.compile(rf"(?<![{LATIN}0-9{GREEK}_∇%])∇?[{LATIN}{GREEK}ℰ∇][{LATIN}0-9{GREEK}]*(?:{_SUB}|[ᵗ⁰¹²³₀′])*\*?")
+_TOKEN = re.compile(rf"(?<![{LATIN}0-9{GREEK}_∇%'’])∇?[{LATIN}{GREEK}ℰ∇][{LATIN}0-9{GREEK}]*(?:{_SUB}|[ᵗ⁰¹²³₀′])*\*?")
 _NOT_SYMBOLS = {"a", "A", "B", "I", "A′", "B′"}  # English "a", "I"; setups A and B, the study's parts A′, B′
 _ABBREVIATIONS = re.compile(
     r"\b(?:e\.g\.|i\.e\.|i\.i\.d\.|s\.e\.|vs\.)|(?<=Figure )(\d+)\([a-z]\)|(?<=/)s\b"
@@ -178,6 +185,7 @@ def _from_latex(tex: str) -> str:
 def _plain(text: str) -> str:
     text = re.sub(r"`[^`]*`", " ", text)  # code: a file or a command, not notation
     text = re.sub(r"%\{[^}]*\}", " ", text)  # plotly's hover placeholders
+    text = re.sub(r"</?[a-z]+[^<>]*>", " ", text)  # plotly's HTML tags (<b>, <br>)
     text = re.sub(r"\$([^$]*)\$", lambda m: " " + _from_latex(m.group(1)) + " ", text)
     text = text.replace("**", " ")
     text = re.sub(r"(?<![\w*])\*(?=\S)([^*\n]+?)(?<=\S)\*(?![\w*])", r" \1 ", text)  # *emphasis*, not J*

@@ -3,9 +3,9 @@ table header and chart text, each with the help text Streamlit shows beside it (
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
+from app_charts import chart_specs
 from streamlit.testing.v1 import AppTest
 
 TEXT_KINDS = ("title", "header", "subheader", "markdown", "caption", "latex", "info", "warning", "error", "success")
@@ -75,7 +75,6 @@ def printed(at: AppTest) -> list[Printed]:
         out.append(Printed("expander", e.label, ""))
     for d in at.dataframe:
         out.append(Printed("dataframe", "\n".join(map(str, d.value.columns)), ""))
-    for chart in at.get("plotly_chart"):
-        spec = json.loads(chart.proto.spec)
+    for spec in chart_specs(at):  # st.plotly_chart's and the Train page's live charts
         out += [Printed("chart", t, "") for t in _chart_texts(spec)]
     return out

@@ -223,7 +223,7 @@ def test_the_verdict_is_shown_and_kept_after_the_run(app_path):
     text = _markdown(at)
     assert f"Verdict at 4,000 samples per run: {v.sentence}." in text
     verdict_md = next(m for m in at.markdown if "Verdict at" in m.value)
-    assert verdict_md.help == verdict.RULE
+    assert verdict_md.help.startswith(verdict.RULE)  # then the glossary's definitions of its symbols
     for m, e in v.estimates.items():
         assert e.n_seeds == 3 and f"{figures.LABELS[m]}: J/J* = {e.text()}" in text
         assert tr.j_min / tr.j_star <= e.low < e.mean < e.high <= 1
