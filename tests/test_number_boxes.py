@@ -151,6 +151,7 @@ def test_the_train_caption_names_the_run_on_screen_and_the_pending_grid_apart(ap
         "Run on screen: **paper-10x10** 10×10 · pending for the next run: **maze** "
         f"{PRESETS['maze'].shape[0]}×{PRESETS['maze'].shape[1]} (applies on Reset)"
     )
+    assert any("the grid paper-10x10 → maze" in i.value for i in at.info)  # what Reset will change
     next(b for b in at.button if b.key == "train_reset").click().run()
     assert caption().startswith("Grid: **maze**")
 

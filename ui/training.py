@@ -324,7 +324,7 @@ def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
         if f.name == "map":
             a, b = active.grid_spec(), wanted.grid_spec()
             if a != b:
-                out.append("the grid")
+                out.append(f"the grid {a.name or 'custom'} → {b.name or 'custom'}")
         elif a != b:
             label = FIELD_LABELS.get(f.name, f.name.replace("_", " "))
             out.append(f"{label} {_shown(f.name, a)} → {_shown(f.name, b)}")
