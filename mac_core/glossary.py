@@ -24,22 +24,6 @@ class Term:
 
 
 TERMS: tuple[Term, ...] = (
-    # -- the grid world ---------------------------------------------------------------------------------------
-    Term("S", "the start cell; the goal and the traps send the agent back to it."),
-    Term("G", "a goal cell: the step that lands on it earns the goal reward and returns the agent to S."),
-    Term("H", "a trap cell: the step that lands on it earns the trap reward and returns the agent to S."),
-    Term("s", "a state (a free cell of the grid); s′ the next state.", ("s′",)),
-    Term("a", "an action: stay, up, down, left or right."),
-    Term("r", "a reward; r_i the reward of the i-th sample of a rollout.", ("r_θ",)),
-    Term(
-        "t",
-        "the iteration (in Pᵗ and a TV curve, the number of steps; a Student t interval: the t law of a mean over few seeds).",
-    ),
-    Term("i", "the index of a sample within one rollout."),
-    Term("T", "the number of iterations a bound averages over (the convergence-rate theorem)."),
-    Term("P", "a probability: P(s, a, s′) of moving to s′, or P(j) of drawing level j.", ("P_θ", "P_π", "p")),
-    Term("Pᵗ", "Pᵗ(s,·): the law of the state t steps after starting at s, under the policy."),
-    Term("μ", "μ₀: the law of the first state.", ("μ₀",)),
     # -- policies and their chains ------------------------------------------------------------------------------
     Term("π", "the policy: π_θ(a|s) is the probability of action a in state s (softmax of θ).", ("π_θ",)),
     Term("π_β", "the sharpened policy softmax(β · 1[the move along a shortest path to the goal])."),
@@ -125,6 +109,22 @@ TERMS: tuple[Term, ...] = (
         "a count: the seeds a mean is taken over (n − 1 degrees of freedom), or the estimates per point in the MLMC lab.",
     ),
     Term("m", "in 'm ± s': the mean over ten calibration seeds ± their standard deviation s."),
+    # -- the grid world ---------------------------------------------------------------------------------------
+    Term("S", "the start cell; the goal and the traps send the agent back to it."),
+    Term("G", "a goal cell: the step that lands on it earns the goal reward and returns the agent to S."),
+    Term("H", "a trap cell: the step that lands on it earns the trap reward and returns the agent to S."),
+    Term("s", "a state (a free cell of the grid); s′ the next state.", ("s′",)),
+    Term("a", "an action: stay, up, down, left or right."),
+    Term("r", "a reward; r_i the reward of the i-th sample of a rollout.", ("r_θ",)),
+    Term(
+        "t",
+        "the iteration (in Pᵗ and a TV curve, the number of steps; a Student t interval: the t law of a mean over few seeds).",
+    ),
+    Term("i", "the index of a sample within one rollout."),
+    Term("T", "the number of iterations a bound averages over (the convergence-rate theorem)."),
+    Term("P", "a probability: P(s, a, s′) of moving to s′, or P(j) of drawing level j.", ("P_θ", "P_π", "p")),
+    Term("Pᵗ", "Pᵗ(s,·): the law of the state t steps after starting at s, under the policy."),
+    Term("μ", "μ₀: the law of the first state.", ("μ₀",)),
 )
 """Every symbol, once. tests/test_notation.py reads every page and lesson and fails on a symbol missing here."""
 
