@@ -4,9 +4,9 @@ Each asserts that the page shows a message naming the setting and its rule, show
 the last good state (the grid in use, the Train page's URL) and leaves a running training untouched (the
 same Trainer, config and worker, still advancing). Builder and Train-page entries share one session in
 which a training runs at 5 iterations/s the whole time; link entries each open a fresh session (a link is
-read on the first visit). What AppTest cannot reach (clicks on the grid chart, numbers typed past a
-widget's bounds, which the browser refuses before they reach the server) is in
-tests/e2e/test_bad_input_browser.py.
+read on the first visit). What AppTest cannot reach (clicks on the grid chart, numbers typed into a box
+and applied with Enter or Tab) is in tests/e2e/test_bad_input_browser.py; every number box of every page
+is in tests/test_number_boxes.py.
 """
 
 from __future__ import annotations
@@ -145,6 +145,15 @@ BAD_INPUTS = [
         ("Map as text", "several starts"),
         clicks(text("SS\n.G"), widget("brush", "goal")),
     ),
+    Bad(
+        "goal-reward-cleared",
+        BUILDER,
+        ("Goal reward", "left empty", "-100 to 100", "keeps"),
+        widget("goal_reward", None),
+    ),
+    Bad(
+        "goal-reward-huge", BUILDER, ("Goal reward", "1,000,000,000 is outside -100 to 100"), widget("goal_reward", 1e9)
+    ),
     # -- the Train page while a training runs --------------------------------------------------------------
     Bad(
         "adagrad-with-theory",
@@ -152,6 +161,13 @@ BAD_INPUTS = [
         ("Optimiser", "'adagrad' with the 'theory' schedule"),
         clicks(widget("optimizer", "adagrad"), widget("schedule", "theory")),
     ),
+    Bad(
+        "seeds-mid-run",
+        TRAIN,
+        ("Seeds: 100 is outside 1 to 10", "the next run (after Reset) uses"),
+        widget("seeds", 100),
+    ),
+    Bad("budget-cleared-mid-run", TRAIN, ("Sample budget per run", "left empty", "1,000 to"), widget("budget", None)),
     Bad("t_max-mid-run", TRAIN, ("apply on **Reset**", "T_max 8 → 32"), widget("t_max", 32)),
     # -- links: every key read or reported -------------------------------------------------------------
     Bad("link-t_max-text", "link", ("t_max", "'abc' is not a whole number", "default 16"), query={"t_max": "abc"}),
