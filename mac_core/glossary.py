@@ -163,7 +163,7 @@ _STRIP = re.compile(rf"(?:_{_INDEX}|\^{_INDEX}|\^MLMC|\^2|²|₀|\^\(θ_t\))$")
 _SUB = rf"[_^](?:\([^()\s]*\)|[A-Za-z0-9{GREEK}]+(?:[+\-]1(?![0-9]))?)"
 LATIN = "A-Za-zÀ-ÖØ-öø-ɏ"  # with accented letters (ĝ), without × and ÷
 _TOKEN = re.compile(rf"(?<![{LATIN}0-9{GREEK}_∇%'’])∇?[{LATIN}{GREEK}ℰ∇][{LATIN}0-9{GREEK}]*(?:{_SUB}|[ᵗ⁰¹²³₀′])*\*?")
-_NOT_SYMBOLS = {"a", "A", "B", "I", "A′", "B′"}  # English "a", "I"; setups A and B, the study's parts A′, B′
+_NOT_SYMBOLS = {"a", "A", "B", "C", "I", "A′", "B′"}  # English "a", "I"; setups A, B; the study's parts A-C, A′, B′
 _ABBREVIATIONS = re.compile(
     r"\b(?:e\.g\.|i\.e\.|i\.i\.d\.|s\.e\.|vs\.)|(?<=Figure )(\d+)\([a-z]\)|(?<=/)s\b"
 )  # /s: per second
