@@ -7,6 +7,7 @@ from mac_core.presentation import robustness_report, study_report
 from mac_core.presentation.lessons import LESSONS
 from ui import lessons as ul
 from ui import training as tu
+from ui import widgets as W
 
 st.title("Findings: when does MAC beat vanilla actor-critic?")
 findings = study.read_findings()
@@ -14,7 +15,7 @@ if not findings:
     st.info("No study table yet: run `python -m mac_core study` to make it.")
     st.stop()
 
-st.markdown(
+W.md(
     """
 The study trains MAC and vanilla AC (tabular, exact J) on the paper's grids under three **protocols** — `paper`
 (Algorithm 1 as written), `authors-code` (their levels, optimisers and episodes), `fair` (one optimiser, each
@@ -33,15 +34,15 @@ def _set_up_lesson(i: int, k: int) -> None:
     ul.prepare(LESSONS[i].steps[k])
 
 
-st.subheader("Headlines")
-st.caption(
+W.subheader("Headlines")
+W.caption(
     "Verdict rule: 'MAC ahead' or 'vanilla ahead' when the 95% intervals of final J/J* over seeds do not "
     "overlap, else 'no clear difference'. *Open* loads the experiment into Train & compare with the study's "
     "settings, step sizes and seeds: Train then gives the headline's numbers."
 )
 for i, row in enumerate(study_report.headlines(findings)):
     text, button = st.columns([5, 1], vertical_alignment="center")
-    text.markdown(study_report.sentence(row))
+    W.md(study_report.sentence(row), where=text)
     if button.button("Open", key=f"findings_open_{i}", help="Open this experiment in Train & compare"):
         tu.open_in_train(study.finding_config(row))
     lesson = study_report.restart_lesson(row)
@@ -59,15 +60,15 @@ for i, row in enumerate(study_report.headlines(findings)):
         ):
             ul.open_page(step)
 
-st.subheader("Where MLMC pays: the regime map")
+W.subheader("Where MLMC pays: the regime map")
 st.plotly_chart(study_report.regime_figure(findings), width="stretch", key="findings_regime")
-st.caption(
+W.caption(
     "One marker per grid and formulation: the best vanilla setting's median samples to 0.9 J* divided by the "
     "best MAC setting's (to 0.5 J* where neither reached 0.9). Triangles are bounds: ▲ vanilla never got there "
     "within the budget, ▼ MAC never did. Hover for the settings."
 )
 
-st.subheader("The paper's grids: protocols × formulations")
+W.subheader("The paper's grids: protocols × formulations")
 grid = st.radio("Grid", list(study.PAPER_GRIDS), horizontal=True, key="findings_grid", help="The paper's two grids.")
 factor = st.radio(
     "Budget",
@@ -79,7 +80,7 @@ factor = st.radio(
 )
 st.plotly_chart(study_report.protocols_figure(findings, grid, factor), width="stretch", key="findings_protocols")
 
-st.subheader("Every finding")
+W.subheader("Every finding")
 rows = [
     {k: f[k] for k in ("part", "map", "protocol", "formulation", "budget", "verdict")}
     | {
@@ -101,12 +102,12 @@ pick = st.selectbox(
 if st.button("Open in Train & compare", key="findings_open_pick", type="primary"):
     tu.open_in_train(study.finding_config(findings[pick]))
 
-st.subheader("One setting for every grid: when τ_mix is unknown")
+W.subheader("One setting for every grid: when τ_mix is unknown")
 robust = robustness.read_table(study.ROBUSTNESS_CSV)
 if not robust:
     st.info("No robustness table yet: run `python -m mac_core study` (part C) to make it.")
 else:
-    st.markdown(
+    W.md(
         "MAC's promise is that one T_max serves chains that mix fast or slowly, where vanilla's N must be tuned "
         "to each chain. Here each method gets **one** setting and step size for every grid of part C (chosen on "
         "the tuning seed: the least worst-case slowdown), and pays its slowdown against the best on each grid:"
@@ -114,9 +115,9 @@ else:
     for form in robustness_report.FORMULATIONS:
         line = robustness_report.verdict_sentence(robust, form)
         if line:
-            st.markdown(f"- {line}")
+            W.md(f"- {line}")
     st.plotly_chart(robustness_report.robustness_figure(robust), width="stretch", key="findings_robustness")
-    st.caption(
+    W.caption(
         "Slowdown: a setting's samples to 0.9 J* (geometric mean over the report seeds; a seed that never got "
         "there counts at the budget) over the best of either method on that grid; where nothing got there, "
         "final J/J* decides. Filled dots: the geometric mean over the grids with its 95% interval over seeds; "

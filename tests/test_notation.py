@@ -168,7 +168,7 @@ PAGES = {
     "app_pages/findings.py": None,
     "app_pages/lessons.py": None,
 }
-TOOLTIPS_ELSEWHERE = {"app_pages/home.py", "app_pages/findings.py"}
+TOOLTIPS_ELSEWHERE = {"app_pages/home.py"}
 """Pages whose symbols are defined in the sidebar's Symbols box only (their texts carry no tooltips yet)."""
 HELPED = ("markdown", "caption", "latex", "subheader", "metric")
 """The elements that show help text beside them."""
