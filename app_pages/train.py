@@ -7,7 +7,7 @@ import streamlit as st
 from mac_core.experiments import verdict
 from mac_core.experiments.protocols import PROTOCOLS, protocol_of
 from mac_core.learning.config import FIELD_LABELS as L
-from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_STARTS, SCHEDULES, VARIANTS, TrainConfig
+from mac_core.learning.config import METHODS, OPTIMIZERS, ROLLOUT_STARTS, SCHEDULES, VARIANTS, TrainConfig
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
@@ -46,9 +46,7 @@ for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
 # -- controls -----------------------------------------------------------------------------------------
 left, right = st.columns([1, 3], gap="large")
 with left:
-    st.caption(
-        f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
-    )
+    grid_line = st.empty()  # filled once the buttons have acted: it names the run they leave on screen
     why_ui.grid_note(spec)  # nothing to learn, or trivially easy: said before any training
     st.radio(
         L["method"],
@@ -71,8 +69,12 @@ with left:
     st.selectbox(L["mlmc_variant"], VARIANTS, key="mlmc_variant", help=H("mlmc_variant"))
     auto_n = default_vanilla_rollout(st.session_state["t_max"], st.session_state["mlmc_variant"])
     mean_n = expected_rollout_length(st.session_state["mlmc_variant"], st.session_state["t_max"])
-    st.number_input(L["vanilla_rollout"] + " (0 = auto)", 0, 1024, key="vanilla_rollout", help=H("vanilla_rollout"))
-    st.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
+    USES = lambda: "Train uses" if tu.trainer() is None else "the next run (after Reset) uses"  # noqa: E731
+    W.number_box(
+        L["vanilla_rollout"] + " (0 = auto)", "vanilla_rollout", *limits.field_range("vanilla_rollout"), step=1,
+        help=H("vanilla_rollout"), uses=USES,
+    )  # fmt: skip
+    W.caption(f"MAC's mean rollout length is {mean_n:.3f} samples; auto N = {auto_n}.")
     fmt = "{:g}".format
     st.select_slider(L["lr_actor"], LR_GRID, key="lr_actor", format_func=fmt, help=H("lr_actor"))
     st.select_slider(L["lr_critic"], LR_GRID, key="lr_critic", format_func=fmt, help=H("lr_critic"))
@@ -95,12 +97,13 @@ with left:
         help=H("rollout_start"),
         format_func={"continue": "where the last ended", "restart": "at S, every time"}.get,
     )
-    st.number_input(
-        L["episode_length"] + " (0 = none)", 0, MAX_EPISODE, step=50, key="episode_length", help=H("episode_length")
-    )
-    for key, low, step in (("seeds", 1, 1), ("budget", 1_000, 100_000), ("record_points", 20, 50)):
+    W.number_box(
+        L["episode_length"] + " (0 = none)", "episode_length", *limits.field_range("episode_length"), step=50,
+        help=H("episode_length"), uses=USES,
+    )  # fmt: skip
+    for key, step in (("seeds", 1), ("budget", 100_000), ("record_points", 50)):
         # capped by the host (limits), which the help text says
-        st.number_input(L[key], low, getattr(limits, key), step=step, key=key, help=H(key) + limits.note(key))
+        W.number_box(L[key], key, *limits.field_range(key), step=step, help=H(key) + limits.note(key), uses=USES)
     n_states = int(W.mdp_from_json(spec.to_json()).reachable.sum())
     if n_states > 200:
         points, taus = record_schedule(int(st.session_state["record_points"]), D.tau_points, n_states)
@@ -109,7 +112,7 @@ with left:
             if taus
             else f"τ_mix not at all (over {W.mx.TAU_MAX_STATES:,} states its dense matrix powers take minutes)"
         )
-        st.caption(f"{n_states} states: the exact metrics are recorded {points} times per run, {tau_note}.")
+        W.caption(f"{n_states} states: the exact metrics are recorded {points} times per run, {tau_note}.")
     st.select_slider(
         "Speed",
         tu.SPEEDS,
@@ -148,7 +151,7 @@ tu.autostart(wanted, ss["speed"])  # opened from Home's experiments: train at on
 if wanted is not None:
     st.query_params.from_dict(links.config_to_query(wanted, spec))
     with left:
-        st.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
+        W.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 
 with right:
     tr = tu.trainer()
@@ -187,6 +190,7 @@ with right:
     ):
         tu.reset()
     tr = tu.trainer()
+    grid_line.caption(W.grid_caption(tr.spec if tr is not None else None, spec))
     if config_error:
         st.error(f"These settings cannot run: {config_error}")
     if tr is not None and wanted is not None:
@@ -274,9 +278,9 @@ with right:
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
             if v is not None:
-                st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
-                st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
-                st.markdown(report.seed_markdown(v))  # each seed's value: what the means above are of
+                W.md(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
+                W.md("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
+                W.md(report.seed_markdown(v))  # each seed's value: what the means above are of
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached("J", version, learning, fresh(chart_period))
@@ -307,7 +311,7 @@ with right:
         tr = tu.trainer()
         if tr is None:
             return
-        st.subheader("The learners' grids")
+        W.subheader("The learners' grids")
         g1, g2 = st.columns(2)
         view = g1.segmented_control(
             "Show",

@@ -19,6 +19,7 @@ from mac_core.presentation import grid_figures as gridviz
 from mac_core.truth import exact
 
 from . import projector as P
+from . import widgets as W
 
 KEY = "step_traces"
 """Where the session keeps (id of the trainer, the traces of its last Step)."""
@@ -211,9 +212,9 @@ def _summary(traces: tuple[IterationTrace, ...]) -> pd.DataFrame:
 
 def _one(tr: Trainer, x: IterationTrace) -> None:
     for line in _level_lines(x):
-        st.markdown(line)
-    st.markdown(_start_line(tr, x))
-    st.markdown(
+        W.md(line)
+    W.md(_start_line(tr, x))
+    W.md(
         "**Lines 5–7 — rollout.** $a^i_t \\sim \\pi_{\\theta_t}(\\cdot|s^i_t)$, "
         "$s^{i+1}_t \\sim P(\\cdot|s^i_t, a^i_t)$, $r^i_t = r(s^i_t, a^i_t)$ for "
         f"$i = 1, \\dots, {x.n}$" + (f" (the episode ended at $i = {x.n}$)" if x.cut else "") + ":"
@@ -230,23 +231,23 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
         )
         st.plotly_chart(P.styled(fig), key=f"step_grid_{x.method}")
     for line in _estimate_lines(x):
-        st.markdown(line)
-    st.markdown("\n".join(_update_lines(x)))
+        W.md(line)
+    W.md("\n".join(_update_lines(x)))
     if not (x.delta.any() or x.f_terms.any()):
-        st.caption(
+        W.caption(
             "Every δᵢ and fᵢ is 0 here: each reward equals η_t and V_ω(sᵢ₊₁) = V_ω(sᵢ) along the rollout, so f, g "
             "and h are 0 and η, ω and θ do not move. So it goes early in a run (no reward yet, η = 0, ω = 0): "
             "Train a little, Pause, then Step to watch them learn."
         )
     what = "ω(s)" if x.one_hot else "V_ω(s) = φ(s)ᵀω"
-    st.caption(
+    W.caption(
         f"At the states the rollout acted in: {what} before and after, and Δθ(s,·) = θₜ₊₁(s,·) − θₜ(s,·)"
         + (" (= αₜ h(s,·))" if not x.cfg.adagrad else "")
         + "; every other state is unchanged."
     )
     st.dataframe(_visited_table(tr, x), hide_index=True)
     if not x.one_hot:
-        st.caption(f"{x.cfg.features} features: ω is shared by every state, component by component:")
+        W.caption(f"{x.cfg.features} features: ω is shared by every state, component by component:")
         st.dataframe(_omega_table(x), hide_index=True)
 
 
@@ -288,18 +289,16 @@ def show(tr: Trainer | None) -> None:
             keys = record.keys if record.samples <= REPLAY_ALL_UP_TO else record.replayed
             traces = [record.trace(*k) for k in keys]
             if all(x.matches for x in traces):
-                st.caption(
+                W.caption(
                     "Replayed by the readable learner (learners.py) from the state and random stream the Step started "
                     "from: it ends where the Trainer's compiled Step ended, θ, ω and η equal bit for bit."
                 )
             else:
                 st.warning("The readable learner's replay did not end where the Step did: these numbers may be off.")
-            st.markdown(
-                "**Every run's iteration**" if len(keys) == len(record.keys) else "**The runs replayed so far**"
-            )
+            W.md("**Every run's iteration**" if len(keys) == len(record.keys) else "**The runs replayed so far**")
             st.dataframe(_summary(traces), hide_index=True)
             if len(keys) < len(record.keys):
-                st.caption(
+                W.caption(
                     f"This Step took {record.samples:,} samples over {len(record.keys)} runs; the readable learner "
                     "replays a seed's runs when you pick it."
                 )

@@ -38,7 +38,7 @@ def box(tr: Trainer, table: dict, v: Verdict | None) -> None:
     with st.container(key="why"):
         sentence = why.why(tr.config, tr.mdp, v, table, tr.j_star, gains(tr))
         if sentence:
-            st.markdown(
+            W.md(
                 f"**Why.** {sentence}",
                 help="Written from this run's config, grid and records: where rollouts start, the distance from S "
                 "to the goal against vanilla's N and MAC's rollouts, τ_mix, the step sizes, collapses, seeds and "
