@@ -83,3 +83,12 @@ def test_clipping_never_changes_which_method_is_ahead():
         seen.add(plain)
         cut += t_interval(a, (floor, ceiling)).clipped
     assert seen == {"a", "b", "none"} and cut > 500  # every outcome, and many intervals cut by the range
+
+
+def test_a_gap_of_rounding_alone_calls_no_method_ahead():
+    """Slip 1: every policy earns the same J, so both methods' seeds agree to the last bits."""
+    from mac_core.experiments.stats import Interval, ahead
+
+    a, b = Interval(0.5, 0.0, 3), Interval(0.5 + 2e-16, 0.0, 3)
+    assert a.has_interval and ahead(a, b) == ahead(b, a) == "none"
+    assert ahead(Interval(0.5, 0.0, 3), Interval(0.5 + 1e-6, 0.0, 3)) == "b"  # a real gap still counts

@@ -149,6 +149,7 @@ def test_collapse_rule():
     assert not collapse_rule(0.005, 0.05, 0.0005, 0.004)  # never passed 10%, still above J0/10
     assert collapse_rule(0.005, 0.05, 0.0003, 0.004)  # locked far below the start
     assert not collapse_rule(0.02, 0.9, 0.002, 0.004)  # still above 1%
+    assert not collapse_rule(-0.5, -0.5, -0.05, -0.05)  # the uniform policy loses reward to traps: the start
 
 
 def test_a_too_large_step_size_is_flagged_collapsed():

@@ -86,6 +86,10 @@ def band_edges(mean, half, floor: float = -math.inf, ceiling: float = math.inf) 
     return np.maximum(mean - half, floor), np.minimum(mean + half, ceiling)
 
 
+TIE = 1e-9
+"""Intervals closer than this (relative to the means) are not apart: floating-point rounding, not a difference."""
+
+
 def ahead(a: Interval, b: Interval) -> str:
     """ "a" or "b" when that one's whole interval lies above the other's, else "none" (overlap, or one seed).
 
@@ -94,8 +98,11 @@ def ahead(a: Interval, b: Interval) -> str:
     b.high), and clipping only raises a low edge or lowers a high one."""
     if not (a.has_interval and b.has_interval):
         return "none"
-    if a.low > b.high:
+    # a gap of rounding alone is no gap: on a grid where every policy earns the same J, two methods' seeds
+    # agree to the last bits, their intervals have no width, and their means differ by ~1e-16
+    tie = TIE * max(1.0, abs(a.mean), abs(b.mean))
+    if a.low > b.high + tie:
         return "a"
-    if b.low > a.high:
+    if b.low > a.high + tie:
         return "b"
     return "none"

@@ -34,8 +34,9 @@ COLLAPSE_FLOOR, COLLAPSE_PEAK = 0.01, 0.1
 
 def collapse_rule(ratio: float, peak: float, j: float, j0: float) -> bool:
     """Collapsed: exact J below 1% of J* after having passed 10% of J* (`peak`), or below 1% of J* and below a
-    tenth of the starting policy's J `j0` (the policy locked onto a loop that never reaches the goal)."""
-    return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or j < j0 / 10)
+    tenth of the starting policy's J `j0` when that was positive (the policy locked onto a loop that never
+    reaches the goal). A start at J ≤ 0 (traps cost more than the uniform policy earns) is no collapse."""
+    return ratio < COLLAPSE_FLOOR and (peak >= COLLAPSE_PEAK or (j0 > 0 and j < j0 / 10))
 
 
 class Point(NamedTuple):
