@@ -43,7 +43,7 @@ for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
         LR_GRID = sorted({*LR_GRID, st.session_state[lr_key]})
 
 # -- controls -----------------------------------------------------------------------------------------
-left, right = st.columns([1, 3], gap="large")
+left, right = P.settings_and_charts(f"{spec.name or 'custom'} {spec.shape[0]}×{spec.shape[1]}")
 with left:
     st.caption(
         f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
@@ -149,7 +149,7 @@ if wanted is not None:
 
 with right:
     tr = tu.trainer()
-    b1, b2, b3, b4 = st.columns(4)
+    b1, b2, b3, b4 = st.columns(P.BUTTON_ROW if P.on() else 4)
     # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
     finished = tr is not None and tr.done
     if b1.button(
@@ -232,7 +232,7 @@ with right:
             )
             for col, m in zip(cols[1:], tr.config.methods, strict=True):
                 col.metric(
-                    f"{figures.LABELS[m]} samples/s",
+                    P.label(f"{figures.LABELS[m]} samples/s"),
                     f"{tr.samples_per_second(m):,.0f}",
                     help="Environment steps per second of one core (the worker trains on one), over this method's runs.",
                 )
@@ -329,8 +329,12 @@ with right:
             fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
             LC.chart(P.styled(fig), key=f"grid_{m}", static=static, where=col)
 
-    live_progress()
-    live_chart()
+    if P.on():  # projector mode: the verdict and the main chart right under the buttons, the progress below
+        live_chart()
+        live_progress()
+    else:
+        live_progress()
+        live_chart()
     live_details()
     grid_views()
 
@@ -350,7 +354,7 @@ with right:
         report_file, pending = tu.report_data(tr, title)
         # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
         d1.download_button(
-            "Download results (CSV)",
+            P.label("Download results (CSV)"),
             csv,
             "mac_lab_results.csv",
             "text/csv",
@@ -359,7 +363,7 @@ with right:
             key="dl_csv",
         )
         d2.download_button(
-            "Download config (JSON)",
+            P.label("Download config (JSON)"),
             tr.config.to_json(),
             "mac_lab_config.json",
             "application/json",
@@ -369,7 +373,7 @@ with right:
         )
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
         d3.download_button(
-            "Preparing the report…" if pending else "Download report",
+            P.label("Preparing the report…" if pending else "Download report"),
             report_file or "",
             "mac_lab_report.html",
             "text/html",

@@ -62,10 +62,61 @@ def test_policy_value_visitation_figures():
     assert fig.layout.title.text == "π"
     V, _ = exact.differential_values(mdp, pi)
     vf = gv.value_figure(mdp, V, "V", colorbar_title="V(s)")
-    assert vf.data[-1].colorbar.title.text == "V(s)"
-    assert vf.data[-1].zmid == 0.0  # V has both signs: diverging scale
+    assert _value_layer(vf).colorbar.title.text == "V(s)"
+    assert _value_layer(vf).zmid == 0.0  # V has both signs: diverging scale
     counts = np.arange(mdp.n_states, dtype=float)
-    assert gv.visitation_figure(mdp, counts).data[-1].colorbar.title.text
+    assert _value_layer(gv.visitation_figure(mdp, counts)).colorbar.title.text
+
+
+def _value_layer(fig):
+    (layer,) = [t for t in fig.data if isinstance(t, go.Heatmap) and t.showscale is not False]
+    return layer
+
+
+def _badges(fig) -> dict:
+    """{name: (colour, cells as (row, col), letters)} of the S and G badges of a learner's grid."""
+    out = {}
+    for t in fig.data:
+        if t.name in gv.MARKED.values():
+            cells = [(round(y + 0.27), round(x + 0.27)) for x, y in zip(t.x, t.y, strict=True)]
+            out[t.name] = (t.marker.color, cells, list(t.text))
+    return out
+
+
+@pytest.mark.parametrize("projector", [False, True])
+def test_every_learners_grid_marks_s_and_g_in_distinct_colours(projector):
+    """Policy, critic value and visits: a lettered badge on S and on G, S blue and G green, also in projector
+    mode (Okabe–Ito); the policy's muted cells keep their kinds' colours apart (they map to one palette colour
+    each, not both to the palette's light blue)."""
+    from mac_core.presentation.figures import OKABE_ITO, projector_figure
+
+    mdp = TabularMDP.from_grid(PRESETS["two-rooms"])
+    pi = exact.uniform_policy(mdp)
+    rows = mdp.grid.rows
+    start = [(r, c) for r, row in enumerate(rows) for c, ch in enumerate(row) if ch == "S"]
+    goals = [(r, c) for r, row in enumerate(rows) for c, ch in enumerate(row) if ch == "G"]
+    for fig in (
+        gv.policy_figure(mdp, pi),
+        gv.value_figure(mdp, np.linspace(-1, 1, mdp.n_states)),
+        gv.visitation_figure(mdp, np.arange(mdp.n_states, dtype=float)),
+    ):
+        fig = projector_figure(fig) if projector else fig
+        badges = _badges(fig)
+        s_color, s_cells, s_text = badges["start (S)"]
+        g_color, g_cells, g_text = badges["goal (G)"]
+        assert s_cells == start and g_cells == goals
+        assert s_text == ["<b>S</b>"] and set(g_text) == {"<b>G</b>"}
+        assert s_color != g_color
+        if projector:
+            assert s_color == "#0072B2" and g_color == "#009E73" and {s_color, g_color} <= set(OKABE_ITO)
+        assert all(t.showlegend for t in fig.data if t.name in gv.MARKED.values())
+    fig = gv.policy_figure(mdp, pi)
+    heat = (projector_figure(fig) if projector else fig).data[0]  # the muted cells under the arrows
+    scale = [c for _, c in heat.colorscale[::2]]  # one colour per kind, in gv._KIND_CHARS order
+    s_fill, g_fill = scale[gv._KIND_CHARS.index("S")], scale[gv._KIND_CHARS.index("G")]
+    assert s_fill != g_fill
+    if projector:
+        assert s_fill.startswith("rgba(0,114,178,") and g_fill.startswith("rgba(0,158,115,")
 
 
 def test_figures_are_fast_on_30x30():

@@ -164,22 +164,31 @@ PANEL = (
     ("eta", "Tracker η_t (dashed) against exact J(θ_t)", "average reward", False),
 )
 """The four panels of `metrics_panel`: (metric, title, y-axis title, log scale)."""
+PANEL_TITLE_CHARS = {2: 24, 1: 48}
+"""A panel title's longest line, by `metrics_panel`'s columns: a half-width panel of a 1280-pixel page holds
+about 24 characters of its bold title (longer ones overlapped the next panel's), a full-width one 48."""
+
+
+def panel_title(title: str, columns: int) -> str:
+    """`title` in bold, wrapped to lines of at most PANEL_TITLE_CHARS[columns] characters."""
+    return "<br>".join(f"<b>{line}</b>" for line in textwrap.wrap(title, PANEL_TITLE_CHARS[columns]))
 
 
 def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
     """‖∇J(θ_t)‖, critic error, τ_mix(θ_t) and η_t against J(θ_t), as one 2×2 figure (one chart for the
     browser to redraw instead of four; `columns=1`: the four stacked, for projector mode), mean and 95%
-    band over seeds."""
+    band over seeds. Each panel's title is wrapped to its width (`panel_title`), above the panel, with the
+    row above's axis title clear of it."""
     fig = new_figure()
     if columns == 1:
-        domains = tuple(((0, 1), (1 - (i + 1) / 4 + 0.075, 1 - i / 4 - 0.045)) for i in range(4))
+        domains = tuple(((0, 1), (1 - (i + 1) / 4 + 0.075, 1 - i / 4 - 0.06)) for i in range(4))
     else:
-        domains = (((0, 0.44), (0.6, 1)), ((0.56, 1), (0.6, 1)), ((0, 0.44), (0, 0.4)), ((0.56, 1), (0, 0.4)))
+        domains = (((0, 0.44), (0.64, 1)), ((0.56, 1), (0.64, 1)), ((0, 0.44), (0, 0.36)), ((0.56, 1), (0, 0.36)))
     layout = {}
     annotations = []
     for i, (metric, title, ytitle, log) in enumerate(PANEL):
         if metric == "tau_mix" and len(table[metric]) and np.all(np.isnan(table[metric])):
-            title += f" — not computed above {TAU_MAX_STATES:,} states"
+            title = f"Mixing time τ_mix(θ_t): not computed above {TAU_MAX_STATES:,} states"
         k = "" if i == 0 else str(i + 1)
         axes = ("x" + k, "y" + k)
         for method in methods_in(table):
@@ -196,22 +205,24 @@ def metrics_panel(table: dict, columns: int = 2) -> go.Figure:
         layout["yaxis" + k] = yaxis
         annotations.append(
             {
-                "text": f"<b>{title}</b>",
+                "text": panel_title(title, columns),
                 "x": x0,
-                "y": y1 + 0.035,
+                "y": y1 + 0.02,
                 "xref": "paper",
                 "yref": "paper",
                 "xanchor": "left",
                 "yanchor": "bottom",
+                "align": "left",
                 "showarrow": False,
                 "font": {"size": 15},
+                "name": f"title of {metric}",
             }
         )
     fig.update_layout(
         **layout,
         annotations=annotations,
-        height=720 if columns == 2 else 1200,
-        margin={"l": 70, "r": 20, "t": 40, "b": 40},
+        height=760 if columns == 2 else 1200,
+        margin={"l": 70, "r": 20, "t": 70 if columns == 2 else 50, "b": 40},
         legend={"orientation": "h", "yanchor": "top", "y": -0.09 / (3 - columns), "xanchor": "left", "x": 0.0},
         font={"size": 14},
     )

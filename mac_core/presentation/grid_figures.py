@@ -35,6 +35,11 @@ _KIND_CHARS = list(CELL_KINDS)  # canonical chars in table order: S G . # H ~
 _KIND_CODE = {ch: i for i, ch in enumerate(_KIND_CHARS)}
 _LABEL_CHARS = {"S": "S", "G": "G", "H": "H", "~": "~"}
 _PATH_COLOR = "#7B2CBF"
+_MUTED_ALPHA = 0.45
+"""A muted cell (under a policy's arrows) is its kind's colour at this opacity over the white plot: the colour
+stays itself, so projector mode maps it to the same palette colour as the plain cell (S blue, G green)."""
+MARKED = {"S": "start (S)", "G": "goal (G)"}
+"""The cells every learner's grid marks with a lettered badge in its kind's colour (and a legend entry)."""
 
 
 # -- inputs ---------------------------------------------------------------------------------------------
@@ -131,7 +136,7 @@ def _kind_heatmap(rows: tuple[str, ...], muted: bool = False, labels: bool = Tru
     for i, ch in enumerate(_KIND_CHARS):
         color = KIND_COLORS[CELL_KINDS[ch]]
         if muted and ch != "#":
-            color = _blend(color, "#FFFFFF", 0.55)
+            color = _rgba(color, _MUTED_ALPHA)
         scale += [[i / n, color], [(i + 1) / n, color]]
     text = [[_LABEL_CHARS.get(ch, "") for ch in row] for row in rows] if labels else None
     size = FONT_SIZE if max(n_r, n_c) <= 15 else FONT_SIZE - 4
@@ -172,11 +177,44 @@ def _legend_traces() -> list[go.Scatter]:
     return out
 
 
-def _blend(c1: str, c2: str, t: float) -> str:
-    a = np.array([int(c1[i : i + 2], 16) for i in (1, 3, 5)])
-    b = np.array([int(c2[i : i + 2], 16) for i in (1, 3, 5)])
-    m = np.round((1 - t) * a + t * b).astype(int)
-    return "#" + "".join(f"{v:02X}" for v in m)
+def _rgba(hex_color: str, alpha: float) -> str:
+    r, g, b = (int(hex_color[i : i + 2], 16) for i in (1, 3, 5))
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def marked_cells(rows: tuple[str, ...]) -> dict[str, list[tuple[int, int]]]:
+    """(row, col) of every start and goal cell: {"S": [...], "G": [...]}."""
+    return {ch: [(r, c) for r, row in enumerate(rows) for c, k in enumerate(row) if k == ch] for ch in MARKED}
+
+
+def badge_traces(rows: tuple[str, ...], height: int) -> list[go.Scatter]:
+    """A lettered square in the top-left corner of each S and G cell, filled with its kind's colour (S blue,
+    G green; in projector mode their Okabe–Ito counterparts), one legend entry each. It sits over any fill (a
+    value's colour scale, a policy's muted cells) and clear of the arrows, which grow from the cell's centre."""
+    n_r, n_c = len(rows), len(rows[0])
+    cell = _cell_px(n_r, n_c, height)
+    size = max(9.0, 0.42 * cell)
+    out = []
+    for ch, cells in marked_cells(rows).items():
+        if not cells:
+            continue
+        out.append(
+            go.Scatter(
+                x=[c - 0.27 for _, c in cells],
+                y=[r - 0.27 for r, _ in cells],
+                mode="markers+text" if size >= 14 else "markers",
+                marker=dict(
+                    symbol="square", size=size, color=KIND_COLORS[CELL_KINDS[ch]], line=dict(color="white", width=1)
+                ),
+                text=[f"<b>{ch}</b>"] * len(cells),
+                textposition="middle center",
+                textfont=dict(size=max(9.0, 0.6 * size), color="white"),
+                name=MARKED[ch],
+                hoverinfo="skip",
+                showlegend=True,
+            )
+        )
+    return out
 
 
 def path_trace(cells: Sequence[tuple[int, int]], name: str = "shortest path", color: str = _PATH_COLOR) -> go.Scatter:
@@ -320,6 +358,7 @@ def policy_figure(
             name="stay (size ∝ probability)",
         )
     )
+    fig.add_traces(badge_traces(rows, height))
     if path:
         fig.add_trace(path_trace(_cells(path, mdp), name=path_name))
     fig.update_layout(hoverdistance=-1)
@@ -374,9 +413,10 @@ def value_figure(
             **kw,
         )
     )
+    fig.add_traces(badge_traces(rows, height))
     if path:
         fig.add_trace(path_trace(_cells(path, mdp)))
-    return _grid_layout(fig, n_r, n_c, title, height, legend=bool(path))
+    return _grid_layout(fig, n_r, n_c, title, height, legend=True)
 
 
 def visitation_figure(
