@@ -78,7 +78,7 @@ def _badges(fig) -> dict:
     out = {}
     for t in fig.data:
         if t.name in gv.MARKED.values():
-            cells = [(round(y + 0.27), round(x + 0.27)) for x, y in zip(t.x, t.y, strict=True)]
+            cells = [(round(y), round(x)) for x, y in zip(t.x, t.y, strict=True)]  # a badge lies in its cell
             out[t.name] = (t.marker.color, cells, list(t.text))
     return out
 

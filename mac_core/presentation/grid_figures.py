@@ -193,22 +193,23 @@ def badge_traces(rows: tuple[str, ...], height: int) -> list[go.Scatter]:
     value's colour scale, a policy's muted cells) and clear of the arrows, which grow from the cell's centre."""
     n_r, n_c = len(rows), len(rows[0])
     cell = _cell_px(n_r, n_c, height)
-    size = max(9.0, 0.42 * cell)
+    size = max(0.42 * cell, min(cell, 18.0))  # at least 18 px (its letter legible), at most a small grid's cell
+    off = 0.27 if size <= 0.6 * cell else 0.0  # in the corner where it leaves room, else over the whole cell
     out = []
     for ch, cells in marked_cells(rows).items():
         if not cells:
             continue
         out.append(
             go.Scatter(
-                x=[c - 0.27 for _, c in cells],
-                y=[r - 0.27 for r, _ in cells],
-                mode="markers+text" if size >= 14 else "markers",
+                x=[c - off for _, c in cells],
+                y=[r - off for r, _ in cells],
+                mode="markers+text" if size >= 16 else "markers",
                 marker=dict(
                     symbol="square", size=size, color=KIND_COLORS[CELL_KINDS[ch]], line=dict(color="white", width=1)
                 ),
                 text=[f"<b>{ch}</b>"] * len(cells),
                 textposition="middle center",
-                textfont=dict(size=max(9.0, 0.6 * size), color="white"),
+                textfont=dict(size=max(10.0, 0.6 * size), color="white"),
                 name=MARKED[ch],
                 hoverinfo="skip",
                 showlegend=True,
