@@ -15,6 +15,8 @@ from ui import widgets as W
 from ui.state import current_grid, limits, set_grid
 
 CUSTOM = "(custom)"
+MESSAGE_PX = {False: 96, True: 140}
+"""Height of the brush's message slot above the grid (normal, projector mode): two lines of an error."""
 PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
 DOCS = field_docs(GridSpec)
 ss = st.session_state
@@ -147,7 +149,13 @@ with right:
     side = limits().grid_side
     c1.number_input("Rows", 2, side, step=1, key="n_rows", help=f"2 to {side} rows.")
     c2.number_input("Columns", 2, side, step=1, key="n_cols", help=f"2 to {side} columns.")
-    c3.button("New empty grid", on_click=_on_new_empty, help="An open grid of this size, S top-left, G bottom-right.")
+    c3.button(
+        "Empty grid",
+        on_click=_on_new_empty,
+        help="A new open grid of this size, S top-left, G bottom-right.",
+        key="new_empty",
+        width="stretch",
+    )
     _error("size")
 
     st.markdown("**Dynamics and rewards**")
@@ -207,7 +215,13 @@ with left:
         horizontal=True,
         help="Click a cell to paint it. Placing a start moves the start (there is exactly one).",
     )
-    _error("canvas")
+    # the brush's message in a slot of fixed height that is always there: a message never moves the grid
+    # (the next click lands on the cell under the pointer)
+    with st.container(height=MESSAGE_PX[P.on()], border=False, key="canvas_message"):
+        if (ss.get("builder_error") or ("",))[0] == "canvas":
+            _error("canvas")
+        else:
+            st.caption("Click a cell to paint it; an edit that breaks the grid is explained here.")
     show_path = st.toggle("Show a shortest path", value=False, key="show_path")
     from mac_core.experiments.mixing import shortest_path_cells
 

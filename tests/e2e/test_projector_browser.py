@@ -10,8 +10,9 @@ import re
 import time
 
 import pytest
-from st_browser import assert_no_exception, goto_page, wait_idle
+from st_browser import assert_no_exception, canvas_cell_xy, click, goto_page, poll, wait_idle
 
+from mac_core.presentation.figures import OKABE_ITO
 from mac_core.serving.links import LINK_VERSION
 
 pytestmark = pytest.mark.browser
@@ -124,3 +125,184 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
         rp.screenshot(path=str(artifacts / "report-offline.png"), full_page=True)
     finally:
         offline.close()
+
+
+# -- a lecture hall's screens: 1280×720 and 1280×800 -------------------------------------------------------
+SIZES = [(1280, 720), (1280, 800)]
+
+OVERFLOWING = """() => [...document.querySelectorAll(
+        'button, button *, label, label *, [data-testid="stMetricLabel"], [data-testid="stMetricLabel"] *, '
+        + '[data-testid="stSidebarNav"] a, [data-testid="stSidebarNav"] a *, [data-testid="stExpander"] summary *')]
+    .filter(e => e.offsetParent !== null && e.innerText && e.innerText.trim() && e.scrollWidth > e.clientWidth + 1)
+    .map(e => `${e.innerText.trim().slice(0, 40)} (${e.scrollWidth} px in ${e.clientWidth})`)"""
+"""The labels whose text is wider than their box (cut off, usually with an ellipsis)."""
+
+BOX = "(e) => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; }"
+
+MARKS = """(key) => {
+    const gd = document.querySelector(`.st-key-${key} .mac-lab-live-chart`);
+    if (!gd || !gd.data) return null;
+    const out = {};
+    for (const t of gd.data) if (t.name === 'start (S)' || t.name === 'goal (G)')
+        out[t.name] = {color: t.marker.color, text: [...t.text]};
+    return out;
+}"""
+"""The S and G badges' colours and letters, read from a live chart's plotly data."""
+
+PANEL_BOXES = """(key) => {
+    const gd = document.querySelector(`.st-key-${key} .mac-lab-live-chart`);
+    if (!gd) return null;
+    const box = e => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; };
+    const titles = [...gd.querySelectorAll('g.annotation')].map(box);
+    const axes = [...gd.querySelectorAll('.g-xtitle text, .g-ytitle text, .xtick text, .ytick text, .legend')]
+        .map(box).filter(b => b[2] > b[0]);
+    return {titles, axes, chart: box(gd)};
+}"""
+"""The bounding boxes of a metrics panel's subplot titles, of its axis titles, tick labels and legend, and of
+the chart."""
+
+
+def _meets(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _inside(box, w: int, h: int) -> bool:
+    return box[0] >= 0 and box[1] >= 0 and box[2] <= w and box[3] <= h
+
+
+def _sized_page(browser, w: int, h: int):
+    context = browser.new_context(viewport={"width": w, "height": h}, device_scale_factor=1)
+    pg = context.new_page()
+    pg.set_default_timeout(60_000)
+    return context, pg
+
+
+def _open_lesson_step(page, app_url, projector: bool) -> None:
+    """Lesson 3, step 2 (6×6, every rollout from S) set up on Train & compare, and one Step of every run: every
+    chart drawn (the verdict, the main chart, the panels, the grids, the downloads)."""
+    from mac_core.presentation.lessons import CLAIM
+
+    page.goto(f"{app_url}/lessons" + ("?projector=1" if projector else ""))
+    wait_idle(page, timeout=90)
+    page.locator('[data-testid="stSelectbox"]').first.click()
+    page.get_by_role("option", name=CLAIM.title).click()
+    wait_idle(page)
+    click(page, "lesson_next")
+    wait_idle(page)
+    click(page, "lesson_run")
+    wait_idle(page, timeout=90)
+    assert page.locator("h1").first.inner_text().strip() == "Train & compare"
+    click(page, "train_step")
+    for key in ("chart_J", "chart_metrics", "grid_mac", "grid_vanilla"):
+        page.locator(f".st-key-{key} .mac-lab-live-chart .main-svg").first.wait_for(timeout=120_000)
+    page.locator(".st-key-dl_csv button").first.wait_for(timeout=60_000)
+    wait_idle(page, timeout=60)
+    page.mouse.move(0, 0)  # no tooltip over the page
+    time.sleep(1.0)
+
+
+def _panel_titles_apart(page, key: str = "chart_metrics") -> None:
+    boxes = poll(lambda: page.evaluate(PANEL_BOXES, key), 30, "the metrics panel")
+    titles, axes, chart = boxes["titles"], boxes["axes"], boxes["chart"]
+    assert len(titles) == 4, titles
+    for i, a in enumerate(titles):
+        assert a[0] >= chart[0] - 1 and a[2] <= chart[2] + 1, f"title {i} runs past the chart: {a} in {chart}"
+        for b in titles[i + 1 :]:
+            assert not _meets(a, b), f"subplot titles overlap: {a} and {b}"
+        hits = [b for b in axes if _meets(a, b)]
+        assert not hits, f"subplot title {i} {a} overlaps an axis's labels {hits}"
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_the_train_page_fits_a_projector(browser, app_url, artifacts, size):
+    """Projector mode with a lesson followed: S and G in distinct palette colours with their letters on every
+    learner's grid; no label cut off; the lesson's "what to watch" and the main chart on one screen; the metrics
+    panel's titles apart."""
+    w, h = size
+    context, page = _sized_page(browser, w, h)
+    try:
+        _open_lesson_step(page, app_url, projector=True)
+        _wait_for_style(page, True)
+        page.screenshot(path=str(artifacts / f"projector-train-{w}x{h}.png"))
+
+        # the main chart starts well above the bottom edge; scrolled to, it is whole beside the lesson's guide
+        guide = page.locator(".st-key-lesson_guide").first
+        chart = page.locator(".st-key-chart_J").first
+        assert "What to watch." in guide.inner_text()
+        top = chart.evaluate(BOX)[1]
+        assert top <= h - 200, f"the main chart starts at {top:.0f} px of {h}"
+        chart.evaluate("e => e.scrollIntoView({block: 'end'})")
+        time.sleep(0.5)
+        g, c = guide.evaluate(BOX), chart.evaluate(BOX)
+        assert _inside(g, w, h), f"the lesson's guide {g} is not on the {w}×{h} screen"
+        assert _inside(c, w, h), f"the main chart {c} is not on the {w}×{h} screen"
+        assert c[3] - c[1] > 0.45 * h  # a chart, not a sliver
+        page.screenshot(path=str(artifacts / f"projector-train-{w}x{h}-chart.png"))
+
+        assert page.evaluate(OVERFLOWING) == []
+        _panel_titles_apart(page)
+
+        # every view of the learners' grids: S and G in two Okabe–Ito colours, each with its letter
+        for view in ("policy", "critic value", "visits"):
+            page.locator(".st-key-grid_view button", has_text=view).first.click()
+            wait_idle(page)
+            for key in ("grid_mac", "grid_vanilla"):
+                marks = poll(lambda key=key: page.evaluate(MARKS, key), 30, f"the S and G badges of {key}")
+                s, g = marks["start (S)"], marks["goal (G)"]
+                assert s["color"] != g["color"] and {s["color"], g["color"]} <= set(OKABE_ITO), (view, marks)
+                assert s["text"] == ["<b>S</b>"] and g["text"] == ["<b>G</b>"], (view, marks)
+        page.locator(".st-key-grid_mac").first.evaluate("e => e.scrollIntoView({block: 'start'})")
+        time.sleep(0.5)
+        page.screenshot(path=str(artifacts / f"projector-grids-{w}x{h}.png"))
+    finally:
+        context.close()
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_normal_mode_panel_titles_and_labels_fit(browser, app_url, artifacts, size):
+    """The 2×2 metrics panel at 1280 px without projector mode: its subplot titles are apart; no label is cut off."""
+    w, h = size
+    context, page = _sized_page(browser, w, h)
+    try:
+        _open_lesson_step(page, app_url, projector=False)
+        _panel_titles_apart(page)
+        assert page.evaluate(OVERFLOWING) == []
+        page.locator(".st-key-chart_metrics").first.evaluate("e => e.scrollIntoView({block: 'start'})")
+        time.sleep(0.5)
+        page.screenshot(path=str(artifacts / f"normal-panels-{w}x{h}.png"))
+    finally:
+        context.close()
+
+
+@pytest.mark.parametrize("projector", [True, False], ids=["projector", "normal"])
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_a_builder_message_does_not_move_the_grid(browser, app_url, artifacts, size, projector):
+    """A brush's error (a wall on the only start) appears above the grid without moving it: a click placed
+    before the message paints the cell it was aimed at."""
+    w, h = size
+    context, page = _sized_page(browser, w, h)
+    try:
+        page.goto(f"{app_url}/grid_builder" + ("?projector=1" if projector else ""))
+        wait_idle(page, timeout=90)
+        page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
+        grid = page.locator(".st-key-grid_canvas").first
+        grid.evaluate("e => e.scrollIntoView({block: 'start'})")  # in projector mode it starts below the fold
+        time.sleep(0.5)
+        before = grid.evaluate(BOX)
+        aim = canvas_cell_xy(page, 1, 1)
+        x, y = canvas_cell_xy(page, 0, 0)
+        page.mouse.click(x, y)  # the default brush is a wall: on the only start, an error
+        page.locator(".st-key-canvas_message [data-testid='stAlertContentError']", has_text="no start").wait_for()
+        wait_idle(page)
+        time.sleep(0.5)
+        after = grid.evaluate(BOX)
+        assert after == before, f"the grid moved from {before} to {after}"
+        page.screenshot(path=str(artifacts / f"builder-message-{w}x{h}-{'projector' if projector else 'normal'}.png"))
+        page.mouse.click(*aim)
+        page.wait_for_function(
+            "() => (document.querySelector('[data-testid=\"stTextArea\"] textarea').value.split('\\n')[1] || '')[1] === '#'",
+            timeout=30_000,
+        )
+        assert page.evaluate(OVERFLOWING) == []
+    finally:
+        context.close()
