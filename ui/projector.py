@@ -36,7 +36,7 @@ html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
 /* a projector's screen is small: use its width for content, not for margins */
 [data-testid="stMainBlockContainer"] {{ padding-left: 1.5rem !important; padding-right: 1.5rem !important;
   padding-top: 2.75rem !important; max-width: none !important; }}
-[data-testid="stHeader"] {{ height: 2.5rem !important; }}
+[data-testid="stHeader"] {{ height: 2.5rem !important; min-height: 0 !important; }}
 [data-testid="stCaptionContainer"] {{ opacity: 1 !important; }}
 [data-testid="stMetricValue"] > div {{ font-size: 1.75rem !important; }}  /* long numbers fit their column */
 .stApp button {{ border-width: 2px !important; border-color: #000000; }}
@@ -46,7 +46,7 @@ html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
 .stApp .stMarkdownEllipsis, .stApp .stMarkdownEllipsis *, [data-testid="stSidebarNav"] a span {{
   white-space: normal !important; text-overflow: clip !important; overflow: visible !important;
   word-break: normal !important; overflow-wrap: normal !important; }}
-.stApp h1 {{ font-size: 2rem !important; padding-top: 0 !important; }}
+.stApp h1 {{ font-size: 1.75rem !important; padding-top: 0 !important; }}
 /* the sidebar: the page links in the page's normal type (the lecturer's, not the hall's), less padding */
 [data-testid="stSidebarHeader"] {{ height: 3rem !important; padding-top: 0.5rem !important; }}
 [data-testid="stSidebarNav"] a span {{ font-size: {16 * _NAV:.0f}px !important; line-height: 1.25 !important; }}
