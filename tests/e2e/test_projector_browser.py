@@ -254,6 +254,16 @@ def test_the_train_page_fits_a_projector(browser, app_url, artifacts, size):
         page.locator(".st-key-grid_mac").first.evaluate("e => e.scrollIntoView({block: 'start'})")
         time.sleep(0.5)
         page.screenshot(path=str(artifacts / f"projector-grids-{w}x{h}.png"))
+
+        # a finished run: its longest labels ("Train a fresh run", the downloads, the report) fit too
+        page.goto(f"{app_url}/train?projector=1&map=paper-6x6&t_max=8&budget=1000&seeds=1&v={LINK_VERSION}")
+        wait_idle(page, timeout=90)
+        click(page, "train_start")
+        page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=120_000)
+        page.locator(".st-key-download_report button:not([disabled])").first.wait_for(timeout=120_000)
+        wait_idle(page, timeout=60)
+        assert page.evaluate(OVERFLOWING) == []
+        assert page.locator(".st-key-train_start button").first.inner_text().strip() == "Train a fresh run"
     finally:
         context.close()
 
@@ -285,6 +295,8 @@ def test_a_builder_message_does_not_move_the_grid(browser, app_url, artifacts, s
         page.goto(f"{app_url}/grid_builder" + ("?projector=1" if projector else ""))
         wait_idle(page, timeout=90)
         page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
+        # no scroll anchoring (Chromium's would hide a shift of the page below the viewport's top)
+        page.add_style_tag(content="* { overflow-anchor: none !important; }")
         grid = page.locator(".st-key-grid_canvas").first
         grid.evaluate("e => e.scrollIntoView({block: 'start'})")  # in projector mode it starts below the fold
         time.sleep(0.5)
