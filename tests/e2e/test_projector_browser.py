@@ -2,7 +2,13 @@
 larger on every page and survives navigation; no Deploy button (the hosting defaults); from opening the app
 to the live verdict; the downloaded report opens offline with the verdict and the config.
 
-Screenshots go to artifacts/ (projector-*.png, verdict-live.png)."""
+At 1280×720 and 1280×800, with a lesson followed on Train & compare: S and G in two Okabe–Ito colours with their
+letters on every view of the learners' grids (read from the charts' plotly data); no button, label, metric label
+or page link whose text is wider than its box; the lesson's guide and the main chart both on the screen; the
+metrics panel's subplot titles apart from each other and from the axes' labels, in projector mode and without
+it; a brush's error on the Grid builder leaves the grid where it was.
+
+Screenshots go to artifacts/ (projector-*.png, normal-panels-*.png, builder-message-*.png, verdict-live.png)."""
 
 from __future__ import annotations
 
