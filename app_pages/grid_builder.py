@@ -15,8 +15,10 @@ from ui import widgets as W
 from ui.state import current_grid, limits, set_grid
 
 CUSTOM = "(custom)"
-MESSAGE_PX = {False: 96, True: 140}
-"""Height of the brush's message slot above the grid (normal, projector mode): two lines of an error."""
+MESSAGE_PX = {
+    False: 96,
+    True: 140,
+}  # the brush's message slot above the grid (normal, projector): two lines of an error
 PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
 DOCS = field_docs(GridSpec)
 ss = st.session_state
@@ -148,7 +150,7 @@ with right:
     c1, c2, c3 = st.columns([1, 1, 1.3], vertical_alignment="bottom")
     side = limits().grid_side
     c1.number_input("Rows", 2, side, step=1, key="n_rows", help=f"2 to {side} rows.")
-    c2.number_input("Columns", 2, side, step=1, key="n_cols", help=f"2 to {side} columns.")
+    c2.number_input(P.label("Columns"), 2, side, step=1, key="n_cols", help=f"2 to {side} columns.")
     c3.button(
         "Empty grid",
         on_click=_on_new_empty,

@@ -46,6 +46,8 @@ html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
 .stApp .stMarkdownEllipsis, .stApp .stMarkdownEllipsis *, [data-testid="stSidebarNav"] a span {{
   white-space: normal !important; text-overflow: clip !important; overflow: visible !important;
   word-break: normal !important; overflow-wrap: normal !important; }}
+/* a label too narrow for a word overflows (a test sees it) rather than breaking the word ("Row/s") */
+.stApp label, .stApp label * {{ word-break: normal !important; overflow-wrap: normal !important; }}
 .stApp h1 {{ font-size: 1.75rem !important; padding-top: 0 !important; }}
 /* the sidebar: the page links in the page's normal type (the lecturer's, not the hall's), less padding */
 [data-testid="stSidebarHeader"] {{ height: 3rem !important; padding-top: 0.5rem !important; }}
@@ -72,6 +74,7 @@ SHORT = {
     "Download report": "Report (HTML)",
     "Preparing the report…": "Preparing…",
     "Vanilla AC samples/s": "Vanilla samples/s",
+    "Columns": "Cols",
 }
 """Projector mode's shorter labels, where the larger type would not fit the full one (the help texts say the rest)."""
 BUTTON_ROW = [1.4, 1, 1, 1]

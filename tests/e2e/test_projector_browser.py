@@ -37,7 +37,7 @@ def small_page(browser):
 
 def _paragraph_px(page) -> float:
     return page.evaluate(
-        """() => parseFloat(getComputedStyle(document.querySelector('[data-testid="stMarkdownContainer"] p')).fontSize)"""
+        """() => parseFloat(getComputedStyle(document.querySelector('[data-testid="stMain"] [data-testid="stMarkdownContainer"] p')).fontSize)"""
     )
 
 
