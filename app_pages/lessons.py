@@ -4,6 +4,7 @@ import streamlit as st
 
 from mac_core.presentation.lessons import LESSONS
 from ui import lessons as ul
+from ui import projector as P
 
 ss = st.session_state
 st.title("Lessons")
@@ -46,7 +47,7 @@ with st.container(border=True, key="lesson_step"):
         ul.open_page(step)
     st.markdown(f"**What to watch.** {step.watch}")
 
-c1, c2, _ = st.columns([1, 1, 4])
+c1, c2, _ = st.columns([1, 1, 1] if P.on() else [1, 1, 4])  # projector mode: room for the larger type
 if c1.button("Previous", key="lesson_prev", disabled=k == 0, icon=":material/chevron_left:", width="stretch"):
     ul.go_to(i, k - 1)
     st.rerun()

@@ -62,14 +62,23 @@ def test_projector_mode_from_the_link_on_every_page(small_page, app_url, artifac
     assert _paragraph_px(page) >= 1.5 * normal
     assert page.locator(".st-key-projector input").first.is_checked()
     page.screenshot(path=str(artifacts / "projector-home.png"))
-    for title, name in (("Train & compare", "train"), ("Mixing explorer", "mixing"), ("Grid builder", "builder")):
+    assert page.evaluate(OVERFLOWING) == []
+    pages = (("Train & compare", "train"), ("Mixing explorer", "mixing"), ("Grid builder", "builder"))
+    more = (
+        ("Lessons", "lessons"),
+        ("MLMC estimator lab", "mlmc"),
+        ("Findings", "findings"),
+        ("Paper & theory", "theory"),
+    )
+    for title, name in pages + more:
         goto_page(page, title)
         _wait_for_style(page, True)
         assert "projector=1" in page.url, page.url  # kept in the link, also where the page rewrites it
         assert_no_exception(page)
-        if name != "train":
+        if name in ("mixing", "builder"):
             page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for(timeout=60_000)
             time.sleep(1.0)
+        assert page.evaluate(OVERFLOWING) == [], name  # no label cut off, on any page
         page.screenshot(path=str(artifacts / f"projector-{name}.png"))
 
     # switching it off takes the style away and the parameter out of the link
