@@ -70,7 +70,7 @@ with left:
         key="mix_policy",
     )
 with right:
-    k = st.columns([1.6, 1, 1] if P.on() else 3)  # projector mode: room for the first label, one word
+    k = [*st.columns(2), st.container()] if P.on() else st.columns(3)  # projector mode: two a row, labels whole
     k[0].metric("τ_mix(π_β)", W.fmt_tau(facts.tau), help="Steps until max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4.")
     k[1].metric("J(π_β)", f"{facts.J:.4g}", help="Exact average reward of π_β.")
     k[2].metric("τ_mix uniform (β=0)", W.fmt_tau(facts0.tau))

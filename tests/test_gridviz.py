@@ -109,7 +109,6 @@ def test_every_learners_grid_marks_s_and_g_in_distinct_colours(projector):
         assert s_color != g_color
         if projector:
             assert s_color == "#0072B2" and g_color == "#009E73" and {s_color, g_color} <= set(OKABE_ITO)
-        assert all(t.showlegend for t in fig.data if t.name in gv.MARKED.values())
     fig = gv.policy_figure(mdp, pi)
     heat = (projector_figure(fig) if projector else fig).data[0]  # the muted cells under the arrows
     scale = [c for _, c in heat.colorscale[::2]]  # one colour per kind, in gv._KIND_CHARS order

@@ -39,7 +39,7 @@ _MUTED_ALPHA = 0.45
 """A muted cell (under a policy's arrows) is its kind's colour at this opacity over the white plot: the colour
 stays itself, so projector mode maps it to the same palette colour as the plain cell (S blue, G green)."""
 MARKED = {"S": "start (S)", "G": "goal (G)"}
-"""The cells every learner's grid marks with a lettered badge in its kind's colour (and a legend entry)."""
+"""The cells every learner's grid marks with a lettered badge in its kind's colour (the trace's name; no legend entry)."""
 
 
 # -- inputs ---------------------------------------------------------------------------------------------
@@ -189,7 +189,7 @@ def marked_cells(rows: tuple[str, ...]) -> dict[str, list[tuple[int, int]]]:
 
 def badge_traces(rows: tuple[str, ...], height: int) -> list[go.Scatter]:
     """A lettered square in the top-left corner of each S and G cell, filled with its kind's colour (S blue,
-    G green; in projector mode their Okabe–Ito counterparts), one legend entry each. It sits over any fill (a
+    G green; in projector mode their Okabe–Ito counterparts). It sits over any fill (a
     value's colour scale, a policy's muted cells) and clear of the arrows, which grow from the cell's centre."""
     n_r, n_c = len(rows), len(rows[0])
     cell = _cell_px(n_r, n_c, height)
@@ -212,7 +212,7 @@ def badge_traces(rows: tuple[str, ...], height: int) -> list[go.Scatter]:
                 textfont=dict(size=max(10.0, 0.6 * size), color="white"),
                 name=MARKED[ch],
                 hoverinfo="skip",
-                showlegend=True,
+                showlegend=False,  # the letter says it (a legend row more would crowd the title)
             )
         )
     return out
@@ -363,7 +363,7 @@ def policy_figure(
     if path:
         fig.add_trace(path_trace(_cells(path, mdp), name=path_name))
     fig.update_layout(hoverdistance=-1)
-    return _grid_layout(fig, n_r, n_c, title, height, legend=True)
+    return _grid_layout(fig, n_r, n_c, title, height, legend=bool(path))
 
 
 def value_figure(
@@ -417,7 +417,7 @@ def value_figure(
     fig.add_traces(badge_traces(rows, height))
     if path:
         fig.add_trace(path_trace(_cells(path, mdp)))
-    return _grid_layout(fig, n_r, n_c, title, height, legend=True)
+    return _grid_layout(fig, n_r, n_c, title, height, legend=bool(path))
 
 
 def visitation_figure(
