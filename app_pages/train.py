@@ -11,14 +11,15 @@ from mac_core.learning.config import MAX_EPISODE, METHODS, OPTIMIZERS, ROLLOUT_S
 from mac_core.learning.estimators import default_vanilla_rollout, expected_rollout_length
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
-from mac_core.presentation import figures
+from mac_core.presentation import figures, report
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
 from mac_core.truth import exact
 from ui import live_chart as LC
 from ui import projector as P
-from ui import state
+from ui import state, step_view
 from ui import training as tu
+from ui import why as why_ui
 from ui import widgets as W
 
 H = TrainConfig.help
@@ -48,6 +49,7 @@ with left:
     st.caption(
         f"Grid: **{spec.name or 'custom'}** {spec.shape[0]}×{spec.shape[1]} (change it on the Grid builder page)"
     )
+    why_ui.grid_note(spec)  # nothing to learn, or trivially easy: said before any training
     st.radio(
         L["method"],
         ["both", *METHODS],
@@ -142,6 +144,7 @@ try:
 except ValueError as e:
     wanted, config_error = None, tu.labelled(str(e))
 
+tu.autostart(wanted, ss["speed"])  # opened from Home's experiments: train at once
 if wanted is not None:
     st.query_params.from_dict(links.config_to_query(wanted, spec))
     with left:
@@ -196,6 +199,7 @@ with right:
         st.warning(ss.pop("wait_notice"), icon=":material/hourglass_empty:")
     if ss.get("worker_error"):
         st.error(f"Training stopped with an error: {ss['worker_error']}")
+    step_view.show(tr)  # what the last Step did, in Algorithm 1's lines (gone once the runs move on)
 
     running = tu.is_running()
 
@@ -268,11 +272,14 @@ with right:
         version, table = tu.records_table(tr, fresh(chart_period))
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
-            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr))
+            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
             if v is not None:
                 st.markdown(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 st.markdown("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
-        fig = tu.cached("J", version, lambda: figures.learning_figure(table, tr.j_star), fresh(chart_period))
+                st.markdown(report.seed_markdown(v))  # each seed's value: what the means above are of
+        why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
+        learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
+        fig = tu.cached("J", version, learning, fresh(chart_period))
         LC.chart(P.styled(fig), key="chart_J", static=static)
 
     details_period = min(30.0, 2.0 * charts)
@@ -285,7 +292,7 @@ with right:
             return
         version = tu.records_version(tr)
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
-        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns)  # noqa: E731
+        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
         LC.chart(P.styled(fig), key="chart_metrics", static=static)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731

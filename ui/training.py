@@ -24,6 +24,7 @@ from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
+from . import step_view
 from .state import current_grid, limits, set_grid
 
 SPEEDS = ("full speed", "50 it/s", "20 it/s", "10 it/s", "5 it/s", "2 it/s", "1 it/s")
@@ -93,11 +94,19 @@ def apply_protocol() -> None:
         ss[key] = getattr(cfg, key)
 
 
-def open_in_train(cfg: TrainConfig) -> None:
+def open_in_train(cfg: TrainConfig, train: bool = False) -> None:
     """Switch to Train & compare with `cfg` (its grid and every control), dropping this session's runs:
-    the one-click "open this experiment" of the theory, findings and lessons pages."""
+    the one-click "open this experiment" of the theory, findings and lessons pages; with `train`, the
+    training starts as the page opens (Home's experiments, see `autostart`)."""
     st.session_state["train_preset"] = cfg
+    st.session_state["train_autostart"] = train
     st.switch_page("app_pages/train.py")
+
+
+def autostart(cfg: TrainConfig | None, speed: str) -> None:
+    """Start training `cfg` (the page's controls, just set from the preset) when `open_in_train` asked to."""
+    if st.session_state.pop("train_autostart", False) and cfg is not None and trainer() is None:
+        start(cfg, speed)
 
 
 def save_controls() -> None:
@@ -272,11 +281,12 @@ def pause() -> None:
 
 
 def step(cfg: TrainConfig) -> None:
-    """One iteration of every run (creating the trainer if needed); pauses a running training first."""
+    """One iteration of every run (creating the trainer if needed), kept for the page to explain
+    (`step_view`); pauses a running training first."""
     st.session_state.pop("link_notice", None)
     st.session_state.pop("link_versions_note", None)
     pause()
-    _trainer_for(cfg).step()
+    step_view.step(_trainer_for(cfg))
 
 
 def _trainer_for(cfg: TrainConfig) -> Trainer:
@@ -299,6 +309,7 @@ def reset() -> None:
     st.session_state.pop("fresh_run_notice", None)
     st.session_state.pop("figure_cache", None)
     st.session_state.pop("report_job", None)
+    st.session_state.pop(step_view.KEY, None)  # the last Step's record (two copies of every run's state)
 
 
 def labelled(message: str) -> str:

@@ -106,7 +106,7 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     seconds = time.monotonic() - t0
     text = verdict.first.inner_text()
     print(f"\nopening the app to the live verdict: {clicks} clicks, {seconds:.1f} s: {text.splitlines()[0]}")
-    assert re.search(r"(MAC ahead|vanilla ahead|no clear difference yet)", text)
+    assert re.search(r"(MAC ahead|vanilla ahead|no clear difference)", text)
     assert "95% interval" in text and "5 seeds" in text
     page.screenshot(path=str(artifacts / "verdict-live.png"))
 
@@ -193,7 +193,7 @@ def _sized_page(browser, w: int, h: int):
 
 
 def _open_lesson_step(page, app_url, projector: bool) -> None:
-    """Lesson 3, step 2 (6×6, every rollout from S) set up on Train & compare, and one Step of every run: every
+    """Lesson 3, step 2 (6×6, every rollout from S) set up on Train & compare and trained (a few seconds): every
     chart drawn (the verdict, the main chart, the panels, the grids, the downloads)."""
     from mac_core.presentation.lessons import CLAIM
 
@@ -207,7 +207,8 @@ def _open_lesson_step(page, app_url, projector: bool) -> None:
     click(page, "lesson_run")
     wait_idle(page, timeout=90)
     assert page.locator("h1").first.inner_text().strip() == "Train & compare"
-    click(page, "train_step")
+    click(page, "train_start")  # (a Step would open its explanation above the charts)
+    page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=300_000)
     for key in ("chart_J", "chart_metrics", "grid_mac", "grid_vanilla"):
         page.locator(f".st-key-{key} .mac-lab-live-chart .main-svg").first.wait_for(timeout=120_000)
     page.locator(".st-key-dl_csv button").first.wait_for(timeout=60_000)
