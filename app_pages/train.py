@@ -270,6 +270,7 @@ with right:
         if tr is None:
             return
         version, table = tu.records_table(tr, fresh(chart_period))
+        chart_slot = st.container() if P.on() else None  # projector mode: the main chart first, the verdict under it
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
@@ -280,7 +281,7 @@ with right:
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached("J", version, learning, fresh(chart_period))
-        LC.chart(P.styled(fig), key="chart_J", static=static)
+        LC.chart(P.styled(fig), key="chart_J", static=static, where=chart_slot)
 
     details_period = min(30.0, 2.0 * charts)
 
@@ -336,7 +337,7 @@ with right:
             fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
             LC.chart(P.styled(fig), key=f"grid_{m}", static=static, where=col)
 
-    if P.on():  # projector mode: the verdict and the main chart right under the buttons, the progress below
+    if P.on():  # projector mode: the main chart and the verdict right under the buttons, the progress below
         live_chart()
         live_progress()
     else:

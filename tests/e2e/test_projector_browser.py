@@ -182,7 +182,8 @@ def _meets(a, b) -> bool:
 
 
 def _inside(box, w: int, h: int) -> bool:
-    return box[0] >= 0 and box[1] >= 0 and box[2] <= w and box[3] <= h
+    """`box` on the w×h screen (to a pixel: scrolled into view, a box may end a fraction of one past the edge)."""
+    return box[0] >= -1 and box[1] >= -1 and box[2] <= w + 1 and box[3] <= h + 1
 
 
 def _sized_page(browser, w: int, h: int):
