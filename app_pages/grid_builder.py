@@ -15,6 +15,10 @@ from ui import widgets as W
 from ui.state import current_grid, limits, set_grid
 
 CUSTOM = "(custom)"
+MESSAGE_PX = {
+    False: 96,
+    True: 140,
+}  # the brush's message slot above the grid (normal, projector): two lines of an error
 PARAMS = ("slip", "goal_reward", "trap_reward", "stick")
 DOCS = field_docs(GridSpec)
 ss = st.session_state
@@ -147,10 +151,16 @@ with right:
     side = limits().grid_side
     for col, (key, label) in zip((c1, c2), (("n_rows", "Rows"), ("n_cols", "Columns")), strict=True):
         W.number_box(
-            label, key, 1, side, step=1, help=f"1 to {side} {label.lower()}.", uses="the box keeps", where=col,
-            notice=False,
+            P.label(label), key, 1, side, step=1, help=f"1 to {side} {label.lower()}.", uses="the box keeps",
+            where=col, notice=False,
         )  # fmt: skip
-    c3.button("New empty grid", on_click=_on_new_empty, help="An open grid of this size, S top-left, G bottom-right.")
+    c3.button(
+        "Empty grid",
+        on_click=_on_new_empty,
+        help="A new open grid of this size, S top-left, G bottom-right.",
+        key="new_empty",
+        width="stretch",
+    )
     W.box_notices("n_rows", "n_cols")
     _error("size")
 
@@ -213,7 +223,13 @@ with left:
         horizontal=True,
         help="Click a cell to paint it. Placing a start moves the start (there is exactly one).",
     )
-    _error("canvas")
+    # the brush's message in a slot of fixed height that is always there: a message never moves the grid
+    # (the next click lands on the cell under the pointer)
+    with st.container(height=MESSAGE_PX[P.on()], border=False, key="canvas_message"):
+        if (ss.get("builder_error") or ("",))[0] == "canvas":
+            _error("canvas")
+        else:
+            st.caption("Click a cell to paint it; an edit that breaks the grid is explained here.")
     show_path = st.toggle("Show a shortest path", value=False, key="show_path")
     from mac_core.experiments.mixing import shortest_path_cells
 

@@ -70,7 +70,7 @@ with left:
         key="mix_policy",
     )
 with right:
-    k = st.columns(3)
+    k = [*st.columns(2), st.container()] if P.on() else st.columns(3)  # projector mode: two a row, labels whole
     W.metric(k[0], "τ_mix(π_β)", W.fmt_tau(facts.tau), help="Steps until max_s ‖Pᵗ(s,·) − d‖_TV ≤ 1/4.")
     W.metric(k[1], "J(π_β)", f"{facts.J:.4g}", help="Exact average reward of π_β.")
     W.metric(k[2], "τ_mix uniform (β=0)", W.fmt_tau(facts0.tau))

@@ -44,7 +44,7 @@ for lr_key in ("lr_actor", "lr_critic", "lr_reward", "lr_vanilla"):
         LR_GRID = sorted({*LR_GRID, st.session_state[lr_key]})
 
 # -- controls -----------------------------------------------------------------------------------------
-left, right = st.columns([1, 3], gap="large")
+left, right = P.settings_and_charts(f"{spec.name or 'custom'} {spec.shape[0]}×{spec.shape[1]}")
 with left:
     grid_line = st.empty()  # filled once the buttons have acted: it names the run they leave on screen
     why_ui.grid_note(spec)  # nothing to learn, or trivially easy: said before any training
@@ -155,7 +155,7 @@ if wanted is not None:
 
 with right:
     tr = tu.trainer()
-    b1, b2, b3, b4 = st.columns(4)
+    b1, b2, b3, b4 = st.columns(P.BUTTON_ROW if P.on() else 4)
     # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
     finished = tr is not None and tr.done
     if b1.button(
@@ -240,7 +240,7 @@ with right:
             )
             for col, m in zip(cols[1:], tr.config.methods, strict=True):
                 col.metric(
-                    f"{figures.LABELS[m]} samples/s",
+                    P.label(f"{figures.LABELS[m]} samples/s"),
                     f"{tr.samples_per_second(m):,.0f}",
                     help="Environment steps per second of one core (the worker trains on one), over this method's runs.",
                 )
@@ -274,6 +274,7 @@ with right:
         if tr is None:
             return
         version, table = tu.records_table(tr, fresh(chart_period))
+        chart_slot = st.container() if P.on() else None  # projector mode: the main chart first, the verdict under it
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
@@ -284,7 +285,7 @@ with right:
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
         fig = tu.cached("J", version, learning, fresh(chart_period))
-        LC.chart(P.styled(fig), key="chart_J", static=static)
+        LC.chart(P.styled(fig), key="chart_J", static=static, where=chart_slot)
 
     details_period = min(30.0, 2.0 * charts)
 
@@ -340,8 +341,12 @@ with right:
             fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
             LC.chart(P.styled(fig), key=f"grid_{m}", static=static, where=col)
 
-    live_progress()
-    live_chart()
+    if P.on():  # projector mode: the main chart and the verdict right under the buttons, the progress below
+        live_chart()
+        live_progress()
+    else:
+        live_progress()
+        live_chart()
     live_details()
     grid_views()
 
@@ -361,7 +366,7 @@ with right:
         report_file, pending = tu.report_data(tr, title)
         # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
         d1.download_button(
-            "Download results (CSV)",
+            P.label("Download results (CSV)"),
             csv,
             "mac_lab_results.csv",
             "text/csv",
@@ -370,7 +375,7 @@ with right:
             key="dl_csv",
         )
         d2.download_button(
-            "Download config (JSON)",
+            P.label("Download config (JSON)"),
             tr.config.to_json(),
             "mac_lab_config.json",
             "application/json",
@@ -380,7 +385,7 @@ with right:
         )
         # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
         d3.download_button(
-            "Preparing the report…" if pending else "Download report",
+            P.label("Preparing the report…" if pending else "Download report"),
             report_file or "",
             "mac_lab_report.html",
             "text/html",
