@@ -88,7 +88,7 @@ elif kind == "trained":
         options = [f"{r.method} / seed {r.seed}" for r in tr.runs]
         pick = st.selectbox("Trained run", options, key="lab_run", help="Whose current policy to freeze.")
         run = tr.runs[options.index(pick)]
-        theta = run.state.theta.copy()
+        theta = tr.policy_logits(run.state.theta).copy()
         policy_note = f"{figures.LABELS[run.method]} seed {run.seed} after {run.state.samples:,} samples"
 start = "stationary" if start_kind == "stationary" else mdp.start_state
 t_maxes = lab.t_max_range(t_top)

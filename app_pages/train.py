@@ -317,12 +317,16 @@ with right:
 
             def build(s=run.state, name=f"{figures.LABELS[m]} (seed {seed})"):
                 if view == "critic value":
-                    return gridviz.value_figure(tr.mdp, tr.phi @ s.omega, title=f"{name}: critic V_ω(s)")
+                    return gridviz.value_figure(tr.mdp, tr.critic_values(s.omega), title=f"{name}: critic V_ω(s)")
                 if view == "visits":
                     return gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
                 path = list(s.last_path[: s.last_path_len]) if throttled else None
                 return gridviz.policy_figure(
-                    tr.mdp, exact.softmax(s.theta), title=f"{name}: policy π_θ", path=path, path_name="last rollout"
+                    tr.mdp,
+                    exact.softmax(tr.policy_logits(s.theta)),
+                    title=f"{name}: policy π_θ",
+                    path=path,
+                    path_name="last rollout",
                 )
 
             # one figure kept per view and seed shown: a new choice is drawn at once, not after the period

@@ -2,6 +2,8 @@
 
 - samples/s of the readable learner (`learners.run`) and the compiled kernel (`kernels.run_fast`) on
   paper-10x10, T_max 16, tabular, constant-step SGD, MAC and vanilla (wall and CPU time);
+- samples/s of the compiled learner with the authors' networks (`network_kernel.run_fast`, features "mlp")
+  on paper-10x10, T_max 16, MAC and vanilla, SGD and AdaGrad (`--networks-only`: this figure alone);
 - `train()`: one run of 10M samples with the exact metrics recorded, best of 3;
 - the Trainer: 2 methods × 5 seeds on 1 and 2 threads;
 - numba: first compile in a fresh cache directory (a subprocess with NUMBA_CACHE_DIR), then start-up with
@@ -114,6 +116,41 @@ def _best_of(fn, k=3):
     return best
 
 
+def time_networks(samples: int = 500_000, rounds: int = 3, out=print) -> dict:
+    """{"mac/sgd": (samples per wall second, per CPU second), ...}: the compiled learner with the authors'
+    networks (features "mlp") on paper-10x10, T_max 16, best of `rounds` runs of `samples` from fresh
+    networks."""
+    from mac_core.learning import network_kernel as NK
+    from mac_core.learning.config import LearnerConfig
+    from mac_core.learning.learner_state import init_state
+    from mac_core.model.features import features
+    from mac_core.model.grid import PRESETS
+    from mac_core.model.mdp import TabularMDP
+
+    mdp = TabularMDP.from_grid(PRESETS["paper-10x10"])
+    X = features(mdp, "mlp")
+    res = {}
+    out("  the authors' networks (features mlp: two ReLU layers of 64), paper-10x10, T_max 16, best of 3:")
+    for method in ("mac", "vanilla"):
+        for optimizer in ("sgd", "adagrad"):
+            cfg = LearnerConfig.paper("paper-10x10", method=method, features="mlp", optimizer=optimizer)
+            work = NK.workspace(mdp, cfg, X)
+            NK.run_fast(mdp, cfg, X, init_state(mdp, cfg, X), 100, 10**12, work)  # compiled / loaded
+            wall, cpu = 0.0, 0.0
+            for k in range(rounds):
+                st = init_state(mdp, cfg, X, net_seed=k)
+                w0, c0 = time.perf_counter(), time.thread_time()
+                NK.run_fast(mdp, cfg, X, st, samples, 10**12, work)
+                wall = max(wall, st.samples / (time.perf_counter() - w0))
+                cpu = max(cpu, st.samples / (time.thread_time() - c0))
+            res[f"{method}/{optimizer}"] = (wall, cpu)
+            out(
+                f"    {method:8s} {optimizer:8s} {cpu / 1e3:8.1f} k samples/s CPU ({wall / 1e3:.1f} k wall, "
+                f"{1e6 / cpu:.2f} µs a sample)"
+            )
+    return res
+
+
 def run(
     samples: int = 5_000_000,
     reference_samples: int = 100_000,
@@ -148,6 +185,7 @@ def run(
             f"  {method:8s} readable {ref / 1e3:7.1f} k samples/s | kernel {wall / 1e6:6.2f} M samples/s wall, "
             f"{cpu / 1e6:6.2f} M/s CPU ({1e9 / cpu:5.1f} ns/sample) | speed-up ×{wall / ref:,.0f}"
         )
+    res["networks"] = time_networks(out=out)
     res["train"] = time_train(train_budget)
     res["train_budget"] = train_budget
     for method, (wall, cpu) in res["train"].items():
@@ -283,6 +321,14 @@ def markdown(
         + " | ".join(f"{res['train'][m][1] / 1e6:.1f} M" for m in ("mac", "vanilla"))
         + f" | {cmd} |"
     )
+    if "networks" in res:
+        for opt in ("sgd", "adagrad"):
+            lines.append(
+                f"| compiled learner with the authors' networks (`network_kernel.run_fast`, features mlp), {opt}, "
+                "samples/s of CPU time | "
+                + " | ".join(f"{res['networks'][f'{m}/{opt}'][1] / 1e3:,.0f} k" for m in ("mac", "vanilla"))
+                + f" | {cmd} |"
+            )
     lines += [
         "",
         "| what | figure | measured by |",
@@ -534,6 +580,11 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=5_000_000, help="samples per fast run, best of 3 (default 5M)")
     p.add_argument("--reference-samples", type=int, default=100_000, help="samples per reference run (default 100k)")
     p.add_argument("--no-compile", action="store_true", help="skip the numba compile / start-up measurement")
+    p.add_argument(
+        "--networks-only",
+        action="store_true",
+        help="measure only the learner with the authors' networks (features mlp): samples/s of one thread",
+    )
     p.add_argument("--train-budget", type=int, default=10_000_000, help="samples per train() run (default 10M)")
     p.add_argument(
         "--markdown",
@@ -566,6 +617,10 @@ def main(argv=None) -> int:
         target = pathlib.Path(a.markdown)
         if not target.parent.is_dir():
             p.error(f"--markdown: the folder {target.parent} does not exist")
+    if a.networks_only:
+        print(f"MAC Lab bench — {machine()}")
+        time_networks()
+        return 0
     res = run(
         samples=a.samples,
         reference_samples=a.reference_samples,

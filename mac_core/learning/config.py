@@ -41,7 +41,7 @@ FIELD_LABELS = {
     "lr_reward": "Reward-tracker step size γ",
     "schedule": "Step-size schedule",
     "optimizer": "Optimiser",
-    "features": "Critic features",
+    "features": "Features",
     "seeds": "Seeds",
     "budget": "Sample budget per run",
     "record_points": "Record points",
@@ -86,7 +86,7 @@ class LearnerConfig:
     episode_length: int = 0
     """Episodes: 0 = none (the paper); L > 0: an episode ends at the goal or after L samples, each rollout is cut where its episode ends, and a timed-out episode restarts at S (the authors' code: 200); 0 to 1,000,000."""
     features: str = "tabular"
-    """Critic features φ(s): 'tabular' (one-hot, exact up to a constant) or 'coords' (normalised row, column and bias: approximation error shows)."""
+    """What the learner sees of a state: 'tabular' (one-hot critic features, exact up to a constant; a softmax table for the actor), 'coords' (critic on the normalised row, column and bias: approximation error shows) or 'mlp' (actor and critic are the authors' two-layer ReLU networks, 64 and 64 units, on the cell's row, column and the goal's; needs a grid map)."""
     critic_radius: float = 100.0
     """Projection radius R_ω of the critic, ‖ω‖ ≤ R_ω, > 0. ‖ω*‖ is about 1.3 on paper-6x6 and 2.2 on paper-10x10, so 100 never binds there."""
     nu: float = 0.5
@@ -208,8 +208,8 @@ class TrainConfig(LearnerConfig):
         _integer("budget", self.budget, 1_000, MAX_BUDGET)
         _integer("record_points", self.record_points, 20, MAX_RECORD_POINTS)
         _integer("tau_points", self.tau_points, 0, 5_000)
-        if self.features == "coords" and self.grid_spec() is None:
-            raise ConfigError("features: 'coords' needs a grid map")
+        if self.features in ("coords", "mlp") and self.grid_spec() is None:
+            raise ConfigError(f"features: {self.features!r} needs a grid map")
 
     def grid_spec(self) -> GridSpec:
         """The GridSpec this config's `map` names."""

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from mac_core.model import network
 from mac_core.model.mdp import TabularMDP
 
 from .config import LearnerConfig
@@ -42,9 +43,9 @@ class LearnerState:
     """Everything a run needs to continue (JSON-able through `to_dict` / `from_dict`)."""
 
     theta: np.ndarray
-    """Actor: softmax logits θ (S, A)."""
+    """Actor: softmax logits θ (S, A); with "mlp" features the actor network's flat parameters (`network.py`)."""
     omega: np.ndarray
-    """Critic weights ω (k,), V_ω(s) = φ(s)ᵀω."""
+    """Critic weights ω (k,), V_ω(s) = φ(s)ᵀω; with "mlp" features the critic network's flat parameters."""
     eta: float
     """Average-reward estimate η."""
     state: int
@@ -132,22 +133,37 @@ class LearnerState:
         return cls(**kw)
 
 
+def parameter_shapes(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray) -> tuple[tuple, tuple]:
+    """The shapes of θ and ω: (S, A) and (k,), or the two networks' flat parameter vectors for "mlp"."""
+    if cfg.features == "mlp":
+        n_in = phi.shape[1]
+        return (network.n_params(n_in, mdp.n_actions),), (network.n_params(n_in, 1),)
+    return (mdp.n_states, mdp.n_actions), (phi.shape[1],)
+
+
 def init_state(
-    mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, start_state: int | None = None, seed=0
+    mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, start_state: int | None = None, seed=0, net_seed: int = 0
 ) -> LearnerState:
     """θ_0 = 0 (the uniform policy), ω_0 = 0, η_0 = 0, at `start_state` (default: the grid's start), with the
-    random stream seeded from `seed` (a `SeedSequence` or its entropy, `xoshiro.seed_state`)."""
+    random stream seeded from `seed` (a `SeedSequence` or its entropy, `xoshiro.seed_state`). With "mlp"
+    features θ_0 and ω_0 are the networks' initial parameters drawn from `net_seed` (`network.init_actor`,
+    `init_critic`: a Trainer gives the run's seed, so both methods start from the same networks)."""
     s0 = mdp.start_state if start_state is None else int(start_state)
     if not 0 <= s0 < mdp.n_states:
         raise ValueError(f"start_state {s0} is not in 0..{mdp.n_states - 1}")
-    n_s, n_a, k = mdp.n_states, mdp.n_actions, phi.shape[1]
+    n_s = mdp.n_states
+    theta_shape, omega_shape = parameter_shapes(mdp, cfg, phi)
+    if cfg.features == "mlp":
+        theta, omega = network.init_actor(net_seed, mdp.n_actions), network.init_critic(net_seed)
+    else:
+        theta, omega = np.zeros(theta_shape), np.zeros(omega_shape)
     return LearnerState(
-        theta=np.zeros((n_s, n_a)),
-        omega=np.zeros(k),
+        theta=theta,
+        omega=omega,
         eta=0.0,
         state=s0,
-        actor_accum=np.zeros((n_s, n_a)),
-        critic_accum=np.zeros(k),
+        actor_accum=np.zeros(theta_shape),
+        critic_accum=np.zeros(omega_shape),
         visits=np.zeros(n_s, dtype=np.int64),
         rollout_counts=np.zeros(histogram_size(cfg), dtype=np.int64),
         last_path=np.zeros(histogram_size(cfg), dtype=np.int64),
@@ -157,10 +173,10 @@ def init_state(
 
 def check_shapes(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState) -> None:
     """Raise ValueError if `state` and `phi` do not fit this MDP and config."""
-    n_s, n_a = mdp.n_states, mdp.n_actions
+    n_s = mdp.n_states
     if phi.ndim != 2 or phi.shape[0] != n_s:
         raise ValueError(f"phi must have shape (S={n_s}, k), got {phi.shape}")
-    if state.theta.shape != (n_s, n_a) or state.omega.shape != (phi.shape[1],):
+    if (state.theta.shape, state.omega.shape) != parameter_shapes(mdp, cfg, phi):
         raise ValueError("the learner state does not fit this MDP / these features")
     if len(state.last_path) < max_rollout_length(cfg) + 1 or len(state.rollout_counts) < histogram_size(cfg):
         raise ValueError("the learner state was made for another config (rollout buffers too short)")

@@ -21,11 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from mac_core.model.features import features
+from mac_core.model import network
+from mac_core.model.features import features, one_hot
 from mac_core.model.mdp import TabularMDP, initial_tables
 from mac_core.truth import exact
 from mac_core.truth.recorder import TAU_MAX_STATES, Recorder
 
+from . import network_kernel, network_learner
 from .config import ConfigError, LearnerConfig, TrainConfig
 from .kernels import Snapshots, Work, run_fast, snapshots, workspace
 from .learner_state import LearnerState, check_shapes, init_state
@@ -103,7 +105,10 @@ class Trainer:
         """Was the MDP given (then it is saved with the runs) rather than built from the config's grid?"""
         self.mdp = mdp if mdp is not None else TabularMDP.from_grid(self.spec)
         self.phi = features(self.mdp, config.features)
-        self.recorder = Recorder(self.mdp, self.phi)
+        self.mlp = config.features == "mlp"
+        """Actor and critic are the authors' networks (`phi` is their inputs; records read the policy table
+        and the values the networks give every state, so the recorder sees one-hot features)."""
+        self.recorder = Recorder(self.mdp, one_hot(self.mdp.n_states) if self.mlp else self.phi)
         self.notes: list[str] = []
         """Things a user should know about this experiment (J* not certified)."""
         try:
@@ -117,21 +122,27 @@ class Trainer:
         self.lock = threading.Lock()
         self.runs = [self._new_run(m, s) for m in config.methods for s in config.seeds]
         # every run starts from θ = 0, ω = 0, η = 0: the first record is the same for all, computed once
+        # (the networks start from each seed's own draw: each run is recorded)
         first = self.runs[0]
-        self._record(first, Point.of(first.state, first.wall), 0, force_tau=True)
+        for run in self.runs if self.mlp else [first]:
+            self._record(run, Point.of(run.state, run.wall), 0, force_tau=True)
         for run in self.runs:
-            run.records = Records.from_dict(first.records.to_dict())
+            if not self.mlp:
+                run.records = Records.from_dict(first.records.to_dict())
             run.next_record = 1
 
     def _new_run(self, method: str, seed: int) -> Run:
         cfg = self.config.learner(method)
         # one independent stream per (seed, method name): the same seed gives the same run on any page or CLI
-        state = init_state(self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, method_key(method)]))
+        state = init_state(
+            self.mdp, cfg, self.phi, seed=np.random.SeedSequence([seed, method_key(method)]), net_seed=seed
+        )
         # the first uniform of the stream draws the start state
         state.state = draw_initial(initial_tables(self.mdp), Xoshiro256Plus(state.rng).random())
         check_shapes(self.mdp, cfg, self.phi, state)  # once: the kernel calls skip it
         room = max(1, min(self.record_points + 1, SNAPSHOT_BYTES // (8 * (state.theta.size + state.omega.size))))
-        return Run(method, seed, cfg, state, workspace(self.mdp, cfg, self.phi), snapshots(room, state))
+        work = (network_kernel.workspace if self.mlp else workspace)(self.mdp, cfg, self.phi)
+        return Run(method, seed, cfg, state, work, snapshots(room, state))
 
     # -- progress ------------------------------------------------------------------------------
     @property
@@ -215,14 +226,16 @@ class Trainer:
     def _kernel(self, run: Run, max_samples: int, max_iters: int, stops: np.ndarray | None = None) -> None:
         t0 = time.perf_counter()
         snaps = run.snaps if stops is not None else None
-        run_fast(self.mdp, run.cfg, self.phi, run.state, max_samples, max_iters, run.work, stops, snaps, checked=True)
+        fast = network_kernel.run_fast if self.mlp else run_fast
+        fast(self.mdp, run.cfg, self.phi, run.state, max_samples, max_iters, run.work, stops, snaps, checked=True)
         run.wall += time.perf_counter() - t0
 
     def _check(self, run: Run) -> bool:
         """Stop a diverged run with a reason naming what diverged and when (never raise, never record NaN)."""
         if run.state.status == 0:
             return True
-        reason = explain_divergence(self.mdp, run.cfg, self.phi, run.state)
+        explain = network_learner.explain_divergence if self.mlp else explain_divergence
+        reason = explain(self.mdp, run.cfg, self.phi, run.state)
         with self.lock:
             run.stop_reason = reason
         return False
@@ -231,7 +244,13 @@ class Trainer:
         """Record the exact metrics of the run's state `at` record point `index` (τ_mix on its own schedule)."""
         every = max(1, self.record_points // self.tau_points) if self.tau_points else 0
         with_tau = force_tau or bool(every and index % every == 0)
-        J, grad_norm, crit, tau = self.recorder(at.theta, at.omega, with_tau, exact.TAU_CAP)
+        if self.mlp:  # the policy table and the values the networks give every state; ∇J by backprop
+            logits, cache = network.forward(at.theta, self.phi, self.mdp.n_actions)
+            grad = np.zeros_like(logits)
+            J, _, crit, tau = self.recorder(logits, self.critic_values(at.omega), with_tau, exact.TAU_CAP, grad)
+            grad_norm = float(np.linalg.norm(network.backward(at.theta, self.phi, cache, grad)))
+        else:
+            J, grad_norm, crit, tau = self.recorder(at.theta, at.omega, with_tau, exact.TAU_CAP)
         if tau is None:
             tau = run.records.columns["tau_mix"][-1]
         row = {
@@ -251,6 +270,14 @@ class Trainer:
                 run.stop_reason = reason
 
     # -- reading -------------------------------------------------------------------------------
+    def policy_logits(self, theta: np.ndarray) -> np.ndarray:
+        """The softmax logits (S, A) of a run's actor θ: θ itself, or the actor network's outputs."""
+        return network.policy_logits(theta, self.phi, self.mdp.n_actions) if self.mlp else theta
+
+    def critic_values(self, omega: np.ndarray) -> np.ndarray:
+        """V_ω(s) of every state (S,): Φω, or the critic network's outputs."""
+        return network.values(omega, self.phi) if self.mlp else self.phi @ omega
+
     def rollout_counts(self, method: str) -> np.ndarray:
         """How many updates used each rollout length N (index N), over the seeds of `method`."""
         return np.sum([r.state.rollout_counts for r in self.runs if r.method == method], axis=0)

@@ -1,4 +1,5 @@
-"""The state features φ of an MDP: one-hot ("tabular") or the cell's coordinates ("coords")."""
+"""The state features φ of an MDP: one-hot ("tabular"), the cell's coordinates ("coords"), or the inputs of
+the authors' networks ("mlp": actor and critic are two-layer ReLU networks on them, `network.py`)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,10 @@ import math
 
 import numpy as np
 
+from . import network
 from .mdp import TabularMDP
 
-FEATURES = ("tabular", "coords")
+FEATURES = ("tabular", "coords", "mlp")
 
 
 # -- one-hot --------------------------------------------------------------------------------------------
@@ -33,7 +35,8 @@ def is_one_hot(phi: np.ndarray) -> bool:
 
 def features(mdp: TabularMDP, kind: str) -> np.ndarray:
     """Φ (S, k) with ‖φ(s)‖ <= 1 (the paper's assumption): "tabular" one-hot (k = S), or "coords":
-    (row/(rows-1), col/(cols-1), 1)/√3 (k = 3; a coordinate of a 1-wide grid is 0)."""
+    (row/(rows-1), col/(cols-1), 1)/√3 (k = 3; a coordinate of a 1-wide grid is 0). For "mlp" it is the
+    networks' inputs X (S, 4), (row, col, goal row, goal col) (`network.inputs`), not a linear feature map."""
     if kind == "tabular":
         return one_hot(mdp.n_states)
     if kind == "coords":
@@ -46,4 +49,6 @@ def features(mdp: TabularMDP, kind: str) -> np.ndarray:
         row = rc[:, 0] / (n_r - 1) if n_r > 1 else np.zeros(len(rc))
         col = rc[:, 1] / (n_c - 1) if n_c > 1 else np.zeros(len(rc))
         return np.stack([row, col, np.ones(len(rc))], axis=1) / math.sqrt(3.0)
+    if kind == "mlp":
+        return network.inputs(mdp)
     raise ValueError(f"unknown features {kind!r}; choose one of {', '.join(FEATURES)}")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mac_core.model import network
 from mac_core.model.mdp import TabularMDP
 
 
@@ -87,6 +88,15 @@ def diagnose(mdp: TabularMDP, theta: np.ndarray) -> Diagnostics:
     pi = softmax(theta)
     d, J, V, Q = _solve_values(mdp, pi)
     return Diagnostics(J=J, d=d, V=V, Q=Q, grad=d[:, None] * pi * (Q - V[:, None]))
+
+
+def network_gradient(mdp: TabularMDP, theta: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Exact ∇_θ J for the actor network θ (features "mlp", `network.py`) on inputs X: by the policy-gradient
+    theorem ∇J = Σ_s d(s) Σ_a π(a|s) Q(s,a) ∇_θ log π(a|s) = Σ_{s,a} ∂J/∂z[s,a] ∇_θ z[s,a], with z the
+    network's logits and ∂J/∂z the tabular softmax gradient d π (Q − V) (Σ_a π ∇log π = 0 removes V), i.e.
+    backprop of that (S, A) table through the network over all states."""
+    logits, cache = network.forward(theta, X, mdp.n_actions)
+    return network.backward(theta, X, cache, policy_gradient(mdp, logits))
 
 
 # -- the critic: TD(0) fixed point and an error that ignores constants --------------------------------
@@ -400,7 +410,7 @@ def _multichain_limit(P: np.ndarray, mu: np.ndarray) -> np.ndarray:
     trans = np.flatnonzero(~recurrent)
     entry = np.where(recurrent, mu, 0.0)  # law of the first recurrent state visited
     if len(trans):
-        visits = np.linalg.solve((np.eye(len(trans)) - P[np.ix_(trans, trans)]).T, mu[trans])
+        visits = _solve_or_least_squares((np.eye(len(trans)) - P[np.ix_(trans, trans)]).T, mu[trans])
         entry[recurrent] += visits @ P[np.ix_(trans, np.flatnonzero(recurrent))]
     d = np.zeros(n)
     left = recurrent.copy()
@@ -416,8 +426,18 @@ def _multichain_limit(P: np.ndarray, mu: np.ndarray) -> np.ndarray:
         A[-1, :] = 1.0
         rhs = np.zeros(k)
         rhs[-1] = 1.0
-        d[cls] = weight * np.linalg.solve(A, rhs)
+        d[cls] = weight * _solve_or_least_squares(A, rhs)
     return d
+
+
+def _solve_or_least_squares(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A⁻¹b, or where A is singular in floating point (a class whose moves out of a state have probabilities
+    below rounding, 1 − (1 − 1e-20) = 0: saturated softmax rows) the least-squares solution, which solves the
+    system to rounding just as well."""
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
 def _solve_values(mdp: TabularMDP, pi: np.ndarray):

@@ -204,8 +204,9 @@ def _stationary_from(x, k, pos, indptr, indices, data):
 
 
 @njit(cache=True, nogil=True)
-def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, tabular, phi, omega):
-    """V from the solution y of B h₋ₖ = (r_π − J)₋ₖ, then ‖∇J‖ and the critic error."""
+def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, tabular, phi, omega, grad):
+    """V from the solution y of B h₋ₖ = (r_π − J)₋ₖ, then ‖∇J‖ and the critic error; ∂J/∂θ[reach[i], a]
+    into grad[i, a] (the logits' gradient, which the networks' ∇J is backprop of)."""
     n, n_a, n_k = prob.shape
     h = np.empty(n)
     for i in range(n):
@@ -221,6 +222,7 @@ def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, tabular, phi, omega):
             for j in range(n_k):
                 q += prob[i, a, j] * v[nxt[i, a, j]]
             g = d[i] * pi[i, a] * (q - v[i])
+            grad[i, a] = g
             g2 += g * g
     # critic error: e = Φω − V on the reachable states (d is zero elsewhere), d-centred, d-weighted norm
     e = np.empty(n)
@@ -239,8 +241,9 @@ def _finish(y, k, pos, d, J, pi, prob, nxt, R, reach, tabular, phi, omega):
 
 
 @njit(cache=True, nogil=True)
-def _record(theta, omega, reach, prob, nxt, R, tabular, phi, ptr, idx, slot, rank, f_ptr, f_idx, f_diag, of_p):
-    """One record on the fast path: (status, J, ‖∇J‖, critic error, P_π's values on (ptr, idx), d).
+def _record(theta, omega, reach, prob, nxt, R, tabular, phi, grad, ptr, idx, slot, rank, f_ptr, f_idx, f_diag, of_p):
+    """One record on the fast path: (status, J, ‖∇J‖, critic error, P_π's values on (ptr, idx), d); ∂J/∂θ on
+    the reachable states into grad (n, A; zero where d is).
     status 0: done; 1: several closed classes; 2: a solve failed its check (the caller asks exact.py)."""
     n, n_a, n_o = prob.shape
     pi = _softmax_rows(theta, reach)
@@ -281,7 +284,7 @@ def _record(theta, omega, reach, prob, nxt, R, tabular, phi, ptr, idx, slot, ran
         y[rank[i]] = r[i] - J
     y[rank[k]] = 0.0
     sparse_lu.lu_solve(f_ptr, f_idx, f_diag, vals, y)
-    ok, g, crit = _finish(y, k, rank, d, J, pi, prob, nxt, R, reach, tabular, phi, omega)
+    ok, g, crit = _finish(y, k, rank, d, J, pi, prob, nxt, R, reach, tabular, phi, omega, grad)
     return (0 if ok else 2), J, g, crit, data, d
 
 
@@ -329,16 +332,19 @@ class Recorder:
         self.fallbacks = 0
         """How many records `exact.py` computed (the fast path could not)."""
 
-    def __call__(self, theta, omega, with_tau: bool, cap: int):
+    def __call__(self, theta, omega, with_tau: bool, cap: int, grad: np.ndarray | None = None):
+        """The record of (θ, ω); with `grad` (an (S, A) array) the exact ∂J/∂θ of the softmax logits θ is
+        written into it too (what the networks' ∇J is backprop of, `exact.network_gradient`)."""
         theta = np.ascontiguousarray(theta, dtype=np.float64)
         omega = np.ascontiguousarray(omega, dtype=np.float64)
-        out = self._fast(theta, omega, with_tau, cap) if len(self.reach) > 1 else None
+        out = self._fast(theta, omega, with_tau, cap, grad) if len(self.reach) > 1 else None
         if out is None:
             self.fallbacks += 1
-            out = self._exact(theta, omega, with_tau, cap)
+            out = self._exact(theta, omega, with_tau, cap, grad)
         return out
 
-    def _fast(self, theta, omega, with_tau, cap):
+    def _fast(self, theta, omega, with_tau, cap, grad=None):
+        g_reach = np.zeros((len(self.reach), self.prob.shape[1]))
         status, J, g, crit, data, d = _record(
             theta,
             omega,
@@ -348,6 +354,7 @@ class Recorder:
             self.R,
             self.tabular,
             self._phi,
+            g_reach,
             self.ptr,
             self.idx,
             self.slot,
@@ -356,6 +363,9 @@ class Recorder:
         )
         if status:
             return None
+        if grad is not None:
+            grad[:] = 0.0
+            grad[self.reach] = g_reach
         tau = None
         n = len(self.reach)
         if with_tau and n > TAU_MAX_STATES:
@@ -369,8 +379,10 @@ class Recorder:
             tau = math.inf if t < 0 else float(t)
         return float(J), float(g), float(crit), tau
 
-    def _exact(self, theta, omega, with_tau, cap):
+    def _exact(self, theta, omega, with_tau, cap, grad=None):
         diag = exact.diagnose(self.mdp, theta)
+        if grad is not None:
+            grad[:] = diag.grad
         pi = exact.softmax(theta)
         crit = exact.critic_error(self.mdp, pi, self.phi, omega, V=diag.V, d=diag.d)
         tau = None

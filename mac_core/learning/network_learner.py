@@ -1,0 +1,220 @@
+"""MAC and vanilla actor-critic with the authors' networks (features "mlp"), written to be read next to
+Algorithm 1 (docs/design.md §4, §10).
+
+The iteration is `learners.iteration`'s, line for line, with the two linear maps replaced by networks
+(`mac_core/model/network.py`): the actor's logits are MLP_θ(x_s), one per action, π_θ(·|s) their softmax,
+and the critic is V_ω(s) = MLP_ω(x_s), on the inputs x_s = (row, col, goal row, goal col). θ and ω are the
+networks' flat parameter vectors. Line 8's terms become
+
+    δ_i = r_i - η_t + V_ωt(s_{i+1}) - V_ωt(s_i)
+    f_i = r_i - η_t,   g_i = δ_i ∇_ω V_ωt(s_i),   h_i = δ_i ∇_θ log π_θt(a_i|s_i)
+
+(semi-gradient TD(0) for the critic, as the linear g_i = δ_i φ(s_i) is), the gradients by backprop
+through the networks, combined with the same weights w_i (MLMC, or 1/N). Line 9 is unchanged: η, then
+ω ← Π_{‖ω‖≤R_ω}(ω + βg) over all the critic's parameters, θ ← θ + αh, per coordinate for AdaGrad.
+θ and ω are fixed during an iteration, so π_θt and V_ωt are computed once per iteration for every state
+(`network.policy_logits`, `network.values`) and the rollout reads them.
+
+Randomness: the same uniforms in the same pattern as `learners.py` (a start draw where a rollout may start
+afresh, one for MAC's level, two per step), from the run's stream. `network_kernel.run_fast` does the same
+maths on the same stream; it is tied to this file to 1e-12, not bit for bit: numpy's matrix products
+(BLAS) and numpy's exp sum and round in their own order, which the compiled loops do not reproduce. The
+actions and outcomes drawn are the same as long as no uniform falls within that rounding of a
+cumulative probability (tests/test_network.py compares the states and the streams).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mac_core.model import network
+from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+
+from .config import LearnerConfig
+from .estimators import cut_mlmc_weights, fixed_weights, mlmc_weights, rollout_length, sample_level
+from .learner_state import (
+    EXPLODE,
+    STATUS_EXPLODED,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    LearnerState,
+    check_shapes,
+    draws_start,
+)
+from .learners import PARTS, diverged_parts, draw_initial, env_step, squared_norm, step_sizes
+from .xoshiro import Xoshiro256Plus
+
+
+def softmax_rows(logits: np.ndarray) -> np.ndarray:
+    """π(·|s) for each row of logits (S, A)."""
+    e = np.exp(logits - logits.max(axis=1, keepdims=True))
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: LearnerState, draw, tables) -> None:
+    """One iteration t of Algorithm 1 with the networks on `state` (in place), its uniforms from `draw()`.
+    `X` is the networks' inputs (`network.inputs`); `tables` is `(outcome_tables(mdp), initial_tables(mdp))`."""
+    theta, omega, eta, t = state.theta, state.omega, state.eta, state.t
+    n_a = mdp.n_actions
+    out_tables, init = tables
+    L = cfg.episode_length
+    episode_samples = state.episode_samples
+
+    # π_θt and V_ωt of every state (fixed during the iteration)
+    pi = softmax_rows(network.policy_logits(theta, X, n_a))
+    cum_pi = np.cumsum(pi, axis=1)
+    V = network.values(omega, X)
+
+    # line 4 (first half): the rollout's first state (as learners.iteration)
+    s1 = state.state
+    if draws_start(cfg):
+        u_start = draw()
+        if cfg.rollout_start == "restart" or episode_samples >= L:
+            s1 = draw_initial(init, u_start)
+            episode_samples = 0
+
+    # line 3: the rollout length and the weights
+    if cfg.method == "mac":
+        J = sample_level(draw(), cfg.mlmc_variant, cfg.t_max)
+        N = rollout_length(J, cfg.t_max)
+        w = mlmc_weights(J, cfg.t_max)
+    else:
+        N = cfg.rollout
+        w = fixed_weights(N)
+
+    # lines 4-7: a_i ~ π_θt(·|s_i), (s_{i+1}, r_i) ~ P(·|s_i, a_i); with episodes, cut where the episode ends
+    s = np.empty(N + 1, dtype=np.int64)
+    a = np.empty(N, dtype=np.int64)
+    r = np.empty(N)
+    s[0] = s1
+    n = N
+    for i in range(N):
+        a[i] = np.sum(draw() >= cum_pi[s[i], :-1])  # inversion of the cumulative softmax row
+        s[i + 1], r[i], done = env_step(mdp, out_tables, s[i], a[i], draw())
+        if L > 0:
+            episode_samples += 1
+            if done or episode_samples >= L:
+                n = i + 1
+                if done:
+                    episode_samples = 0
+                break
+    if n < N:
+        w = cut_mlmc_weights(n) if cfg.method == "mac" else fixed_weights(n)
+        N = n
+
+    # line 8: per-sample terms, combined with the weights w; the gradients by backprop
+    si, ai, ri = s[:N], a[:N], r[:N]
+    delta = ri - eta + V[s[1 : N + 1]] - V[si]  # TD errors δ_i
+    f = float(np.sum(w[:N] * (ri - eta)))  # Σ w_i f_i
+    cw = w[:N] * delta  # w_i δ_i
+    # ∇_ω V_ω(s_i) for each i, weighted by w_i δ_i and summed: one backprop of the output gradients cw
+    _, cache_c = network.forward(omega, X[si], 1)
+    g = network.backward(omega, X[si], cache_c, cw[:, None])
+    # ∇_θ log π_θ(a_i|s_i) = ∇_θ of the logits along e_{a_i} - π(·|s_i), weighted by w_i δ_i and summed
+    grad_logits = -pi[si]
+    grad_logits[np.arange(N), ai] += 1.0
+    _, cache_a = network.forward(theta, X[si], n_a)
+    h = network.backward(theta, X[si], cache_a, cw[:, None] * grad_logits)
+
+    # step sizes γ_t, β_t, α_t
+    h_sq_sum = state.h_sq_sum + squared_norm(h) if cfg.schedule == "theory" else state.h_sq_sum
+    gamma, beta, alpha = step_sizes(cfg, t, h_sq_sum)
+
+    # line 9: the updates
+    eta_new = eta + gamma * f
+    if cfg.adagrad:
+        critic_accum = state.critic_accum + g * g
+        actor_accum = state.actor_accum + h * h
+        omega_new = omega + beta * g / (np.sqrt(critic_accum) + cfg.adagrad_eps)
+        theta_new = theta + alpha * h / (np.sqrt(actor_accum) + cfg.adagrad_eps)
+    else:
+        critic_accum, actor_accum = state.critic_accum, state.actor_accum
+        omega_new = omega + beta * g
+        theta_new = theta + alpha * h
+    norm = math.sqrt(squared_norm(omega_new))
+    if norm > cfg.critic_radius:  # Π onto the ball ‖ω‖ <= R_ω (all the critic's parameters)
+        omega_new = omega_new * (cfg.critic_radius / norm)
+
+    if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
+        state.status = STATUS_NONFINITE
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
+        return
+    if max(abs(eta_new), np.abs(omega_new).max(), np.abs(theta_new).max()) > EXPLODE:
+        state.status = STATUS_EXPLODED
+        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
+        return
+
+    state.eta = float(eta_new)
+    state.omega[:] = omega_new
+    state.theta[:] = theta_new
+    state.critic_accum[:] = critic_accum
+    state.actor_accum[:] = actor_accum
+    state.h_sq_sum = h_sq_sum
+    state.state = int(s[N])
+    state.episode_samples = episode_samples
+    state.t += 1
+    state.samples += N
+    np.add.at(state.visits, s[:N], 1)
+    state.rollout_counts[N] += 1
+    for r_i in r[:N]:
+        state.reward_sum += r_i
+    state.reward_sum = float(state.reward_sum)
+    state.last_path[: N + 1] = s[: N + 1]
+    state.last_path_len = N + 1
+
+
+def run(
+    mdp: TabularMDP,
+    cfg: LearnerConfig,
+    X: np.ndarray,
+    state: LearnerState,
+    max_samples: int,
+    max_iters: int,
+    uniforms=None,
+) -> int:
+    """`learners.run` with the networks: iterate in place while state.samples < max_samples, fewer than
+    max_iters iterations were done and state.status == 0; returns the iterations done. Uniforms from the
+    run's stream `state.rng`, or from the iterable `uniforms` (then the stream is left alone)."""
+    check_shapes(mdp, cfg, X, state)
+    tables = (outcome_tables(mdp), initial_tables(mdp))
+    if uniforms is None:
+        draw = Xoshiro256Plus(state.rng).random
+    else:
+        it = iter(uniforms)
+        draw = it.__next__
+    t0 = state.t
+    while state.samples < max_samples and state.t - t0 < max_iters and state.status == STATUS_OK:
+        backup = state.copy() if uniforms is not None else None
+        stream = state.rng.copy()
+        try:
+            iteration(mdp, cfg, X, state, draw, tables)
+        except StopIteration:
+            state.__dict__.update(backup.__dict__)
+            break
+        if state.status != STATUS_OK:
+            state.rng[:] = stream
+    return state.t - t0
+
+
+def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: LearnerState) -> str:
+    """`learners.explain_divergence` for the networks: replays the rejected iteration and names what broke."""
+    probe = state.copy()
+    probe.status = 0
+    tables = (outcome_tables(mdp), initial_tables(mdp))
+    iteration(mdp, cfg, X, probe, Xoshiro256Plus(probe.rng).random, tables)
+    parts = probe.extra.get("diverged", []) if probe.status != 0 else []
+    what = "non-finite" if state.status == STATUS_NONFINITE else f"above {EXPLODE:,.0f}"
+    if not parts:
+        return f"diverged at sample {state.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
+    names = " and the ".join(PARTS[p][0] for p in parts)
+    fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
+    symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
+    return (
+        f"the {names} diverged at sample {state.samples:,}: the next step would make {symbols} {what}. "
+        f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
+    )
+
+
+__all__ = ["explain_divergence", "iteration", "run", "softmax_rows"]
