@@ -130,26 +130,15 @@ def test_trainer_records_are_of_the_policy_and_values_the_networks_give():
 
 
 # -- the compiled learner against the readable one ---------------------------------------------------------
-def _assert_close(a: S.LearnerState, b: S.LearnerState, adagrad: bool = False, scale: float = 1.0):
-    """θ, ω, η to 1e-12 (times `scale`, the parameters' size), not bit for bit: the readable learner's numpy
-    products and exp round in their own order. Everything drawn (the stream, the states, actions, rollout
-    lengths) identical. Under AdaGrad to 1e-9: it divides each coordinate's step by the root of that
-    coordinate's own Σ g², so a coordinate whose gradient is a cancelling sum (MLMC's ±1 weights; a first
-    layer's product of small weights) moves by an amount whose *relative* rounding becomes an absolute
-    difference of the parameter (measured: at most 2e-10 after 400 iterations)."""
-    tol = (1e-9 if adagrad else 1e-12) * scale
-    for name in ("theta", "omega"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=tol, err_msg=name)
-    for name in ("actor_accum", "critic_accum"):
-        np.testing.assert_allclose(
-            getattr(a, name), getattr(b, name), rtol=1e-12 if not adagrad else 1e-8, atol=1e-300, err_msg=name
-        )
-    for name in ("eta", "reward_sum"):
-        assert abs(getattr(a, name) - getattr(b, name)) <= tol, name
-    assert abs(a.h_sq_sum - b.h_sq_sum) <= 1e-12 * max(1.0, a.h_sq_sum)
+def _assert_same(a: S.LearnerState, b: S.LearnerState):
+    """Bit for bit: the readable learner fixes the order of every sum (`network.layer`, `backprop`)."""
+    for name in ("theta", "omega", "actor_accum", "critic_accum", "rng"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for name in ("eta", "h_sq_sum", "reward_sum"):
+        assert getattr(a, name) == getattr(b, name), name
     for name in ("state", "t", "samples", "last_path_len", "status", "episode_samples"):
         assert getattr(a, name) == getattr(b, name), name
-    for name in ("visits", "rollout_counts", "rng"):
+    for name in ("visits", "rollout_counts"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     np.testing.assert_array_equal(a.last_path[: a.last_path_len], b.last_path[: b.last_path_len])
 
@@ -170,7 +159,7 @@ def _both(mdp, cfg, iters, seed, chunks=None):
 def test_compiled_equals_readable(grid, cfg):
     mdp = TabularMDP.from_grid(MIXED if grid == "mixed" else PRESETS[grid])
     ref, fast = _both(mdp, cfg, 400, seed=11)
-    _assert_close(ref, fast, adagrad=cfg.adagrad)
+    _assert_same(ref, fast)
     assert ref.status == 0 and ref.t == 400
     assert np.abs(ref.theta - network.init_actor(11, mdp.n_actions)).max() > 1e-6  # it moved
 
@@ -186,9 +175,9 @@ def test_compiled_in_chunks_is_one_call_bit_for_bit():
 
 
 def test_divergence_stops_both_paths_identically_with_a_reason():
-    cfg = LearnerConfig(features="mlp", lr_actor=1e3, lr_critic=1e3, lr_reward=1e3)
+    cfg = LearnerConfig(features="mlp", lr_actor=1e3, lr_critic=1e3, lr_reward=1e3, critic_radius=1e12)
     ref, fast = _both(SIX, cfg, 3000, seed=14)
-    _assert_close(ref, fast, scale=max(np.abs(ref.theta).max(), np.abs(ref.omega).max(), abs(ref.eta)))
+    _assert_same(ref, fast)
     assert fast.status in (S.STATUS_NONFINITE, S.STATUS_EXPLODED) and fast.t < 3000
     assert np.isfinite(fast.theta).all() and np.isfinite(fast.omega).all()
     why = NL.explain_divergence(SIX, cfg, F.features(SIX, "mlp"), fast)

@@ -2,8 +2,8 @@
 
 `run_fast(mdp, cfg, X, state, max_samples, max_iters, work, stops, snaps)` has the contract of
 `network_learner.run` and of `kernels.run_fast` (snapshots at record points included); a test runs it and the
-readable learner from the same state and compares θ, ω, η, the counters and the stream (to 1e-12: the
-readable learner's numpy products round in BLAS's order, docs/design.md §10). This file imports no readable
+readable learner from the same state and asserts identical θ, ω, η, counters and stream, bit for bit: both
+sum in the same fixed order (`network.layer`, `network_learner.backprop`). This file imports no readable
 code: the settings (`config.py`), the state (`learner_state.py`), the model (`mdp.py`) and the tabular
 kernel's snapshot type.
 
@@ -15,9 +15,9 @@ What makes it fast (a network step costs ~10,000 multiply-adds per state, agains
   gradients w_i δ_i (e_{a_i} − π(·|s_i)) (and w_i δ_i for the critic) are summed per state first and
   backprop runs once per distinct state of the rollout, not once per sample (`_backward_state`); ReLU units
   that are off at a state are skipped there;
-- the dot products and the rank-one updates are loops over contiguous rows that LLVM vectorises (the
-  helpers allow reassociation and fused multiply-adds: `_FAST`; no assumption about NaN or infinity, so
-  the divergence checks stand);
+- weights are stored (inputs, units), so a layer adds whole contiguous rows (b + Σ_k x_k W[k]) and backprop's
+  rank-one updates are contiguous too: LLVM vectorises them without reordering any sum (no fast-math), which
+  keeps the kernel bit for bit equal to the readable learner;
 - line 9 computes the candidates, checks them, then commits (a rejected step leaves the state as it was).
 The kernel releases the GIL (`nogil=True`).
 """
@@ -36,8 +36,6 @@ from .config import LearnerConfig
 from .kernels import Snapshots, snapshots
 from .learner_state import EXPLODE, LearnerState, check_shapes, draws_start, max_rollout_length
 
-_FAST = {"reassoc", "contract", "nsz"}
-"""The fast-math flags of the network's loops: sums may be reordered and fused; NaN and inf are still honoured."""
 _TO_UNIT = 2.0**-53
 
 
@@ -70,88 +68,97 @@ def _uniform(rng):
     return np.float64(result >> np.uint64(11)) * _TO_UNIT, (s0, s1, s2, s3)
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
-def _dense_relu(W, b, x, z):
-    """z = relu(W x + b)."""
-    for i in range(W.shape[0]):
-        a = b[i]
-        for k in range(W.shape[1]):
-            a += W[i, k] * x[k]
-        z[i] = a if a > 0.0 else 0.0
+@njit(cache=True, nogil=True)
+def _layer(W, b, x, z, relu):
+    """z = b + Σ_k x[k] W[k] (k ascending: `network.layer`'s order), then relu(z) if `relu`: each row of W is
+    added to all of z at once, which vectorises without reordering any sum."""
+    n = z.shape[0]
+    for i in range(n):
+        z[i] = b[i]
+    for k in range(W.shape[0]):
+        xk = x[k]
+        for i in range(n):
+            z[i] += W[k, i] * xk
+    if relu:
+        for i in range(n):
+            z[i] = z[i] if z[i] > 0.0 else 0.0
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
-def _forward_state(s, X, actor, critic, cache, n_a):
-    """The forward pass of both networks at state s into the caches: z1, z2 of each, π(·|s), its
-    cumulative sums, V(s)."""
+@njit(cache=True, nogil=True)
+def _forward_state(s, X, actor, critic, cache, logit):
+    """The forward pass of both networks at state s into the caches: z1, z2 of each, π(·|s) (the softmax
+    of `learners.policy_row`: max, exp, one reciprocal, products), its cumulative sums, V(s)."""
     W1, b1, W2, b2, W3, b3 = actor
     C1, c1, C2, c2, C3, c3 = critic
     za1, za2, zc1, zc2, pi, cum, V = cache
     x = X[s]
-    _dense_relu(W1, b1, x, za1[s])
-    _dense_relu(W2, b2, za1[s], za2[s])
-    z = za2[s]
-    m = -np.inf
-    for b in range(n_a):
-        a = b3[b]
-        for k in range(W3.shape[1]):
-            a += W3[b, k] * z[k]
-        pi[s, b] = a
-        m = max(m, a)
+    _layer(W1, b1, x, za1[s], True)
+    _layer(W2, b2, za1[s], za2[s], True)
+    _layer(W3, b3, za2[s], logit, False)
+    n_a = logit.shape[0]
+    m = logit[0]
+    for b in range(1, n_a):
+        if logit[b] > m:
+            m = logit[b]
     total = 0.0
     for b in range(n_a):
-        e = math.exp(pi[s, b] - m)
+        d = logit[b] - m
+        e = math.exp(d) if d != 0.0 else 1.0
         pi[s, b] = e
         total += e
+    inv = 1.0 / total
     c = 0.0
     for b in range(n_a):
-        p = pi[s, b] / total
+        p = pi[s, b] * inv
         pi[s, b] = p
         c += p
         cum[s, b] = c
-    _dense_relu(C1, c1, x, zc1[s])
-    _dense_relu(C2, c2, zc1[s], zc2[s])
-    v = c3[0]
-    z = zc2[s]
-    for k in range(C3.shape[1]):
-        v += C3[0, k] * z[k]
-    V[s] = v
+    _layer(C1, c1, x, zc1[s], True)
+    _layer(C2, c2, zc1[s], zc2[s], True)
+    _layer(C3, c3, zc2[s], logit[:1], False)
+    V[s] = logit[0]
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
+@njit(cache=True, nogil=True)
 def _backward_state(x, z1, z2, go, net, grads, d1, d2):
-    """grads += Σ_k go[k] ∂out_k(x)/∂p: backprop of the output gradients `go` at input x (hidden outputs
-    z1, z2) through the network `net` (W1, b1, W2, b2, W3, b3) into `grads` (the same layout)."""
+    """grads += Σ_b go[b] ∂out_b(x)/∂p: backprop of the output gradients `go` at input x (hidden outputs
+    z1, z2) through `net` (W1, b1, W2, b2, W3, b3; W as (inputs, units)) into `grads`, in the order of
+    `network_learner.backprop` (each back-propagated sum over a layer's units ascending). A unit that is off
+    (relu' = 0) passes back an exact 0, which adds nothing to any sum."""
     W1, b1, W2, b2, W3, b3 = net
     G1, g1, G2, g2, G3, g3 = grads
-    n_out, h2 = W3.shape
-    h1 = W2.shape[1]
+    h2, n_out = W3.shape
+    h1 = W2.shape[0]
     for k in range(h2):
         d2[k] = 0.0
     for b in range(n_out):
         gb = go[b]
         g3[b] += gb
         for k in range(h2):
-            G3[b, k] += gb * z2[k]
-            d2[k] += gb * W3[b, k]
-    for k in range(h1):
-        d1[k] = 0.0
+            d2[k] += gb * W3[k, b]
+    for k in range(h2):
+        for b in range(n_out):
+            G3[k, b] += z2[k] * go[b]
+        if not z2[k] > 0.0:
+            d2[k] = 0.0
     for i in range(h2):
-        if z2[i] > 0.0:  # an active unit (relu' = 1); off units pass nothing back
-            di = d2[i]
-            g2[i] += di
-            for k in range(h1):
-                G2[i, k] += di * z1[k]
-                d1[k] += di * W2[i, k]
+        g2[i] += d2[i]
+    for k in range(h1):  # d1[k] = Σ_i W2[k, i] d2[i] over the units i in ascending order
+        zk = z1[k]
+        a = 0.0
+        for i in range(h2):
+            G2[k, i] += zk * d2[i]
+            a += W2[k, i] * d2[i]
+        d1[k] = a if z1[k] > 0.0 else 0.0
     for i in range(h1):
-        if z1[i] > 0.0:
-            di = d1[i]
-            g1[i] += di
-            for k in range(x.shape[0]):
-                G1[i, k] += di * x[k]
+        g1[i] += d1[i]
+    for k in range(x.shape[0]):
+        xk = x[k]
+        for i in range(h1):
+            G1[k, i] += xk * d1[i]
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
+@njit(cache=True, nogil=True)
 def _candidates(x, acc, g, cand, lr, eps, adagrad):
     """cand = x + lr g (SGD) or x + lr g / (sqrt(acc + g²) + ε) (AdaGrad); returns (all finite, max |cand|, ‖cand‖²)."""
     finite, big, sq = True, 0.0, 0.0
@@ -168,7 +175,7 @@ def _candidates(x, acc, g, cand, lr, eps, adagrad):
     return finite, big, sq
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
+@njit(cache=True, nogil=True)
 def _commit(x, acc, g, cand, scale, adagrad):
     """x = scale · cand, AdaGrad's sums += g², and g back to 0 for the next iteration."""
     for j in range(x.shape[0]):
@@ -179,7 +186,7 @@ def _commit(x, acc, g, cand, scale, adagrad):
         g[j] = 0.0
 
 
-@njit(cache=True, nogil=True, fastmath=_FAST)
+@njit(cache=True, nogil=True)
 def _sq(x):
     sq = 0.0
     for j in range(x.shape[0]):
@@ -195,7 +202,7 @@ def _kernel(tables, settings, scratch, flat, actor, critic, ga_v, gc_v, scalars,
     is_mac, jm, vanilla_n, theory, adagrad, draw_start, restart, ep_len = settings[:8]
     lr_actor, lr_critic, lr_reward, radius, nu, sigma, eps, level_cdf = settings[8:]
     stamp, za1, za2, zc1, zc2, pi, cum, V, ps, pa, pr, ca, cv, touched, mark, d1, d2 = scratch[:17]
-    go_c, ga, gc, cand_a, cand_c = scratch[17:]
+    go_c, ga, gc, cand_a, cand_c, logit = scratch[17:]
     theta, omega, actor_acc, critic_acc, visits, rollout_counts, last_path, rng = flat
     eta, h_sq_sum, reward_sum, cur, t, samples, ep, path_len = scalars
     n_a = pi.shape[1]
@@ -232,7 +239,7 @@ def _kernel(tables, settings, scratch, flat, actor, critic, ga_v, gc_v, scalars,
         n = N
         for i in range(N):
             if stamp[s] != t:
-                _forward_state(s, X, actor, critic, cache, n_a)
+                _forward_state(s, X, actor, critic, cache, logit)
                 stamp[s] = t
             ua, u = _uniform(u)
             uo, u = _uniform(u)
@@ -256,7 +263,7 @@ def _kernel(tables, settings, scratch, flat, actor, critic, ga_v, gc_v, scalars,
                     break
         ps[n] = s
         if stamp[s] != t:
-            _forward_state(s, X, actor, critic, cache, n_a)
+            _forward_state(s, X, actor, critic, cache, logit)
             stamp[s] = t
         cut = n < N
         N = n
@@ -418,6 +425,7 @@ def workspace(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray) -> NetWork:
         np.zeros(n_pc),
         np.zeros(n_pa),  # the candidates
         np.zeros(n_pc),
+        np.zeros(n_a),  # one state's logits
     )
     return NetWork(tables, settings, scratch, (n_in, h1, h2, n_a))
 

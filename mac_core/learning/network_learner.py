@@ -13,14 +13,15 @@ networks' flat parameter vectors. Line 8's terms become
 through the networks, combined with the same weights w_i (MLMC, or 1/N). Line 9 is unchanged: η, then
 ω ← Π_{‖ω‖≤R_ω}(ω + βg) over all the critic's parameters, θ ← θ + αh, per coordinate for AdaGrad.
 θ and ω are fixed during an iteration, so π_θt and V_ωt are computed once per iteration for every state
-(`network.policy_logits`, `network.values`) and the rollout reads them.
+(`network.forward`) and the rollout reads them. The chain rule is linear in the output gradient, so
+Σ_i w_i δ_i ∇_θ log π(a_i|s_i) is computed as one backprop per distinct state s of the rollout, of the summed
+output gradients Σ_{i: s_i = s} w_i δ_i (e_{a_i} − π(·|s)) (and Σ w_i δ_i for the critic): `backprop`.
 
 Randomness: the same uniforms in the same pattern as `learners.py` (a start draw where a rollout may start
 afresh, one for MAC's level, two per step), from the run's stream. `network_kernel.run_fast` does the same
-maths on the same stream; it is tied to this file to 1e-12, not bit for bit: numpy's matrix products
-(BLAS) and numpy's exp sum and round in their own order, which the compiled loops do not reproduce. The
-actions and outcomes drawn are the same as long as no uniform falls within that rounding of a
-cumulative probability (tests/test_network.py compares the states and the streams).
+maths on the same stream, bit for bit (tests/test_network.py): every sum here has a fixed order that the
+kernel reproduces (`network.layer`, `backprop`, the softmax of `learners.policy_row`, per-sample sums in
+sample order, states in the order the rollout first reaches them).
 """
 
 from __future__ import annotations
@@ -43,14 +44,29 @@ from .learner_state import (
     check_shapes,
     draws_start,
 )
-from .learners import PARTS, diverged_parts, draw_initial, env_step, squared_norm, step_sizes
+from .learners import PARTS, diverged_parts, draw_initial, env_step, policy_row, squared_norm, step_sizes
 from .xoshiro import Xoshiro256Plus
 
 
-def softmax_rows(logits: np.ndarray) -> np.ndarray:
-    """π(·|s) for each row of logits (S, A)."""
-    e = np.exp(logits - logits.max(axis=1, keepdims=True))
-    return e / e.sum(axis=1, keepdims=True)
+def backprop(net: list[np.ndarray], grads: list[np.ndarray], x: np.ndarray, z1, z2, go: np.ndarray) -> None:
+    """grads += Σ_k go[k] ∂out_k(x)/∂p for one input x (hidden ReLU outputs z1, z2): backprop through the
+    network `net` = (W1, b1, W2, b2, W3, b3) into `grads` (the same layout), in the kernel's order: each
+    back-propagated sum over a layer's units in ascending order, over the units that are on (relu' = 1)."""
+    W1, _, W2, _, W3, _ = net
+    G1, g1, G2, g2, G3, g3 = grads
+    d2 = np.zeros(W3.shape[0])  # ∂/∂z2 = Σ_b go[b] W3[:, b]
+    for b in range(len(go)):
+        d2 = d2 + go[b] * W3[:, b]
+    g3 += go
+    G3 += np.outer(z2, go)
+    d1 = np.zeros(W2.shape[0])  # ∂/∂z1 = Σ over the active units i of layer 2 of d2[i] W2[:, i]
+    for i in np.flatnonzero(z2 > 0.0):
+        g2[i] += d2[i]
+        G2[:, i] += z1 * d2[i]
+        d1 = d1 + W2[:, i] * d2[i]
+    for i in np.flatnonzero(z1 > 0.0):
+        g1[i] += d1[i]
+        G1[:, i] += x * d1[i]
 
 
 def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: LearnerState, draw, tables) -> None:
@@ -62,10 +78,13 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: Learner
     L = cfg.episode_length
     episode_samples = state.episode_samples
 
-    # π_θt and V_ωt of every state (fixed during the iteration)
-    pi = softmax_rows(network.policy_logits(theta, X, n_a))
-    cum_pi = np.cumsum(pi, axis=1)
-    V = network.values(omega, X)
+    # π_θt and V_ωt of every state (fixed during the iteration), with both networks' hidden outputs
+    logits, (za1, za2) = network.forward(theta, X, n_a)
+    values, (zc1, zc2) = network.forward(omega, X, 1)
+    V = values[:, 0]
+    rows = [policy_row(logits[s]) for s in range(mdp.n_states)]
+    pi = np.array([p for p, _ in rows])
+    cum_pi = np.array([c for _, c in rows])
 
     # line 4 (first half): the rollout's first state (as learners.iteration)
     s1 = state.state
@@ -104,19 +123,26 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: Learner
         w = cut_mlmc_weights(n) if cfg.method == "mac" else fixed_weights(n)
         N = n
 
-    # line 8: per-sample terms, combined with the weights w; the gradients by backprop
-    si, ai, ri = s[:N], a[:N], r[:N]
-    delta = ri - eta + V[s[1 : N + 1]] - V[si]  # TD errors δ_i
-    f = float(np.sum(w[:N] * (ri - eta)))  # Σ w_i f_i
-    cw = w[:N] * delta  # w_i δ_i
-    # ∇_ω V_ω(s_i) for each i, weighted by w_i δ_i and summed: one backprop of the output gradients cw
-    _, cache_c = network.forward(omega, X[si], 1)
-    g = network.backward(omega, X[si], cache_c, cw[:, None])
-    # ∇_θ log π_θ(a_i|s_i) = ∇_θ of the logits along e_{a_i} - π(·|s_i), weighted by w_i δ_i and summed
-    grad_logits = -pi[si]
-    grad_logits[np.arange(N), ai] += 1.0
-    _, cache_a = network.forward(theta, X[si], n_a)
-    h = network.backward(theta, X[si], cache_a, cw[:, None] * grad_logits)
+    # line 8: per-sample terms combined with the weights w, as output gradients per state
+    f = 0.0
+    out_actor: dict[int, np.ndarray] = {}  # s -> Σ_{i: s_i = s} w_i δ_i (e_{a_i} - π(·|s)), first-reached order
+    out_critic: dict[int, float] = {}  # s -> Σ_{i: s_i = s} w_i δ_i
+    for i in range(N):
+        if w[i] == 0.0:  # adds exactly nothing
+            continue
+        delta = r[i] - eta + V[s[i + 1]] - V[s[i]]  # TD error δ_i
+        f += w[i] * (r[i] - eta)  # f_i = r_i - η_t
+        cw = w[i] * delta
+        grad_log_pi = (np.arange(n_a) == a[i]) - pi[s[i]]  # ∂ log π(a_i|s_i) / ∂ logits
+        out_actor[int(s[i])] = out_actor.get(int(s[i]), np.zeros(n_a)) + cw * grad_log_pi
+        out_critic[int(s[i])] = out_critic.get(int(s[i]), 0.0) + cw
+    # g = Σ_i w_i δ_i ∇_ω V_ω(s_i), h = Σ_i w_i δ_i ∇_θ log π_θ(a_i|s_i): backprop, once per state
+    g, h = np.zeros_like(omega), np.zeros_like(theta)
+    actor, critic = network.unpack(theta, X.shape[1], n_a), network.unpack(omega, X.shape[1], 1)
+    h_parts, g_parts = network.unpack(h, X.shape[1], n_a), network.unpack(g, X.shape[1], 1)
+    for q, go in out_actor.items():
+        backprop(actor, h_parts, X[q], za1[q], za2[q], go)
+        backprop(critic, g_parts, X[q], zc1[q], zc2[q], np.array([out_critic[q]]))
 
     # step sizes γ_t, β_t, α_t
     h_sq_sum = state.h_sq_sum + squared_norm(h) if cfg.schedule == "theory" else state.h_sq_sum
@@ -217,4 +243,4 @@ def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state
     )
 
 
-__all__ = ["explain_divergence", "iteration", "run", "softmax_rows"]
+__all__ = ["backprop", "explain_divergence", "iteration", "run"]

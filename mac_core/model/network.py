@@ -10,11 +10,13 @@ numbers (their `get_state`). The actor's outputs are the logits of π(·|s) (one
 one output is V(s). Initialisation, as theirs: the actor's weights ~ N(0, 0.001²) and its biases, like every
 parameter of the critic (`two_layer_net`, torch's default), ~ U(-1/√fan_in, 1/√fan_in).
 
-A network's parameters are one flat vector, in the order W1 (H1, n_in), b1, W2 (H2, H1), b2, W3 (n_out, H2),
-b3, each matrix row-major (a row is one unit's incoming weights, as torch's `nn.Linear`). So θ and ω of a
-learner with these features are flat vectors, updated coordinate by coordinate like the tabular ones.
-Everything here is batched over states: `forward(p, X)` gives the outputs of all rows of X, and
-`backward(p, X, cache, G)` gives Σ_b Σ_k G[b, k] ∂out_k(x_b)/∂p, the vector-Jacobian product that backprop computes.
+A network's parameters are one flat vector, in the order W1 (n_in, H1), b1, W2 (H1, H2), b2, W3 (H2, n_out),
+b3, each matrix row-major with row k holding input k's weights to every unit of the next layer (torch's
+`nn.Linear` weight transposed): a layer is b + Σ_k z_k W[k], a sum of contiguous rows, which the compiled
+learner vectorises. `layer` fixes that sum's order (k ascending), so the readable learner and the kernel
+give the same bits. θ and ω of a learner with these features are such flat vectors, updated coordinate by
+coordinate like the tabular ones. `forward(p, X)` gives the outputs for all rows of X, and
+`backward(p, X, cache, G)` gives Σ_b Σ_k G[b, k] ∂out_k(x_b)/∂p, the vector-Jacobian product of backprop.
 """
 
 from __future__ import annotations
@@ -48,9 +50,9 @@ def inputs(mdp: TabularMDP) -> np.ndarray:
 
 
 def shapes(n_in: int, n_out: int) -> list[tuple[int, ...]]:
-    """The shapes of W1, b1, W2, b2, W3, b3, in the order of the flat parameter vector."""
+    """The shapes of W1, b1, W2, b2, W3, b3, in the order of the flat parameter vector (W as (inputs, units))."""
     h1, h2 = HIDDEN
-    return [(h1, n_in), (h1,), (h2, h1), (h2,), (n_out, h2), (n_out,)]
+    return [(n_in, h1), (h1,), (h1, h2), (h2,), (h2, n_out), (n_out,)]
 
 
 def n_params(n_in: int, n_out: int) -> int:
@@ -74,7 +76,7 @@ def init_params(rng: np.random.Generator, n_in: int, n_out: int, weight_std: flo
     p = np.empty(n_params(n_in, n_out))
     layers = unpack(p, n_in, n_out)
     for W, b in zip(layers[0::2], layers[1::2], strict=True):
-        bound = 1.0 / np.sqrt(W.shape[1])
+        bound = 1.0 / np.sqrt(W.shape[0])  # fan_in: the layer's inputs
         W[:] = rng.uniform(-bound, bound, W.shape) if weight_std is None else rng.normal(0.0, weight_std, W.shape)
         b[:] = rng.uniform(-bound, bound, b.shape)
     return p
@@ -90,13 +92,27 @@ def init_critic(seed: int) -> np.ndarray:
     return init_params(np.random.default_rng([seed, 2]), N_INPUTS, 1, None)
 
 
+def layer(W: np.ndarray, b: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """b + Σ_k Z[:, k] W[k] for each row of Z (B, inputs), summed over k in ascending order: the compiled
+    learner's order, so both give the same bits."""
+    acc = np.repeat(b[None, :], Z.shape[0], axis=0)
+    for k in range(W.shape[0]):
+        acc = acc + Z[:, k : k + 1] * W[k]
+    return acc
+
+
+def relu(a: np.ndarray) -> np.ndarray:
+    """max(a, 0), with 0 (not -0 or NaN) where a is not > 0 (as the compiled learner)."""
+    return np.where(a > 0.0, a, 0.0)
+
+
 def forward(p: np.ndarray, X: np.ndarray, n_out: int) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """(out (B, n_out), (z1, z2)): the network's outputs for each row of X, and the hidden layers' ReLU
-    outputs z1 = relu(W1 x + b1), z2 = relu(W2 z1 + b2) that backprop reads."""
+    outputs z1 = relu(x W1 + b1), z2 = relu(z1 W2 + b2) that backprop reads."""
     W1, b1, W2, b2, W3, b3 = unpack(p, X.shape[1], n_out)
-    z1 = np.maximum(X @ W1.T + b1, 0.0)
-    z2 = np.maximum(z1 @ W2.T + b2, 0.0)
-    return z2 @ W3.T + b3, (z1, z2)
+    z1 = relu(layer(W1, b1, X))
+    z2 = relu(layer(W2, b2, z1))
+    return layer(W3, b3, z2), (z1, z2)
 
 
 def backward(p: np.ndarray, X: np.ndarray, cache, G: np.ndarray) -> np.ndarray:
@@ -106,9 +122,9 @@ def backward(p: np.ndarray, X: np.ndarray, cache, G: np.ndarray) -> np.ndarray:
     z1, z2 = cache
     n_out = G.shape[1]
     _, _, W2, _, W3, _ = unpack(p, X.shape[1], n_out)
-    d2 = (G @ W3) * (z2 > 0.0)  # ∂/∂(W2 z1 + b2)
-    d1 = (d2 @ W2) * (z1 > 0.0)  # ∂/∂(W1 x + b1)
-    parts = [d1.T @ X, d1.sum(axis=0), d2.T @ z1, d2.sum(axis=0), G.T @ z2, G.sum(axis=0)]
+    d2 = (G @ W3.T) * (z2 > 0.0)  # ∂/∂(z1 W2 + b2)
+    d1 = (d2 @ W2.T) * (z1 > 0.0)  # ∂/∂(x W1 + b1)
+    parts = [X.T @ d1, d1.sum(axis=0), z1.T @ d2, d2.sum(axis=0), z2.T @ G, G.sum(axis=0)]
     return np.concatenate([q.ravel() for q in parts])
 
 
