@@ -12,6 +12,7 @@ from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_c
 from mac_core.experiments.stats import t_interval
 from mac_core.learning.config import METHOD_LABELS as LABELS
 from mac_core.learning.config import ConfigError, TrainConfig
+from mac_core.model.features import FEATURES
 from mac_core.presentation.report import write_report
 
 
@@ -269,6 +270,7 @@ def _study(args, p_study) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             parts=args.parts,
+            **({"features": args.features} if args.features != "tabular" else {}),
             **({"ship_package": True} if args.ship_package else {}),
         )
     except SweepError as e:
@@ -342,6 +344,13 @@ def main(argv=None) -> int:
         "the app's copy, mac_core/data/findings.csv)",
     )
     p_study.add_argument("--quick", action="store_true", help="a seconds-long version (tiny budgets, few seeds)")
+    p_study.add_argument(
+        "--features",
+        choices=FEATURES,
+        default="tabular",
+        help="the learners' features for every run (default tabular); mlp: the authors' two-layer ReLU actor and "
+        "critic. Sweep rows do not name the features: give mlp its own --out",
+    )
     p_study.add_argument(
         "--parts",
         default="AB",

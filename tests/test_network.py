@@ -243,14 +243,15 @@ def test_sweep_takes_the_option():
 # -- learning ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "method, optimizer, lr, at_least",
-    [("vanilla", "sgd", 0.01, 0.9), ("mac", "adagrad", 0.001, 0.7)],
+    [("vanilla", "sgd", 0.01, 0.9), ("mac", "sgd", 0.001, 0.7)],
 )
 def test_the_networks_learn_paper_6x6(method, optimizer, lr, at_least):
     """paper-6x6, T_max 8, 300k samples, seeds 0-2, from the authors' initial networks (J ≈ 0.05 J*).
-    Measured on these seeds: vanilla (SGD, lr 0.01) 0.970-0.986 J*, MAC (AdaGrad, lr 0.001) 0.799-0.801 J*
-    (a policy that goes down and right everywhere, which the output layer's biases alone can hold). The
-    thresholds sit below the worst seed by ~0.07-0.1 J*, far above the start and far above a collapsed policy
-    (J = 0): the test fails if the networks do not learn, not if a seed is a little slower."""
+    Measured on these seeds: vanilla (SGD, lr 0.01) 0.980-0.987 J*, MAC (SGD, lr 0.001) 0.775-0.800 J*
+    (about a policy that goes down and right everywhere, which the output layer's biases alone can hold;
+    MAC's ±1 MLMC weights on parameters that every state shares make larger steps collapse some seeds to
+    J = 0). The thresholds sit below the worst seed by 0.075-0.08 J*, far above the start (≈ 0.05 J*) and a
+    collapsed policy (J = 0): the test fails if the networks do not learn, not if a seed is a little slower."""
     X = F.features(SIX, "mlp")
     j_star = exact.optimal_average_reward(SIX)[0]
     for seed in (0, 1, 2):
@@ -276,3 +277,32 @@ def test_a_saturated_network_policy_is_recorded_not_raised():
     rec = Trainer(TrainConfig(map="paper-6x6", seeds=(0,), budget=1_000, record_points=20)).recorder
     J, g, crit, tau = rec(logits, np.zeros(mdp.n_states), True, 1000)
     assert np.isfinite([J, g, crit]).all() and 0.0 <= J < 1e-20
+
+
+def test_the_study_plan_takes_the_networks():
+    from mac_core.experiments.study import plan
+
+    steps = plan(quick=True, features="mlp")
+    assert steps and all(step["options"]["features"] == ["mlp"] for step in steps)
+    assert all("features" not in step["options"] for step in plan(quick=True))  # the tabular plan as it was
+
+
+def test_the_train_page_steps_and_draws_the_networks(app_path):
+    """A link with features=mlp opens the Train page with the networks; Step trains them; the learners'
+    grids (policy and critic value) are drawn from the networks' tables."""
+    from streamlit.testing.v1 import AppTest
+
+    at = AppTest.from_file(app_path, default_timeout=120)
+    at.query_params.update({"map": "paper-6x6", "features": "mlp", "v": "2"})
+    at.run()
+    at.switch_page("app_pages/train.py").run()
+    assert not at.exception, at.exception
+    assert at.session_state["features"] == "mlp"
+    next(b for b in at.button if b.key == "train_step").click().run()
+    assert not at.exception, at.exception
+    tr = at.session_state["trainer"]
+    assert tr.mlp and all(r.state.t == 1 for r in tr.runs)
+    for view in ("policy", "critic value"):
+        at.session_state["grid_view"] = view
+        at.run()
+        assert not at.exception, at.exception

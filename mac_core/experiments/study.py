@@ -72,10 +72,12 @@ REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M"}
 """part -> the folder under the study's `out` that holds its sweep.csv (part A's is `out` itself)."""
 
 
-def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
+def plan(quick: bool = False, parts: str = "AB", features: str = "tabular") -> list[dict]:
     """The study as a list of sweeps, each {"part", "kind" ("sweep" or "fair"), "options", "seeds", "protocol",
     "lrs", "tune_seeds", "report_budgets", "dir"}; part B includes part B′. `quick` is a seconds-long version
-    (budgets / 200, fewer seeds and grids) for tests."""
+    (budgets / 200, fewer seeds and grids) for tests. `features` other than "tabular" ("mlp": the authors'
+    networks) runs every sweep with them; sweep rows do not name the features, so such a plan needs its own
+    `out` folder."""
     div = 200 if quick else 1
     seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
@@ -122,6 +124,9 @@ def plan(quick: bool = False, parts: str = "AB") -> list[dict]:
                     "dir": REGIME_DIRS[part],
                 }
             )
+    if features != "tabular":
+        for step in steps:
+            step["options"] = {**step["options"], "features": [features]}
     return steps
 
 
@@ -147,14 +152,21 @@ def plan_size(steps: list[dict]) -> dict:
 
 
 def run_study(
-    out: str, quick: bool = False, workers: int | None = None, scheduler: str | None = None, parts="AB", **kw
+    out: str,
+    quick: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    parts="AB",
+    features: str = "tabular",
+    **kw,
 ):
     """Run the plan into `out/sweep.csv` (part A), `out/regime/sweep.csv` (B) and `out/regime-restart-3M/sweep.csv`
-    (B′), resumable. One set of worker processes serves every sweep (unless `scheduler` names a cluster)."""
+    (B′), resumable. One set of worker processes serves every sweep (unless `scheduler` names a cluster).
+    `features`: as `plan` (give "mlp" its own `out`)."""
     if scheduler:
-        return _run_steps(plan(quick, parts), out, scheduler=scheduler, **kw)
+        return _run_steps(plan(quick, parts, features), out, scheduler=scheduler, **kw)
     with local_pool(workers) as pool:
-        return _run_steps(plan(quick, parts), out, pool=pool, **kw)
+        return _run_steps(plan(quick, parts, features), out, pool=pool, **kw)
 
 
 def _run_steps(steps: list[dict], out: str, **kw) -> list[dict]:

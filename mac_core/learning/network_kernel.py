@@ -37,6 +37,8 @@ from .kernels import Snapshots, snapshots
 from .learner_state import EXPLODE, LearnerState, check_shapes, draws_start, max_rollout_length
 
 _TO_UNIT = 2.0**-53
+_NEAR = 1.0 - 1e-9
+"""‖ω‖² estimated above NEAR·R² is summed exactly before the projection decision (as `kernels._NEAR`)."""
 
 
 class NetWork(NamedTuple):
@@ -143,13 +145,19 @@ def _backward_state(x, z1, z2, go, net, grads, d1, d2):
             d2[k] = 0.0
     for i in range(h2):
         g2[i] += d2[i]
-    for k in range(h1):  # d1[k] = Σ_i W2[k, i] d2[i] over the units i in ascending order
+    for k in range(h1):
         zk = z1[k]
-        a = 0.0
         for i in range(h2):
             G2[k, i] += zk * d2[i]
-            a += W2[k, i] * d2[i]
-        d1[k] = a if z1[k] > 0.0 else 0.0
+        d1[k] = 0.0
+    for i in range(h2):  # d1[k] = Σ_i W2[k, i] d2[i], i ascending, for all k at once (independent lanes)
+        di = d2[i]
+        if di != 0.0:  # an off unit adds exactly nothing
+            for k in range(h1):
+                d1[k] += W2[k, i] * di
+    for k in range(h1):
+        if not z1[k] > 0.0:
+            d1[k] = 0.0
     for i in range(h1):
         g1[i] += d1[i]
     for k in range(x.shape[0]):
@@ -158,21 +166,41 @@ def _backward_state(x, z1, z2, go, net, grads, d1, d2):
             G1[k, i] += xk * d1[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # no zero-division check in the loop: it vectorises
 def _candidates(x, acc, g, cand, lr, eps, adagrad):
-    """cand = x + lr g (SGD) or x + lr g / (sqrt(acc + g²) + ε) (AdaGrad); returns (all finite, max |cand|, ‖cand‖²)."""
-    finite, big, sq = True, 0.0, 0.0
+    """cand = x + lr g (SGD) or x + lr g / (sqrt(acc + g²) + ε) (AdaGrad), elementwise (vectorised); returns
+    how many candidates are not finite or above EXPLODE (an integer count, which vectorises too)."""
     for j in range(x.shape[0]):
         gj = g[j]
         if adagrad:
-            v = x[j] + lr * gj / (math.sqrt(acc[j] + gj * gj) + eps)
+            cand[j] = x[j] + lr * gj / (math.sqrt(acc[j] + gj * gj) + eps)
         else:
-            v = x[j] + lr * gj
-        cand[j] = v
+            cand[j] = x[j] + lr * gj
+    bad = 0
+    for j in range(x.shape[0]):
+        bad += not abs(cand[j]) <= EXPLODE  # NaN fails the comparison
+    return bad
+
+
+@njit(cache=True, nogil=True)
+def _finite_and_big(cand, scale):
+    """(all finite, max |scale · cand|), exactly (the rare path: some candidate is bad, or ω is projected)."""
+    finite, big = True, 0.0
+    for j in range(cand.shape[0]):
+        v = cand[j] * scale if scale != 1.0 else cand[j]
         finite &= math.isfinite(v)
         big = max(big, abs(v))
-        sq += v * v
-    return finite, big, sq
+    return finite, big
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "nsz"})
+def _sq_estimate(x):
+    """‖x‖², summed in any order (vectorised): only to tell that ‖x‖ is clearly inside the ball (then the
+    exact left-to-right sum, whose rounding differs by ~1e-15 relative, would say the same)."""
+    sq = 0.0
+    for j in range(x.shape[0]):
+        sq += x[j] * x[j]
+    return sq
 
 
 @njit(cache=True, nogil=True)
@@ -317,17 +345,20 @@ def _kernel(tables, settings, scratch, flat, actor, critic, ga_v, gc_v, scalars,
 
         # line 9: candidates, the projection, checks, then the commit
         eta_new = eta + gamma * f
-        fin_a, big_a, _ = _candidates(theta, actor_acc, ga, cand_a, alpha, eps, adagrad)
-        fin_c, big_c, sq_c = _candidates(omega, critic_acc, gc, cand_c, beta, eps, adagrad)
+        bad_a = _candidates(theta, actor_acc, ga, cand_a, alpha, eps, adagrad)
+        bad_c = _candidates(omega, critic_acc, gc, cand_c, beta, eps, adagrad)
+        fin_a, big_a, fin_c, big_c = True, 0.0, True, 0.0
+        if bad_a:
+            fin_a, big_a = _finite_and_big(cand_a, 1.0)
+        if bad_c:
+            fin_c, big_c = _finite_and_big(cand_c, 1.0)
         scale = 1.0
         finite = fin_a and fin_c and math.isfinite(eta_new)
-        if finite:
-            norm = math.sqrt(sq_c)
+        if finite and not _sq_estimate(cand_c) < _NEAR * radius * radius:  # near or outside the ball: exactly
+            norm = math.sqrt(_sq(cand_c))  # left to right, as `learners.squared_norm`
             if norm > radius:
                 scale = radius / norm
-                big_c = 0.0
-                for j in range(cand_c.shape[0]):
-                    big_c = max(big_c, abs(cand_c[j] * scale))
+                _, big_c = _finite_and_big(cand_c, scale)
         if not finite or max(big_a, big_c, abs(eta_new)) > EXPLODE:
             status = 1 if not finite else 2
             for j in range(ga.shape[0]):
