@@ -267,16 +267,18 @@ def test_the_networks_learn_paper_6x6(method, optimizer, lr, at_least):
 
 
 def test_a_saturated_network_policy_is_recorded_not_raised():
-    """Network logits share their biases, so a collapsing run saturates every state's softmax at once:
-    probabilities below rounding make the closed classes' systems singular in floating point. The record
-    still comes (least squares where the solve fails), finite."""
+    """Network logits share their biases, so a collapsing run saturates every state's softmax at once. Here
+    every state stays with probability 1 − 4e-18 (= 1.0 in floating point), leaks e^-40 to the left and never
+    moves right or down (e^-800 = 0): the cells of column 0 are absorbing, the others transient, and the
+    transient system I − P_TT has a zero row (1 − 1.0) in floating point. The record still comes (least squares
+    where the solve fails), finite: a saturated network never stops a training with a traceback."""
     mdp = TabularMDP.from_grid(PRESETS["paper-6x6"])
-    logits = np.zeros((mdp.n_states, 5))
-    logits[:, 3] = 60.0  # left everywhere, the rest e^-60 ≈ 1e-26
-    logits[:, 0] = 59.0
+    logits = np.full((mdp.n_states, 5), -800.0)
+    logits[:, 0], logits[:, 3] = 40.0, 0.0  # stay, and a leak to the left
     rec = Trainer(TrainConfig(map="paper-6x6", seeds=(0,), budget=1_000, record_points=20)).recorder
     J, g, crit, tau = rec(logits, np.zeros(mdp.n_states), True, 1000)
-    assert np.isfinite([J, g, crit]).all() and 0.0 <= J < 1e-20
+    assert np.isfinite([J, g, crit]).all() and J == 0.0
+    assert exact.diagnose(mdp, logits).J == 0.0
 
 
 def test_the_study_plan_takes_the_networks():
