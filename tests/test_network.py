@@ -232,12 +232,15 @@ def test_cli_trains_with_the_networks(tmp_path):
     assert '"features": "mlp"' in (tmp_path / "train.config.json").read_text()
 
 
-def test_sweep_takes_the_option():
+def test_sweep_takes_the_option_one_value_at_a_time():
     from mac_core.experiments.sweep import expand
 
-    runs = expand({"map": ["paper-6x6"], "features": ["tabular", "mlp"], "method": ["mac"]}, seeds=[0])
-    assert sorted(r["config"]["features"] for r in runs) == ["mlp", "tabular"]
-    assert len({r["run_id"] for r in runs}) == 2
+    runs = expand({"map": ["paper-6x6"], "features": ["mlp"], "method": ["mac"]}, seeds=[0, 1])
+    assert [r["config"]["features"] for r in runs] == ["mlp", "mlp"]
+    tabular = expand({"map": ["paper-6x6"], "method": ["mac"]}, seeds=[0, 1])
+    assert {r["run_id"] for r in runs}.isdisjoint(r["run_id"] for r in tabular)  # resumes never mix them
+    with pytest.raises(ConfigError, match="features: one value per sweep"):
+        expand({"map": ["paper-6x6"], "features": ["tabular", "mlp"]}, seeds=[0])
 
 
 # -- learning ------------------------------------------------------------------------------------------------

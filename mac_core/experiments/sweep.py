@@ -135,6 +135,11 @@ def expand(options: dict[str, Iterable], seeds: Iterable[int], protocol: str = "
     for k in options:
         if k not in CONFIG_OPTIONS and k not in ("lr", "formulation"):
             raise ConfigError(f"{k}: not a sweep option (options: {', '.join(CONFIG_OPTIONS)}, lr, formulation)")
+    if len(set(options.get("features", ()))) > 1:
+        raise ConfigError(
+            "features: one value per sweep (sweep.csv's rows do not name the features, and the fair protocol "
+            "would tune different kinds together); run each in its own --out"
+        )
     options.setdefault("map", ["paper-10x10"])
     options.setdefault("method", ["mac", "vanilla"])
     keys = list(options)
