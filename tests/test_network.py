@@ -311,3 +311,28 @@ def test_the_train_page_steps_and_draws_the_networks(app_path):
         at.session_state["grid_view"] = view
         at.run()
         assert not at.exception, at.exception
+
+
+def test_bench_writes_the_networks_figure():
+    """`python -m mac_core bench --markdown` gives the networks' samples/s (no timing here: given figures)."""
+    from test_bench import FIGURES
+
+    from mac_core import bench
+
+    nets = {"mac/sgd": (1.0e5, 2.5e5), "mac/adagrad": (1.0e5, 2.1e5), "vanilla/sgd": (1.0e5, 1.4e5)}
+    nets["vanilla/adagrad"] = (1.0e5, 2.3e5)
+    md = bench.markdown({**FIGURES, "networks": nets}, "python -m mac_core bench --markdown")
+    rows = [line for line in md.splitlines() if "authors' networks" in line]
+    assert len(rows) == 2 and "250 k | 140 k" in rows[0] and "210 k | 230 k" in rows[1]
+    assert "authors' networks" not in bench.markdown(FIGURES, "python -m mac_core bench --markdown")
+
+
+def test_the_readable_run_takes_the_networks():
+    from mac_core.learning import learners as L
+
+    cfg = LearnerConfig(features="mlp")
+    X = F.features(SIX, "mlp")
+    a, b = S.init_state(SIX, cfg, X, seed=2, net_seed=2), S.init_state(SIX, cfg, X, seed=2, net_seed=2)
+    L.run(SIX, cfg, X, a, 10**9, 30)
+    NL.run(SIX, cfg, X, b, 10**9, 30)
+    _assert_same(a, b)

@@ -270,7 +270,12 @@ def run(
     The uniforms come from the run's stream `state.rng` (advanced), or, if given, from the iterable
     `uniforms` (then `state.rng` is left alone; the run stops early, between iterations, if they run out).
     A rejected (diverged) iteration leaves the state, and the stream, as they were before it.
+    With features "mlp" (the authors' networks) this is `network_learner.run`.
     """
+    if cfg.features == "mlp":
+        from .network_learner import run as run_networks  # (it reuses this file's helpers)
+
+        return run_networks(mdp, cfg, phi, state, max_samples, max_iters, uniforms)
     check_shapes(mdp, cfg, phi, state)
     tables = (outcome_tables(mdp), initial_tables(mdp))
     if uniforms is None:
