@@ -15,11 +15,15 @@ What makes it fast (a network step costs ~10,000 multiply-adds per state, agains
   gradients w_i δ_i (e_{a_i} − π(·|s_i)) (and w_i δ_i for the critic) are summed per state first and
   backprop runs once per distinct state of the rollout, not once per sample (`_backward_state`); ReLU units
   that are off at a state are skipped there;
-- weights are stored (inputs, units), so a layer adds whole contiguous rows (b + Σ_k x_k W[k]) and backprop's
-  rank-one updates are contiguous too: LLVM vectorises them without reordering any sum (no fast-math), which
-  keeps the kernel bit for bit equal to the readable learner;
-- line 9 computes the candidates, checks them, then commits (a rejected step leaves the state as it was).
-The kernel releases the GIL (`nogil=True`).
+- weights are stored (inputs, units), so a layer adds whole contiguous rows (b + Σ_k x_k W[k]), and backprop's
+  rank-one updates and its back-propagated sums run over independent lanes: LLVM vectorises them without
+  reordering any sum (no fast-math on them), which keeps the kernel bit for bit equal to the readable learner;
+- line 9 computes the candidates elementwise (no zero-division check, so AdaGrad's sqrt and division
+  vectorise: ×3.5), counts the bad ones as integers, sums ‖ω‖² exactly (left to right, as the readable
+  learner) only when a reordered estimate is not clearly inside the ball, then commits; a rejected step
+  leaves the state as it was.
+The kernel releases the GIL (`nogil=True`). It also reads the flat parameters' layout from
+`mac_core/model/network.py` (model code, not learner code).
 """
 
 from __future__ import annotations
