@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
 from dataclasses import fields
+
+import numpy as np
 
 from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_config, protocol_config
 from mac_core.experiments.stats import t_interval
@@ -217,9 +220,11 @@ def _summary(results) -> list[str]:
         final = results.final(method)
         if len(final) == 0:
             continue
-        i = t_interval(final)
+        bounds = (results.j_min if results.j_min is not None else -math.inf, results.j_star)
+        i = t_interval(np.clip(final, *bounds), bounds)  # clipped to [the least J of any policy, J*]
         lines.append(
-            f"{LABELS[method]:>10}: final J = {i.mean:.5f} ± {i.half:.5f} (95%, {i.n} seeds) = {i.mean / results.j_star:.3f} J*"
+            f"{LABELS[method]:>10}: final J = {i.mean:.5f} (95% {i.low:.5f} to {i.high:.5f}, {i.n} seeds)"
+            f" = {i.mean / results.j_star:.3f} J*"
         )
     stops = [f"{k}: {v}" for k, v in results.stops.items() if v]
     return lines + [f"stopped: {s}" for s in stops]
@@ -253,8 +258,10 @@ def _study(args, p_study) -> int:
             return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
         print(f"study: wrote {info['report']} and {len(info['figures'])} figures")
         return 0
-    if args.parts.strip("AB") or not args.parts:
-        return _fail(p_study, f"--parts: A, B or AB, got {args.parts!r}")
+    if args.rerun_headlines:
+        return _rerun_headlines(args, p_study)
+    if args.parts.strip("ABC") or not args.parts:
+        return _fail(p_study, f"--parts: one or more of A, B and C (e.g. ABC), got {args.parts!r}")
     problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
     problem = problem or (args.findings and _file_problem("--findings", args.findings))
     if args.workers is not None and args.workers < 1:
@@ -280,6 +287,43 @@ def _study(args, p_study) -> int:
     except OSError as e:
         return _fail(p_study, f"--out {args.out}: cannot write ({e.strerror}: {e.filename}); finished rows are kept")
     print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
+    return 0
+
+
+def _rerun_headlines(args, p_study) -> int:
+    """`study --rerun-headlines`: the headline findings trained again on this code, the table and the report."""
+    from mac_core.experiments.study import FINDINGS_CSV
+    from mac_core.experiments.sweep import SweepError
+    from mac_core.presentation.study_report import FIGURE_DIR, rerun_headlines, sentence, write_report
+
+    findings = args.findings or FINDINGS_CSV
+    png = None if args.no_png else (args.png or FIGURE_DIR)
+    problem = _folder_problem("--out", args.out) or _file_problem("--findings", findings)
+    problem = problem or _file_problem("--report", args.report) or (png and _folder_problem("--png", png))
+    if args.workers is not None and args.workers < 1:
+        problem = problem or f"--workers {args.workers}: must be 1 or more"
+    if problem:
+        return _fail(p_study, problem)
+    try:
+        info = rerun_headlines(args.out, findings, workers=args.workers, scheduler=args.scheduler)
+    except FileNotFoundError:
+        return _fail(p_study, f"--findings {findings}: no findings table there")
+    except SweepError as e:
+        return _fail(p_study, f"--{e.option} {e}")
+    except KeyboardInterrupt as e:
+        return _interrupted(p_study, e, args.out)
+    for key, old, new in info["changed"]:
+        was, now = (sentence(r).replace("J\\*", "J*") for r in (old, new))
+        print(f"{' · '.join(map(str, key))}:\n  was: {was}\n  now: {now}")
+    print(
+        f"study: {len(info['changed'])} headline findings trained again ({info['runs']:,} runs, "
+        f"{info['samples']:,} samples, {info['wall_time']:.0f} s) into {findings}"
+    )
+    try:
+        done = write_report(findings, args.report, png)
+    except (ImportError, ValueError, RuntimeError) as e:  # plotly's write_image without kaleido or a browser
+        return _fail(p_study, f"wrote {args.report}; figures not written ({str(e).splitlines()[0]})", 1)
+    print(f"study: wrote {done['report']} and {len(done['figures'])} figures")
     return 0
 
 
@@ -353,9 +397,10 @@ def main(argv=None) -> int:
     )
     p_study.add_argument(
         "--parts",
-        default="AB",
-        help="A (the paper's grids), B (the regime map and part B′) or AB (default); "
-        "two processes may run A and B at once, then one more `study` run only summarises",
+        default="ABC",
+        help="A (the paper's grids), B (the regime map and part B′), C (the regime map that reaches answers, "
+        "and robustness), or several (default ABC); two processes may run parts at once, then one more "
+        "`study` run only summarises",
     )
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p_study.add_argument("--scheduler", default=None, help="a Dask distributed scheduler address")
@@ -369,7 +414,16 @@ def main(argv=None) -> int:
         default="REPRODUCTION.md",
         help="with --report-only: the markdown file to write (default: REPRODUCTION.md)",
     )
-    p_study.add_argument("--no-png", action="store_true", help="with --report-only: write the markdown only")
+    p_study.add_argument(
+        "--rerun-headlines",
+        action="store_true",
+        help="train the runs behind the Findings page's headlines again on this code (the study's settings, step "
+        "sizes and seeds; sweep rows under --out), write them into the findings table (default: the committed "
+        "one) and rewrite --report and the figures",
+    )
+    p_study.add_argument(
+        "--no-png", action="store_true", help="with --report-only or --rerun-headlines: write the markdown only"
+    )
     p_study.add_argument(
         "--ship-package", action="store_true", help="with --scheduler: upload this checkout's mac_core to workers"
     )
