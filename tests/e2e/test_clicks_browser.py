@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 import time
 import urllib.parse
 
@@ -37,6 +38,9 @@ pytestmark = pytest.mark.browser
 
 SMALL = f"map=paper-6x6&t_max=8&budget=200000000&seeds=2&v={LINK_VERSION}"
 """4 runs on 6×6 with a budget no test outlasts."""
+
+GRID_LINE = re.compile(r"(Grid|Run on screen):")
+"""The Train page's grid line, before a run and with one on screen."""
 
 
 def _open(page, url: str) -> None:
@@ -131,7 +135,8 @@ def test_leaving_the_page_mid_run_and_coming_back(page, app_url):
     _nav(page, "Grid builder")
     time.sleep(2.0)
     _nav(page, "Train & compare")
-    assert "paper-6x6" in page.locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()
+    # with a run on screen the grid line names it ("Run on screen: paper-6x6 …")
+    assert "paper-6x6" in page.locator('[data-testid="stCaptionContainer"]', has_text=GRID_LINE).first.inner_text()
     back = training(page)  # the run kept going while the page was away
     assert back > before
     grows(page)
@@ -218,7 +223,7 @@ def test_two_sessions_train_different_experiments_at_once_in_isolation(browser, 
         "both sessions to train at once",
     )
     for key, name in (("a", "paper-6x6"), ("b", "two-rooms")):
-        assert name in pages[key].locator('[data-testid="stCaptionContainer"]', has_text="Grid:").first.inner_text()
+        assert name in pages[key].locator('[data-testid="stCaptionContainer"]', has_text=GRID_LINE).first.inner_text()
     # a few records each (one every 400,000 samples per run), then Pause
     for pg in pages.values():
         poll(lambda pg=pg: samples(pg) >= 1_200_000, 120, "1,200,000 samples per run")
