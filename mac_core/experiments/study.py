@@ -140,19 +140,7 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
                 "formulation": list(formulations),
                 "budget": [budget // div],
             }
-            steps.append(
-                {
-                    "part": part,
-                    "kind": "fair",
-                    "options": options,
-                    "seeds": seeds_b,
-                    "protocol": "fair",
-                    "lrs": LRS_B,
-                    "tune_seeds": TUNE_SEEDS_B,
-                    "report_budgets": None,
-                    "dir": REGIME_DIRS[part],
-                }
-            )
+            steps.append(_every_setting(part, "fair", options, seeds_b))
     for method, settings in (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)})):
         if "C" not in parts:
             break
@@ -163,23 +151,27 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
             "formulation": list(FORMULATION_NAMES),
             "budget": [BUDGET_C // div],
         }
-        steps.append(
-            {
-                "part": "C",
-                "kind": "grid",
-                "options": options,
-                "seeds": seeds_b,
-                "protocol": "fair",
-                "lrs": LRS_B,
-                "tune_seeds": TUNE_SEEDS_B,
-                "report_budgets": None,
-                "dir": REGIME_DIRS["C"],
-            }
-        )
+        steps.append(_every_setting("C", "grid", options, seeds_b))
     if features != "tabular":
         for step in steps:
             step["options"] = {**step["options"], "features": [features]}
     return steps
+
+
+def _every_setting(part: str, kind: str, options: dict, seeds) -> dict:
+    """A regime-map step: every setting of `options` over `LRS_B`, tuned on `TUNE_SEEDS_B`; "fair" reports
+    each setting at its best step size, "grid" every step size."""
+    return {
+        "part": part,
+        "kind": kind,
+        "options": options,
+        "seeds": seeds,
+        "protocol": "fair",
+        "lrs": LRS_B,
+        "tune_seeds": TUNE_SEEDS_B,
+        "report_budgets": None,
+        "dir": REGIME_DIRS[part],
+    }
 
 
 def plan_size(steps: list[dict]) -> dict:

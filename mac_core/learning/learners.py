@@ -191,7 +191,13 @@ def iteration(
     if trace is not None:  # what this iteration computed, by the names above (`trace.py` explains a Step)
         trace.update(locals())
 
-    # a diverged step is not taken: the state stays as it was, and says what broke
+    commit(state, eta_new, omega_new, theta_new, critic_accum, actor_accum, h_sq_sum, s, r, N, episode_samples)
+
+
+def commit(state: LearnerState, eta_new, omega_new, theta_new, critic_accum, actor_accum, h_sq_sum, s, r, N: int,
+           episode_samples: int) -> None:  # fmt: skip
+    """Line 9's step taken on `state`, and the iteration's bookkeeping (any learner's: tabular, linear or the
+    networks). A diverged step is not taken: the state stays as it was, and says what broke."""
     if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
         state.status = STATUS_NONFINITE
         state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)

@@ -37,14 +37,13 @@ from .config import LearnerConfig
 from .estimators import cut_mlmc_weights, fixed_weights, mlmc_weights, rollout_length, sample_level
 from .learner_state import (
     EXPLODE,
-    STATUS_EXPLODED,
     STATUS_NONFINITE,
     STATUS_OK,
     LearnerState,
     check_shapes,
     draws_start,
 )
-from .learners import PARTS, diverged_parts, draw_initial, env_step, policy_row, squared_norm, step_sizes
+from .learners import PARTS, commit, draw_initial, env_step, policy_row, squared_norm, step_sizes
 from .xoshiro import Xoshiro256Plus
 
 
@@ -163,32 +162,7 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: Learner
     if norm > cfg.critic_radius:  # Π onto the ball ‖ω‖ <= R_ω (all the critic's parameters)
         omega_new = omega_new * (cfg.critic_radius / norm)
 
-    if not (math.isfinite(eta_new) and np.isfinite(omega_new).all() and np.isfinite(theta_new).all()):
-        state.status = STATUS_NONFINITE
-        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
-        return
-    if max(abs(eta_new), np.abs(omega_new).max(), np.abs(theta_new).max()) > EXPLODE:
-        state.status = STATUS_EXPLODED
-        state.extra["diverged"] = diverged_parts(eta_new, omega_new, theta_new)
-        return
-
-    state.eta = float(eta_new)
-    state.omega[:] = omega_new
-    state.theta[:] = theta_new
-    state.critic_accum[:] = critic_accum
-    state.actor_accum[:] = actor_accum
-    state.h_sq_sum = h_sq_sum
-    state.state = int(s[N])
-    state.episode_samples = episode_samples
-    state.t += 1
-    state.samples += N
-    np.add.at(state.visits, s[:N], 1)
-    state.rollout_counts[N] += 1
-    for r_i in r[:N]:
-        state.reward_sum += r_i
-    state.reward_sum = float(state.reward_sum)
-    state.last_path[: N + 1] = s[: N + 1]
-    state.last_path_len = N + 1
+    commit(state, eta_new, omega_new, theta_new, critic_accum, actor_accum, h_sq_sum, s, r, N, episode_samples)
 
 
 def run(
