@@ -5,9 +5,10 @@ import streamlit as st
 from mac_core.presentation import showcase
 from ui import lessons
 from ui import training as tu
+from ui import widgets as W
 
 st.title("MAC Lab")
-st.markdown(
+W.md(
     """
 An interactive lab for **average-reward actor-critic** and the **Multi-level Monte Carlo Actor-Critic (MAC)**
 algorithm of Suttle, Bedi, Patel, Sadler, Koppel and Manocha (ICML 2023).
@@ -18,16 +19,16 @@ the critic's error and the mixing time of the chain the policy induces.
 """
 )
 
-st.subheader("See it in one click")
-st.markdown(
+W.subheader("See it in one click")
+W.md(
     "Two experiments from lesson 3, side by side, the same but for where a rollout starts: each button opens "
     f"**Train & compare** and starts training at once ({showcase.WIN.config.budget:,} samples per run, "
     f"{len(showcase.WIN.config.seeds)} seeds); under the verdict the page says why the methods compare as they do."
 )
 for col, show in zip(st.columns(2, border=True), showcase.SHOWCASES, strict=True):
     with col:
-        st.markdown(f"**{show.title}**")
-        st.markdown(show.text())
+        W.md(f"**{show.title}**")
+        W.md(show.text())
         if st.button(
             show.button,
             key=f"home_{show.key}",
@@ -42,8 +43,8 @@ st.page_link(
     icon=":material/fact_check:",
 )
 
-st.subheader("Start here")
-st.markdown(
+W.subheader("Start here")
+W.md(
     "The **Lessons** page walks through the ideas step by step: each step sets up one experiment with one click "
     "and says what to watch. Lesson 1 is about mixing: what τ_mix measures, why bottlenecks and sticky cells mix "
     "slowly, and what sharpening a policy does to it."
@@ -59,22 +60,22 @@ if st.button(
 ):
     st.switch_page(lessons.LESSONS_PAGE)
 
-st.subheader("Pages")
+W.subheader("Pages")
 c1, c2, c3 = st.columns(3)
 with c1:
     st.page_link("app_pages/lessons.py", label="Lessons", icon=":material/school:")
-    st.caption("Guided steps, one click each; every claim checked against the data.")
+    W.caption("Guided steps, one click each; every claim checked against the data.")
     st.page_link("app_pages/grid_builder.py", label="Grid builder", icon=":material/grid_on:")
-    st.caption("Presets, painting, text maps, upload/download; exact J*, τ_mix.")
+    W.caption("Presets, painting, text maps, upload/download; exact J*, τ_mix.")
 with c2:
     st.page_link("app_pages/train.py", label="Train & compare", icon=":material/monitoring:")
-    st.caption("MAC vs vanilla AC, several seeds, exact diagnostics.")
+    W.caption("MAC vs vanilla AC, several seeds, exact diagnostics.")
     st.page_link("app_pages/mlmc.py", label="MLMC estimator lab", icon=":material/casino:")
-    st.caption("Rollout levels, bias and variance of the estimator.")
+    W.caption("Rollout levels, bias and variance of the estimator.")
     st.page_link("app_pages/findings.py", label="Findings", icon=":material/fact_check:")
-    st.caption("The reproduction study's verdicts, each one click from Train & compare.")
+    W.caption("The reproduction study's verdicts, each one click from Train & compare.")
 with c3:
     st.page_link("app_pages/mixing.py", label="Mixing explorer", icon=":material/cyclone:")
-    st.caption("τ_mix as the policy sharpens; why fixed rollouts fail.")
+    W.caption("τ_mix as the policy sharpens; why fixed rollouts fail.")
     st.page_link("app_pages/theory.py", label="Paper & theory", icon=":material/menu_book:")
-    st.caption("Algorithm 1, Prop. 3.1, the paper's tables.")
+    W.caption("Algorithm 1, Prop. 3.1, the paper's tables.")

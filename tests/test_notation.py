@@ -168,8 +168,6 @@ PAGES = {
     "app_pages/findings.py": None,
     "app_pages/lessons.py": None,
 }
-TOOLTIPS_ELSEWHERE = {"app_pages/home.py"}
-"""Pages whose symbols are defined in the sidebar's Symbols box only (their texts carry no tooltips yet)."""
 HELPED = ("markdown", "caption", "latex", "subheader", "metric")
 """The elements that show help text beside them."""
 
@@ -217,7 +215,7 @@ def test_every_symbol_the_lessons_print_is_in_the_glossary():
     assert missing == set()
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if p not in TOOLTIPS_ELSEWHERE])
+@pytest.mark.parametrize("page", list(PAGES))
 def test_where_a_page_prints_a_symbol_its_help_defines_it(shown, page):
     assert _missing_definitions(shown[page]) == []
     assert any(p.kind in HELPED and G.terms_in(p.text) for p in shown[page]) or page.endswith("lessons.py")
