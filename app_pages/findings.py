@@ -64,7 +64,7 @@ W.subheader("Where MLMC pays: the regime map")
 maps = {
     "B": "part B: paper and slow grids, 1M samples",
     "B′": "part B′: restart, 3M samples",
-    "C": "part C: goal near S, 3M samples",
+    "C": "part C: paper grids and side rooms, 3M samples",
 }
 part = st.radio(
     "Regime map",
@@ -73,8 +73,8 @@ part = st.radio(
     horizontal=True,
     key="findings_regime_part",
     help="Part B: the paper's grids and slow corridors, where many runs never reach 0.9 J* within 1M samples (the "
-    "triangles are bounds). Part C: grids whose goal is four steps from S but whose chains mix slowly (side "
-    "rooms), every setting at every step size, 3M samples per run: ratios where part B had bounds.",
+    "triangles are bounds). Part C: the paper's grids and side rooms whose goal is four steps from S but whose "
+    "chains mix slowly, every setting at every step size, 3M samples per run: ratios where part B had bounds.",
 )
 st.plotly_chart(study_report.regime_figure(findings, part), width="stretch", key="findings_regime")
 W.caption(

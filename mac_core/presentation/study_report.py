@@ -895,8 +895,9 @@ def _part_c(findings: list[dict], robust: list[dict], img) -> list[str]:
     return [
         f"## Part C: a regime map that reaches answers ({_short(int(c[0]['budget']))} samples per run)",
         "",
-        f"Grids whose goal is four steps from S, so that a rollout from S reaches it in every formulation, while "
-        f"side rooms (plain or sticky) make the uniform policy's chain mix slowly: {_join(sorted({f['map'] for f in c}))}. "
+        f"The paper's two grids and side rooms whose goal is four steps from S, so that a rollout from S reaches it "
+        f"in every formulation, while the room behind a door (plain or sticky) makes the uniform policy's chain mix "
+        f"slowly: {_join(sorted({f['map'] for f in c}))}. "
         f"Every setting ran at every step size on the tuning seed and the report seeds ({size[0]:,} runs, "
         f"{_short(size[1])} samples; into `OUT/{study.REGIME_DIRS['C']}`); each method's best setting is chosen on "
         "the tuning seed.",
