@@ -73,7 +73,7 @@ part = st.radio(
     horizontal=True,
     key="findings_regime_part",
     help="Part B: the paper's grids and slow corridors, where many runs never reach 0.9 J* within 1M samples (the "
-    "triangles are bounds). Part C: the paper's grids and side rooms whose goal is four steps from S but whose "
+    "triangles are bounds). Part C: the paper's grids and side rooms whose goal is five steps from S but whose "
     "chains mix slowly, every setting at every step size, 3M samples per run: ratios where part B had bounds.",
 )
 st.plotly_chart(study_report.regime_figure(findings, part), width="stretch", key="findings_regime")
@@ -122,11 +122,7 @@ robust = robustness.read_table(study.ROBUSTNESS_CSV)
 if not robust:
     st.info("No robustness table yet: run `python -m mac_core study` (part C) to make it.")
 else:
-    W.md(
-        "MAC's promise is that one T_max serves chains that mix fast or slowly, where vanilla's N must be tuned "
-        "to each chain. Here each method gets **one** setting and step size for every grid of part C (chosen on "
-        "the tuning seed: the least worst-case slowdown), and pays its slowdown against the best on each grid:"
-    )
+    W.md(robustness_report.PROMISE + " The setting is chosen on the tuning seed (the least worst-case slowdown):")
     for form in robustness_report.FORMULATIONS:
         line = robustness_report.verdict_sentence(robust, form)
         if line:

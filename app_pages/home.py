@@ -34,7 +34,8 @@ for col, show in zip(st.columns(2, border=True), showcase.SHOWCASES, strict=True
             key=f"home_{show.key}",
             type="primary" if show is showcase.WIN else "secondary",
             icon=":material/play_arrow:",
-            help="Opens Train & compare with this experiment (3 seeds, both methods) and starts training.",
+            help=f"Opens Train & compare with this experiment ({len(show.config.seeds)} seeds, both methods) and "
+            "starts training.",
         ):
             tu.open_in_train(show.config, train=True)
 st.page_link(

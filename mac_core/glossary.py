@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 
 @dataclass(frozen=True)
@@ -260,8 +261,10 @@ def terms_in(*texts: str, latex: bool = False) -> list[Term]:
     return out
 
 
+@lru_cache(maxsize=4096)
 def help_for(*texts: str, latex: bool = False) -> str | None:
-    """Help text defining the symbols of `texts` (one line each), or None when they print none."""
+    """Help text defining the symbols of `texts` (one line each), or None when they print none. Cached: the
+    live pages ask it for the same texts several times a second."""
     found = terms_in(*texts, latex=latex)
     if not found:
         return None

@@ -20,7 +20,7 @@ CSS_SCALE = 1.5
 """The page's type, widgets and gaps: 1.5× (the charts' type: mac_core.presentation.figures.PROJECTOR_SCALE)."""
 GUIDE_SCALE = 1.25
 """The lesson guide's type in the sidebar: the longest "what to watch" (about 500 characters) fits beside the
-main chart at 1280×720 at 1.25× the normal type (at 1.5× it would need most of the screen's width)."""
+main chart at 1280×720 at 1.25× the normal type."""
 GUIDE_SIDEBAR_PX = 420
 """The sidebar's width while it holds a lesson's guide (else Streamlit's own)."""
 _NAV = 1.0

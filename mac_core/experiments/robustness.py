@@ -120,7 +120,7 @@ def _slowdown(cell: _Cell, best: float, best_final: float, budget: float, seed: 
     if math.isfinite(best):
         samples = cell.samples.get(seed, math.inf)
         return (samples / best, False) if math.isfinite(samples) else (budget / best, True)
-    return best_final / max(cell.finals.get(seed, 0.0), 1e-3), False
+    return max(best_final, 1e-3) / max(cell.finals.get(seed, 0.0), 1e-3), False  # finals ≤ 0: a tie at 1
 
 
 def table(rows: list[dict], phase: str = "report") -> list[dict]:

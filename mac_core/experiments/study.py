@@ -8,7 +8,7 @@ The plan (`plan`), run with the sweep engine:
   setting at its own best step size (the `fair` protocol over `LRS_B`), in each formulation, `BUDGET_B` samples
   per run; and **B′**, its restart formulation again at `REGIME_RESTART_BUDGET`.
 - **C. The regime map that reaches answers, and robustness**: `GRIDS_C` (the paper's two grids, and side rooms
-  whose goal is four steps from S, so that every formulation can reach it, while the room behind a door, plain or
+  whose goal is five steps from S, so that every formulation can reach it, while the room behind a door, plain or
   sticky, makes the chain mix slowly), every setting at every step
   size of `LRS_B` on the tuning and the report seeds, `BUDGET_C` samples per run. Its best settings give a
   regime map of ratios; the fixed settings give the robustness table (`mac_core.experiments.robustness`).

@@ -85,9 +85,9 @@ def _serpentine(n_rows: int, width: int) -> str:
 
 
 def _side_room(width: int, height: int, sticky: bool = False) -> str:
-    """S and G four steps apart on the top row, above a room of `width` × `height` cells (sticky ones, with
+    """S and G five steps apart on the top row, above a room of `width` × `height` cells (sticky ones, with
     `sticky`) behind a one-cell door: slow to mix (a uniform walker lingers in the room), quick to solve."""
-    top = "S...G" + "#" * (width - 5)
+    top = "S....G" + "#" * (width - 6)
     door = "#." + "#" * (width - 2)
     return "\n".join([top, door, *[("~" if sticky else ".") * width] * height])
 
@@ -108,7 +108,7 @@ STUDY_GRIDS = {
 }
 """Slow-mixing grids of the regime map besides the presets: serpentine corridors (one path, folded), 1-wide
 corridors of sticky cells (a move succeeds with probability 1 - stick), and side rooms (plain or sticky) beside a
-goal four steps from S, whose chains mix slowly though every rollout from S can reach the goal."""
+goal five steps from S, whose chains mix slowly though every rollout from S can reach the goal."""
 
 
 def config_map(name_or_text: str) -> str | GridSpec:

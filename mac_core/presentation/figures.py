@@ -196,7 +196,7 @@ NONNEGATIVE = {"grad_norm", "critic_error", "tau_mix"}
 bounded so (MAC's MLMC estimates of the reward rate go below the least reward), and keeps the plain t band."""
 PANEL_TITLE_CHARS = {2: 24, 1: 48}
 """A panel title's longest line, by `metrics_panel`'s columns: a half-width panel of a 1280-pixel page holds
-about 24 characters of its bold title (longer ones overlapped the next panel's), a full-width one 48."""
+about 24 characters of its bold title without reaching the next panel's, a full-width one 48."""
 
 
 def panel_title(title: str, columns: int) -> str:

@@ -16,7 +16,7 @@ import plotly.graph_objects as go
 from mac_core.model.grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
 from mac_core.model.mdp import TabularMDP
 
-from .figures import log_ticks, new_figure
+from .figures import _rgba, log_ticks, new_figure
 
 KIND_COLORS = {
     "free": "#F3F1EA",
@@ -175,11 +175,6 @@ def _legend_traces() -> list[go.Scatter]:
             )
         )
     return out
-
-
-def _rgba(hex_color: str, alpha: float) -> str:
-    r, g, b = (int(hex_color[i : i + 2], 16) for i in (1, 3, 5))
-    return f"rgba({r},{g},{b},{alpha})"
 
 
 def marked_cells(rows: tuple[str, ...]) -> dict[str, list[tuple[int, int]]]:

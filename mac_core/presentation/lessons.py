@@ -856,7 +856,17 @@ def _check_one_setting(step: Step) -> list[Finding]:
             and float(chosen["vanilla"]["lr"]) == cfg.lr_vanilla,
             {m: (r["setting"], r["lr"]) for m, r in chosen.items()},
         ),
-        _f("the goal is 4 steps from S", step.grid.shortest_path() == 4, step.grid.shortest_path()),
+        _f("the goal is 5 steps from S", step.grid.shortest_path() == 5, step.grid.shortest_path()),
+        _f(
+            "the side room makes the chain mix slowly: τ_mix of the uniform policy over 3× paper-6x6's",
+            _tau_uniform(step.grid) > 3 * _tau_uniform(PRESETS["paper-6x6"]),
+            (_tau_uniform(step.grid), _tau_uniform(PRESETS["paper-6x6"])),
+        ),
+        _f(
+            "MAC's rollouts average about 4 samples, vanilla's 64",
+            round(estimators.expected_rollout_length(cfg.mlmc_variant, cfg.t_max)) == 4 and cfg.vanilla_rollout == 64,
+            estimators.expected_rollout_length(cfg.mlmc_variant, cfg.t_max),
+        ),
         _f(
             "MAC reaches 0.9 J* at least twice as fast as vanilla on every seed",
             bool(np.all(2 * reach["mac"] <= reach["vanilla"])),
@@ -973,16 +983,22 @@ CLAIM = Lesson(
         _train_step(
             title="One setting for every grid, τ_mix unknown",
             setup=(
-                "Opens Train & compare on side-room-8x6 (the goal 4 steps from S, and a room behind a door that "
-                "makes the chain mix slowly), every rollout from S: MAC with T_max 16 at step size 0.1, vanilla "
-                "with N = 64 at step size 0.5, 300k samples per run, 3 seeds. Press **Train**."
+                f"Opens Train & compare on {ONE_SETTING.grid_spec().name} (the goal 5 steps from S, and a room "
+                f"behind a door that makes the chain mix slowly: τ_mix of the uniform policy "
+                f"{_tau_uniform(ONE_SETTING.grid_spec())}, against {_tau_uniform(PRESETS['paper-6x6'])} on "
+                f"paper-6x6), every rollout from S: MAC with T_max {ONE_SETTING.t_max} at step size "
+                f"{ONE_SETTING.lr_actor:g}, vanilla with N = {ONE_SETTING.vanilla_rollout} at step size "
+                f"{ONE_SETTING.lr_vanilla:g}, {ONE_SETTING.budget:,} samples per run, {len(ONE_SETTING.seeds)} "
+                "seeds. Press **Train**."
             ),
             watch=(
                 "These are the settings each method is given when τ_mix is unknown: one setting for all "
                 f"{len(GRIDS_C)} grids of the study's part C, chosen on a tuning seed (Findings page, *One setting "
                 "for every grid*). Here MAC reaches 0.9 J* at least twice as fast as vanilla on every "
-                "seed: vanilla's 64-sample rollouts, which grids with a far goal need, cost 64 samples an update "
-                "where a few would do. Over those grids, MAC's one T_max costs "
+                f"seed: vanilla's {ONE_SETTING.vanilla_rollout}-sample rollouts, which grids with a far goal need, "
+                f"cost {ONE_SETTING.vanilla_rollout} samples an update where MAC's average "
+                f"{estimators.expected_rollout_length(ONE_SETTING.mlmc_variant, ONE_SETTING.t_max):.1f}. Over "
+                "those grids, MAC's one T_max costs "
                 f"{_cost('mac', 'restart')}, vanilla's one N {_cost('vanilla', 'restart')}: when every rollout "
                 "starts from S, MAC is the safer choice. With a continuing chain it is the other way round: "
                 f"vanilla's one N costs {_cost('vanilla', 'continue')}, MAC's one T_max "

@@ -13,6 +13,12 @@ from mac_core.learning.config import METHOD_LABELS as LABELS
 from .figures import COLORS
 
 FORMULATIONS = ("continue", "episodes", "restart")
+PROMISE = (
+    "MAC's promise is that one T_max serves chains that mix fast or slowly, where vanilla's N must be tuned to each "
+    "chain. Each method gets **one** setting and step size for every grid of part C, and pays its slowdown against "
+    "the best on each grid."
+)
+"""What the robustness comparison asks (REPRODUCTION.md and the Findings page)."""
 OUTCOME_WORDS = {
     "mac": "MAC is the safer choice",
     "vanilla": "vanilla AC is the safer choice",
@@ -136,13 +142,14 @@ def markdown_section(robust: list[dict], figure: str | None = None) -> str:
     lines = [
         "## Robustness: one setting for every grid",
         "",
-        "MAC's promise is that one T_max serves chains that mix fast or slowly, where vanilla's N must be tuned "
-        "to each chain. Part C gives each method ONE setting (and step size) for every grid and measures its "
-        "slowdown: its median samples to 0.9 J* over the best median on that grid (either method, any "
-        "setting); where it never gets there the budget stands in, a lower bound; where no setting gets "
-        "there, final J/J* decides. The setting each method gets is chosen on the tuning seed alone (the least "
-        "worst-case slowdown there) and judged on the report seeds; intervals are 95% t-intervals over seeds "
-        "of the geometric mean. The whole table is `mac_core/data/robustness.csv`.",
+        PROMISE,
+        "",
+        "A setting's slowdown on a grid is its samples to 0.9 J* (the geometric mean over the report seeds; a seed "
+        "that never gets there counts at the budget, a lower bound) over the best such figure on that grid (either "
+        "method, any setting and step size); where no setting gets there, final J/J* decides. The setting each "
+        "method gets is chosen on the tuning seed alone (the least worst-case slowdown there) and judged on the "
+        "report seeds; intervals are 95% t-intervals over seeds of the geometric mean over the grids. The whole "
+        "table is `mac_core/data/robustness.csv`.",
         "",
     ]
     lines += [f"- {s}" for s in (verdict_sentence(robust, f) for f in FORMULATIONS) if s]

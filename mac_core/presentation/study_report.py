@@ -877,14 +877,14 @@ def reproduction(findings: list[dict], figure_dir: str = "docs/study", robust: l
             img("regime-map-restart-3M", "Regime map, restart, part B′") if b3 else "",
             "",
             regime_table(findings, "B′"),
-            *_part_c(findings, robust, img),
+            *_part_c(findings, robust, img, figure_dir),
             _disagreement(findings),
             _threats(findings),
         ]
     )
 
 
-def _part_c(findings: list[dict], robust: list[dict], img) -> list[str]:
+def _part_c(findings: list[dict], robust: list[dict], img, figure_dir: str) -> list[str]:
     """Part C's blocks of REPRODUCTION.md: its regime map (ratios, not bounds) and the robustness section."""
     from mac_core.experiments import study
 
@@ -895,7 +895,7 @@ def _part_c(findings: list[dict], robust: list[dict], img) -> list[str]:
     return [
         f"## Part C: a regime map that reaches answers ({_short(int(c[0]['budget']))} samples per run)",
         "",
-        f"The paper's two grids and side rooms whose goal is four steps from S, so that a rollout from S reaches it "
+        f"The paper's two grids and side rooms whose goal is five steps from S, so that a rollout from S reaches it "
         f"in every formulation, while the room behind a door (plain or sticky) makes the uniform policy's chain mix "
         f"slowly: {_join(sorted({f['map'] for f in c}))}. "
         f"Every setting ran at every step size on the tuning seed and the report seeds ({size[0]:,} runs, "
@@ -911,7 +911,7 @@ def _part_c(findings: list[dict], robust: list[dict], img) -> list[str]:
         img("regime-map-reach", "Regime map on grids that reach answers"),
         "",
         regime_table(findings, "C"),
-        robustness_report.markdown_section(robust, f"{img('robustness', 'Robustness')[len('![Robustness](') : -1]}"),
+        robustness_report.markdown_section(robust, f"{figure_dir}/robustness.png"),
     ]
 
 
