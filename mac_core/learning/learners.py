@@ -244,6 +244,15 @@ PARTS = {
 """What `diverged_parts` names: (the part, its symbol, the step size that drives it, its setting)."""
 
 
+def _iteration_of(cfg: LearnerConfig):
+    """The iteration of Algorithm 1 for the config's features: the networks' for "mlp", else this file's."""
+    if cfg.features == "mlp":
+        from .network_learner import iteration as network_iteration  # (it reuses this file's helpers)
+
+        return network_iteration
+    return iteration
+
+
 def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, state: LearnerState) -> str:
     """'the critic ω diverged at sample N: …' for a state whose last iteration was rejected (status ≠ 0).
 
@@ -252,7 +261,7 @@ def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, phi: np.ndarray, sta
     probe = state.copy()
     probe.status = 0
     tables = (outcome_tables(mdp), initial_tables(mdp))
-    iteration(mdp, cfg, phi, probe, Xoshiro256Plus(probe.rng).random, tables)
+    _iteration_of(cfg)(mdp, cfg, phi, probe, Xoshiro256Plus(probe.rng).random, tables)
     parts = probe.extra.get("diverged", []) if probe.status != 0 else []
     what = "non-finite" if state.status == STATUS_NONFINITE else f"above {EXPLODE:,.0f}"
     if not parts:
@@ -282,12 +291,9 @@ def run(
     The uniforms come from the run's stream `state.rng` (advanced), or, if given, from the iterable
     `uniforms` (then `state.rng` is left alone; the run stops early, between iterations, if they run out).
     A rejected (diverged) iteration leaves the state, and the stream, as they were before it.
-    With features "mlp" (the authors' networks) this is `network_learner.run`.
+    With features "mlp" (the authors' networks) each iteration is `network_learner.iteration`.
     """
-    if cfg.features == "mlp":
-        from .network_learner import run as run_networks  # (it reuses this file's helpers)
-
-        return run_networks(mdp, cfg, phi, state, max_samples, max_iters, uniforms)
+    step = _iteration_of(cfg)
     check_shapes(mdp, cfg, phi, state)
     tables = (outcome_tables(mdp), initial_tables(mdp))
     if uniforms is None:
@@ -300,7 +306,7 @@ def run(
         backup = state.copy() if uniforms is not None else None
         stream = state.rng.copy()
         try:
-            iteration(mdp, cfg, phi, state, draw, tables)
+            step(mdp, cfg, phi, state, draw, tables)
         except StopIteration:  # the given numbers ran out mid-iteration: undo it
             state.__dict__.update(backup.__dict__)
             break

@@ -31,20 +31,16 @@ import math
 import numpy as np
 
 from mac_core.model import network
-from mac_core.model.mdp import TabularMDP, initial_tables, outcome_tables
+from mac_core.model.mdp import TabularMDP
 
+from . import learners
 from .config import LearnerConfig
 from .estimators import cut_mlmc_weights, fixed_weights, mlmc_weights, rollout_length, sample_level
 from .learner_state import (
-    EXPLODE,
-    STATUS_NONFINITE,
-    STATUS_OK,
     LearnerState,
-    check_shapes,
     draws_start,
 )
-from .learners import PARTS, commit, draw_initial, env_step, policy_row, squared_norm, step_sizes
-from .xoshiro import Xoshiro256Plus
+from .learners import commit, draw_initial, env_step, policy_row, squared_norm, step_sizes
 
 
 def backprop(net: list[np.ndarray], grads: list[np.ndarray], x: np.ndarray, z1, z2, go: np.ndarray) -> None:
@@ -165,56 +161,16 @@ def iteration(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: Learner
     commit(state, eta_new, omega_new, theta_new, critic_accum, actor_accum, h_sq_sum, s, r, N, episode_samples)
 
 
-def run(
-    mdp: TabularMDP,
-    cfg: LearnerConfig,
-    X: np.ndarray,
-    state: LearnerState,
-    max_samples: int,
-    max_iters: int,
-    uniforms=None,
-) -> int:
-    """`learners.run` with the networks: iterate in place while state.samples < max_samples, fewer than
-    max_iters iterations were done and state.status == 0; returns the iterations done. Uniforms from the
-    run's stream `state.rng`, or from the iterable `uniforms` (then the stream is left alone)."""
-    check_shapes(mdp, cfg, X, state)
-    tables = (outcome_tables(mdp), initial_tables(mdp))
-    if uniforms is None:
-        draw = Xoshiro256Plus(state.rng).random
-    else:
-        it = iter(uniforms)
-        draw = it.__next__
-    t0 = state.t
-    while state.samples < max_samples and state.t - t0 < max_iters and state.status == STATUS_OK:
-        backup = state.copy() if uniforms is not None else None
-        stream = state.rng.copy()
-        try:
-            iteration(mdp, cfg, X, state, draw, tables)
-        except StopIteration:
-            state.__dict__.update(backup.__dict__)
-            break
-        if state.status != STATUS_OK:
-            state.rng[:] = stream
-    return state.t - t0
+def run(mdp, cfg, X, state, max_samples, max_iters, uniforms=None) -> int:
+    """`learners.run`, whose loop runs this file's `iteration` when the features are "mlp"."""
+    assert cfg.features == "mlp", cfg.features
+    return learners.run(mdp, cfg, X, state, max_samples, max_iters, uniforms)
 
 
-def explain_divergence(mdp: TabularMDP, cfg: LearnerConfig, X: np.ndarray, state: LearnerState) -> str:
-    """`learners.explain_divergence` for the networks: replays the rejected iteration and names what broke."""
-    probe = state.copy()
-    probe.status = 0
-    tables = (outcome_tables(mdp), initial_tables(mdp))
-    iteration(mdp, cfg, X, probe, Xoshiro256Plus(probe.rng).random, tables)
-    parts = probe.extra.get("diverged", []) if probe.status != 0 else []
-    what = "non-finite" if state.status == STATUS_NONFINITE else f"above {EXPLODE:,.0f}"
-    if not parts:
-        return f"diverged at sample {state.samples:,}: |θ|, |ω| or |η| would be {what}; smaller step sizes keep them bounded"
-    names = " and the ".join(PARTS[p][0] for p in parts)
-    fixes = ", ".join(f"{PARTS[p][2]} ({PARTS[p][3]})" for p in parts)
-    symbols = " and ".join(f"|{PARTS[p][1]}|" for p in parts)
-    return (
-        f"the {names} diverged at sample {state.samples:,}: the next step would make {symbols} {what}. "
-        f"The run stopped there with its last good state; a smaller {fixes} keeps it bounded"
-    )
+def explain_divergence(mdp, cfg, X, state) -> str:
+    """`learners.explain_divergence`, which replays this file's `iteration` when the features are "mlp"."""
+    assert cfg.features == "mlp", cfg.features
+    return learners.explain_divergence(mdp, cfg, X, state)
 
 
 __all__ = ["backprop", "explain_divergence", "iteration", "run"]

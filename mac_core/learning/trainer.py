@@ -27,7 +27,7 @@ from mac_core.model.mdp import TabularMDP, initial_tables
 from mac_core.truth import exact
 from mac_core.truth.recorder import TAU_MAX_STATES, Recorder
 
-from . import network_kernel, network_learner
+from . import network_kernel
 from .config import ConfigError, LearnerConfig, TrainConfig
 from .kernels import Snapshots, Work, run_fast, snapshots, workspace
 from .learner_state import LearnerState, check_shapes, init_state
@@ -234,8 +234,7 @@ class Trainer:
         """Stop a diverged run with a reason naming what diverged and when (never raise, never record NaN)."""
         if run.state.status == 0:
             return True
-        explain = network_learner.explain_divergence if self.mlp else explain_divergence
-        reason = explain(self.mdp, run.cfg, self.phi, run.state)
+        reason = explain_divergence(self.mdp, run.cfg, self.phi, run.state)  # either learner's, by features
         with self.lock:
             run.stop_reason = reason
         return False
