@@ -153,7 +153,9 @@ if wanted is not None:
     with left:
         W.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 
-with right:
+
+def runs_and_buttons():
+    """The buttons and everything they change."""
     tr = tu.trainer()
     b1, b2, b3, b4 = st.columns(P.BUTTON_ROW if P.on() else 4)
     # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
@@ -284,8 +286,9 @@ with right:
                 W.md(report.seed_markdown(v))  # each seed's value: what the means above are of
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
-        fig = tu.cached("J", version, learning, fresh(chart_period))
-        LC.chart(P.styled(fig), key="chart_J", static=static, where=chart_slot)
+        fig = tu.chart_json("J", version, learning, fresh(chart_period))
+        if fig is not None:  # None: a click's rerun under load; the next timed redraw draws it
+            LC.chart(fig, key="chart_J", static=static, where=chart_slot)
 
     details_period = min(30.0, 2.0 * charts)
 
@@ -298,11 +301,13 @@ with right:
         version = tu.records_version(tr)
         columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
         panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns, stopped=tu.stopped_runs(tr))  # noqa: E731
-        fig = tu.cached(f"metrics{columns}", version, panel, fresh(details_period))
-        LC.chart(P.styled(fig), key="chart_metrics", static=static)
+        fig = tu.chart_json(f"metrics{columns}", version, panel, fresh(details_period))
+        if fig is not None:
+            LC.chart(fig, key="chart_metrics", static=static)
         counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
-        fig = tu.cached("rollouts", version, counts, fresh(details_period))
-        LC.chart(P.styled(fig), key="chart_rollouts", static=static)
+        fig = tu.chart_json("rollouts", version, counts, fresh(details_period))
+        if fig is not None:
+            LC.chart(fig, key="chart_rollouts", static=static)
 
     # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
     grids_period = 0.5 if throttled else min(30.0, 3.0 * charts)
@@ -342,8 +347,11 @@ with right:
                 )
 
             # one figure kept per view and seed shown: a new choice is drawn at once, not after the period
-            fig = tu.cached(f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period))
-            LC.chart(P.styled(fig), key=f"grid_{m}", static=static, where=col)
+            fig = tu.chart_json(
+                f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period)
+            )
+            if fig is not None:
+                LC.chart(fig, key=f"grid_{m}", static=static, where=col)
 
     if P.on():  # projector mode: the main chart and the verdict right under the buttons, the progress below
         live_chart()
@@ -403,3 +411,19 @@ with right:
             st.rerun()  # the report is there: redraw the page without this row's polling
 
     downloads()
+
+
+@st.fragment
+def runs_column():
+    """The buttons' column: a click reruns it alone, not the settings beside it (the browser re-renders a third
+    of the page, and the server skips the settings' widgets). The live charts' own timed redraws run outside
+    `tu.CLICK_RUN`."""
+    ss[tu.CLICK_RUN] = True
+    try:
+        runs_and_buttons()
+    finally:
+        ss[tu.CLICK_RUN] = False
+
+
+with right:
+    runs_column()

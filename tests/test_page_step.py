@@ -3,9 +3,8 @@ in Algorithm 1's lines and symbols, with the numbers of the readable learner's r
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
+from app_charts import live_charts
 from streamlit.testing.v1 import AppTest
 
 from mac_core.learning.config import TrainConfig
@@ -124,7 +123,7 @@ def test_the_rollouts_cells_are_drawn_on_the_grid(app_path):
     at = _step(_open(app_path))
     box = _block(at, "step_trace")
     traces = _traces(at)
-    charts = {c.proto.id.rsplit("-", 1)[-1]: json.loads(c.proto.spec) for c in box.get("plotly_chart")}
+    charts = live_charts(box)
     assert set(charts) == {"step_grid_mac", "step_grid_vanilla"}, set(charts)
     tr = at.session_state["trainer"]
     for x in traces:

@@ -391,7 +391,8 @@ def test_the_live_charts_carry_the_cores_figures_under_fixed_keys(app_path):
     _button(at, "train_step").click().run()
     assert not at.exception, at.exception
     charts = live_charts(at)
-    assert set(charts) == {"chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla"}, set(charts)
+    live = {"chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla"}
+    assert set(charts) == live | {"step_grid_mac", "step_grid_vanilla"}, set(charts)  # and the Step box's grids
     tr = at.session_state["trainer"]
     J = figures.learning_figure(tr.table(), tr.j_star, j_min=tr.j_min, stopped=set())
     assert charts["chart_J"] == json.loads(J.to_json())

@@ -270,6 +270,37 @@ def test_training_slots_take_turns_and_let_waiters_stop():
         TrainingSlots(0)
 
 
+def test_a_first_turn_goes_ahead_of_the_workers_that_have_had_one():
+    """One slot held, two waiting: a Worker's first turn is served before a returning one, and after the first
+    turns queued before it; and a new Worker's page sees its first samples at once (`first_chunk`)."""
+    import threading
+    import time
+
+    slots = TrainingSlots(1)
+    assert slots.take(threading.Event())  # the slot is busy
+    order = []
+
+    def wait(name, first):
+        assert slots.take(threading.Event(), first=first)
+        order.append(name)
+        slots.give_back()
+
+    threads = []
+    for name, first in (("returning", False), ("new 1", True), ("new 2", True)):
+        threads.append(threading.Thread(target=wait, args=(name, first)))
+        threads[-1].start()
+        while len(slots._queue) < len(threads):
+            time.sleep(0.001)
+    slots.give_back()
+    for t in threads:
+        t.join(10)
+    assert order == ["new 1", "new 2", "returning"]
+    tr = Trainer(SMALL.replace(budget=500_000_000, seeds=(0,), method="mac"))
+    w = Worker(tr, slots=TrainingSlots(1)).start()
+    assert w.first_chunk.wait(10) and tr.samples() > 0
+    w.stop()
+
+
 # -- random streams, save format 2, the custom MDP --------------------------------------------------------
 def test_a_seed_and_method_give_the_same_run_whichever_methods_run():
     """Streams are keyed by the method's name: vanilla seed 1 alone is vanilla seed 1 inside "both"."""

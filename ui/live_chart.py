@@ -40,13 +40,19 @@ def _plotly_js_url() -> str:
     return ("/" + base if base else "") + f"/component/{served.name}/plotly.min.js"
 
 
-def chart(fig: go.Figure, key: str, static: bool = False, where=None) -> None:
-    """Draw `fig` under the element key `key`; a later call with the same key updates the chart in place.
+def figure_json(fig: go.Figure) -> str:
+    """What `chart` sends of a figure: plotly's JSON of it."""
+    return fig.to_json()
+
+
+def chart(fig: go.Figure | str, key: str, static: bool = False, where=None) -> None:
+    """Draw `fig` (a figure, or its `figure_json`) under the element key `key`; a later call with the same key
+    updates the chart in place.
 
     `static`: no hover or zoom (plotly's staticPlot; cheaper while the chart redraws several times a second).
     `where`: a container or column to draw in (default: the current one)."""
     config = {"displaylogo": False, "staticPlot": bool(static), "responsive": True}
-    data = {"figure": fig.to_json(), "config": config, "plotly": _plotly_js_url()}
+    data = {"figure": fig if isinstance(fig, str) else figure_json(fig), "config": config, "plotly": _plotly_js_url()}
     if where is None:
         _component()(key=key, data=data, width="stretch", height="content")
     else:

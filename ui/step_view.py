@@ -18,6 +18,7 @@ from mac_core.learning.trainer import Trainer
 from mac_core.presentation import grid_figures as gridviz
 from mac_core.truth import exact
 
+from . import live_chart as LC
 from . import projector as P
 from . import widgets as W
 
@@ -229,7 +230,7 @@ def _one(tr: Trainer, x: IterationTrace) -> None:
             path_name="this rollout s¹ … sⁿ⁺¹",
             height=380,
         )
-        st.plotly_chart(P.styled(fig), key=f"step_grid_{x.method}")
+        LC.chart(P.styled(fig), key=f"step_grid_{x.method}")
     for line in _estimate_lines(x):
         W.md(line)
     W.md("\n".join(_update_lines(x)))

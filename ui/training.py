@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import multiprocessing
 import sys
+import threading
 import time
 import types
 from concurrent.futures import ProcessPoolExecutor
@@ -24,6 +25,8 @@ from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
+from . import live_chart as LC
+from . import projector as P
 from . import step_view
 from .state import current_grid, limits, set_grid
 
@@ -129,6 +132,10 @@ def is_running() -> bool:
     return w is not None and w.running
 
 
+FIRST_CHUNK_WAIT = 0.5
+"""Seconds a Train waits for the worker's first (small) chunk before the page is drawn."""
+
+
 def start(cfg: TrainConfig, speed: str) -> None:
     """Train: create the trainer if there is none, then (re)start its worker at `speed` — unless the server
     already trains as many experiments as its host allows; then the session is told to wait (`wait_notice`)."""
@@ -145,9 +152,10 @@ def start(cfg: TrainConfig, speed: str) -> None:
         return
     tr = _trainer_for(cfg)
     if not tr.done:
-        st.session_state["worker"] = Worker(
+        w = st.session_state["worker"] = Worker(
             tr, iterations_per_second(speed), alive=_session_alive(), slots=slots
         ).start()
+        w.first_chunk.wait(FIRST_CHUNK_WAIT)  # the page this click draws then shows the training moving
 
 
 @st.cache_resource(show_spinner=False)
@@ -183,15 +191,49 @@ def sharing_note() -> str:
 
 
 def cached(name: str, key, build, min_age: float = 0.0):
-    """The value `name` (a table, a figure) built by `build()`, rebuilt only when `key` changes and the value
-    kept is at least `min_age` seconds old: a live chart whose data has not moved costs nothing to redraw,
-    and a page rerun by a click while training reuses its recent figures. Kept per session, dropped on Reset."""
+    """The value `name` (a table) built by `build()`, rebuilt only when `key` changes and the value kept is at
+    least `min_age` seconds old. Kept per session, dropped on Reset."""
     cache = st.session_state.setdefault("figure_cache", {})
     hit = cache.get(name)
     now = time.monotonic()
     if hit is None or (hit[0] != key and now - hit[2] >= min_age):
         hit = cache[name] = (key, build(), now)
     return hit[1]
+
+
+@st.cache_resource(show_spinner=False)
+def figure_turns() -> threading.RLock:
+    """One live figure built at a time on this server, shared by every session. Thirty sessions that build
+    figures at once would share the one interpreter thirty ways, the web server's event loop with them, so
+    every page's next message would wait for all thirty; in turn, a click's effect (sent before the charts)
+    goes out at once and only the charts wait. Reentrant: a figure's build may read the cached table."""
+    return threading.RLock()
+
+
+CLICK_RUN = "click_run"
+"""Session-state flag: set while the buttons' column runs (a click, or the whole page), unset in the live
+charts' own timed redraws."""
+
+
+def chart_json(name: str, key, build, min_age: float = 0.0) -> str | None:
+    """A live chart's plotly JSON (styled for projector mode when it is on), made from `build()` and kept as
+    `cached` keeps values: a chart whose data has not moved costs nothing to redraw, and a click's rerun while
+    training reuses figures younger than `min_age`. While more trainings than slots share the server, a click's
+    rerun while training builds no figure: it reuses the one kept, whatever its age, or draws none yet (None),
+    and the chart's next timed redraw brings it up to date."""
+    cache = st.session_state.setdefault("figure_cache", {})
+    key = (key, P.on())
+    hit = cache.get(name)
+    now = time.monotonic()
+    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and sharing_note() != ""
+    if hit is not None and (hit[0] == key or now - hit[2] < min_age or deferred):
+        return hit[1]
+    if deferred:
+        return None
+    with figure_turns():
+        value = LC.figure_json(P.styled(build()))
+    cache[name] = (key, value, now)
+    return value
 
 
 def download_data(tr: Trainer, *builds):

@@ -56,6 +56,12 @@ PROTOCOL_NAMES = ("paper", "authors-code", "fair")
 FORMULATION_NAMES = tuple(FORMULATIONS)
 SEEDS_A = (0, 1, 2, 3, 4)
 FAIR_LRS_A = (0.005, 0.02, 0.08)
+FAIR_LRS_A_NETWORKS = (0.0005, 0.002, 0.008)
+"""Part A's `fair` step sizes with the authors' networks: MAC's networks collapse to J = 0 at every step of
+`FAIR_LRS_A` (SGD, constant), so the grid is shifted a decade down."""
+NETWORK_FEATURES = ("mlp",)
+"""Features whose runs cost about a hundred times a tabular run's: part A runs them at the paper's budget
+alone, not `LONG_BUDGET` times it."""
 REGIME_GRIDS = (
     "paper-6x6",
     "paper-10x10",
@@ -107,24 +113,28 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
     tuning and the report seeds), "options", "seeds", "protocol", "lrs", "tune_seeds", "report_budgets",
     "dir"}; part B includes part B′. `quick` is a seconds-long version (budgets / 200, fewer seeds and grids)
     for tests. `features` other than "tabular" ("mlp": the authors' networks) runs every sweep with them;
-    sweep rows do not name the features, so such a plan needs its own `out` folder."""
+    sweep rows do not name the features, so such a plan needs its own `out` folder. With networks
+    (`NETWORK_FEATURES`) part A runs at the paper's budget alone, its `fair` protocol over `FAIR_LRS_A_NETWORKS`."""
     div = 200 if quick else 1
     seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
     steps = []
+    networks = features in NETWORK_FEATURES
     for grid, (t_max, n, budget) in PAPER_GRIDS.items() if "A" in parts else ():
+        budgets = [budget // div] if networks else [budget // div, LONG_BUDGET * budget // div]
         options = {
             "map": [grid],
             "method": ["mac", "vanilla"],
             "t_max": [t_max],
             "vanilla_rollout": [n],
             "formulation": list(FORMULATION_NAMES),
-            "budget": [budget // div, LONG_BUDGET * budget // div],
+            "budget": budgets,
         }
         for protocol in PROTOCOL_NAMES:
             step = {"part": "A", "options": options, "seeds": seeds_a, "protocol": protocol, "dir": ""}
             if protocol == "fair":  # step sizes tuned at the paper's budget, reported at both
-                step.update(kind="fair", options={**options, "budget": [budget // div]}, lrs=FAIR_LRS_A)
+                lrs = FAIR_LRS_A_NETWORKS if networks else FAIR_LRS_A
+                step.update(kind="fair", options={**options, "budget": [budget // div]}, lrs=lrs)
                 step.update(tune_seeds=tune, report_budgets=options["budget"])
             else:
                 step.update(kind="sweep")
@@ -272,11 +282,17 @@ def _formulation(row: dict) -> str:
     return "custom"
 
 
-def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = (), rows_c: list[dict] = ()) -> list[dict]:
+def summarise(
+    rows_a: list[dict],
+    rows_b: list[dict],
+    rows_b3: list[dict] = (),
+    rows_c: list[dict] = (),
+    features: str = "tabular",
+) -> list[dict]:
     """The findings table: part A rows (one per grid × protocol × formulation × budget: both methods' final
     J/J* with 95% intervals) and part B and B′ rows (one per grid × formulation: the best MAC and the best
     vanilla setting, their median samples to 0.9 and 0.5 J* and the vanilla/MAC ratio), each with the
-    TrainConfig that opens it in the app."""
+    TrainConfig that opens it in the app (with `features`: the sweep rows do not name them)."""
     out = []
     report_a = [r for r in rows_a if r["phase"] == "report"]
     keys = sorted({(r["map"], r["protocol"], _formulation(r), int(r["budget"])) for r in report_a})
@@ -294,15 +310,15 @@ def summarise(rows_a: list[dict], rows_b: list[dict], rows_b3: list[dict] = (), 
         for m, rs in by.items():
             row.update(_method_columns(rs, m, to_50=False))
         row["verdict"] = _verdict(row)
-        row["config"] = _config_json(by["mac"], by["vanilla"], budget)
+        row["config"] = _config_json(by["mac"], by["vanilla"], budget, features)
         out.append(row)
-    out += _summarise_regime(rows_b, "B")
-    out += _summarise_regime(rows_b3, "B′")
-    out += _summarise_regime(rows_c, "C")
+    out += _summarise_regime(rows_b, "B", features)
+    out += _summarise_regime(rows_b3, "B′", features)
+    out += _summarise_regime(rows_c, "C", features)
     return out
 
 
-def _summarise_regime(rows_b: list[dict], part: str) -> list[dict]:
+def _summarise_regime(rows_b: list[dict], part: str, features: str = "tabular") -> list[dict]:
     """For each grid × formulation, each method's best setting by the tuning runs' area under J/J*."""
     out = []
     tune_b = [r for r in rows_b if r["phase"] == "tune"]
@@ -341,7 +357,7 @@ def _summarise_regime(rows_b: list[dict], part: str) -> list[dict]:
                 continue
             row.update(_ratio(row))
             row["verdict"] = _verdict(row)
-            row["config"] = _config_json(best["mac"], best["vanilla"], row["budget"])
+            row["config"] = _config_json(best["mac"], best["vanilla"], row["budget"], features)
             out.append(row)
 
     return out
@@ -395,7 +411,7 @@ def _verdict(row: dict) -> str:
     return SENTENCES[{"a": "mac", "b": "vanilla", "none": "none"}[ahead(mac, vanilla)]]
 
 
-def _config_json(mac: list[dict], vanilla: list[dict], budget: int) -> str:
+def _config_json(mac: list[dict], vanilla: list[dict], budget: int, features: str = "tabular") -> str:
     """The side-by-side TrainConfig of a finding (MAC and vanilla each at its own setting and step size) on
     the seeds its report rows ran, recorded as the sweep records: what the Findings page's Open button runs."""
     m, v = row_config(mac[0]), row_config(vanilla[0])
@@ -407,6 +423,7 @@ def _config_json(mac: list[dict], vanilla: list[dict], budget: int) -> str:
         budget=int(budget),
         seeds=tuple(sorted({int(r["seed"]) for r in [*mac, *vanilla]})),
         record_points=RECORD_POINTS,
+        features=features,
     )
     return json.dumps(cfg.to_dict(), separators=(",", ":"))
 

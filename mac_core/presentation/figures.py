@@ -7,6 +7,7 @@ and vanilla AC in fixed colours.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import textwrap
@@ -20,6 +21,13 @@ from mac_core.truth.recorder import TAU_MAX_STATES
 
 COLORS = {"mac": "#D55E00", "vanilla": "#0072B2"}
 """Fixed colours: MAC vermillion, vanilla AC blue (colour-blind safe)."""
+
+
+Scatter = functools.partial(go.Scatter, _validate=False)
+Bar = functools.partial(go.Bar, _validate=False)
+Heatmap = functools.partial(go.Heatmap, _validate=False)
+"""The traces every builder here makes, without plotly's validation: it is most of a live chart's build time on
+the server (ten times the rest). `tests/test_figures.py` validates every builder's figure instead."""
 
 
 def new_figure() -> go.Figure:
@@ -95,7 +103,7 @@ def _add_band(
     if band and np.any(n > 1):
         keep = n > 1
         fig.add_trace(
-            go.Scatter(
+            Scatter(
                 x=np.concatenate([x[keep], x[keep][::-1]]),
                 y=np.concatenate([hi[keep], lo[keep][::-1]]),
                 fill="toself",
@@ -110,7 +118,7 @@ def _add_band(
             )
         )
     fig.add_trace(
-        go.Scatter(
+        Scatter(
             x=x,
             y=mean,
             name=label,
@@ -337,7 +345,7 @@ def _add_collapses(fig: go.Figure, table: dict) -> None:
         if not pts:
             continue
         fig.add_trace(
-            go.Scatter(
+            Scatter(
                 x=[p[2] for p in pts],
                 y=[p[3] for p in pts],
                 mode="markers",
@@ -358,7 +366,7 @@ def rollout_histogram(counts: dict[str, np.ndarray]) -> go.Figure:
             continue
         n = np.flatnonzero(c)
         fig.add_trace(
-            go.Bar(
+            Bar(
                 x=[str(v) for v in n],
                 y=c[n] / c.sum(),
                 name=LABELS.get(method, method),
@@ -400,7 +408,7 @@ def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = 
     for name, stats in sweep.items():
         x = [s.t_max for s in stats]
         fig.add_trace(
-            go.Scatter(
+            Scatter(
                 x=x,
                 y=[getattr(s, metric) for s in stats],
                 name=LAB_LABELS.get(name, name),
@@ -410,7 +418,7 @@ def lab_figure(sweep: dict, metric: str, title: str, ytitle: str, log_y: bool = 
         )
         if noise:
             fig.add_trace(
-                go.Scatter(
+                Scatter(
                     x=x,
                     y=[s.grad_noise for s in stats],
                     name=f"{LAB_LABELS.get(name, name)}: noise floor",
@@ -445,8 +453,8 @@ def level_figure(t_max: int, exact_probs: np.ndarray, sampled_levels: np.ndarray
         probs.append(1.0 - float(np.sum(exact_probs)))
         freq.append(float(np.mean(sampled > jm)))
     fig = new_figure()
-    fig.add_trace(go.Bar(x=labels, y=probs, name="exact P(level = j)", marker_color="#999"))
-    fig.add_trace(go.Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
+    fig.add_trace(Bar(x=labels, y=probs, name="exact P(level = j)", marker_color="#999"))
+    fig.add_trace(Bar(x=labels, y=freq, name="sampled", marker_color=LAB_COLORS.get(variant)))
     fig.update_layout(barmode="group")
     fig = _layout(fig, f"Level j ~ Geom(1/2), {LAB_LABELS.get(variant, variant)}, T_max = {t_max}", "probability")
     fig.update_xaxes(title={"text": "level j (rollout of 2^j samples if 2^j ≤ T_max, else 1 sample)"}, type="category")

@@ -16,7 +16,7 @@ import plotly.graph_objects as go
 from mac_core.model.grid import ACTION_NAMES, CELL_KINDS, MOVES, GridSpec
 from mac_core.model.mdp import TabularMDP
 
-from .figures import _rgba, log_ticks, new_figure
+from .figures import Heatmap, Scatter, _rgba, log_ticks, new_figure
 
 KIND_COLORS = {
     "free": "#F3F1EA",
@@ -140,7 +140,7 @@ def _kind_heatmap(rows: tuple[str, ...], muted: bool = False, labels: bool = Tru
         scale += [[i / n, color], [(i + 1) / n, color]]
     text = [[_LABEL_CHARS.get(ch, "") for ch in row] for row in rows] if labels else None
     size = FONT_SIZE if max(n_r, n_c) <= 15 else FONT_SIZE - 4
-    return go.Heatmap(
+    return Heatmap(
         z=z,
         x=np.arange(n_c),
         y=np.arange(n_r),
@@ -164,7 +164,7 @@ def _legend_traces() -> list[go.Scatter]:
     for ch, kind in CELL_KINDS.items():
         shown = "." if ch == "." else ch
         out.append(
-            go.Scatter(
+            Scatter(
                 x=[None],
                 y=[None],
                 mode="markers",
@@ -195,7 +195,7 @@ def badge_traces(rows: tuple[str, ...], height: int) -> list[go.Scatter]:
         if not cells:
             continue
         out.append(
-            go.Scatter(
+            Scatter(
                 x=[c - off for _, c in cells],
                 y=[r - off for r, _ in cells],
                 mode="markers+text" if size >= 16 else "markers",
@@ -219,7 +219,7 @@ def path_trace(cells: Sequence[tuple[int, int]], name: str = "shortest path", co
     ys = [r for r, _ in cells]
     xs = [c for _, c in cells]
     sizes = [10] + [0] * max(0, len(cells) - 2) + ([10] if len(cells) > 1 else [])
-    return go.Scatter(
+    return Scatter(
         x=xs,
         y=ys,
         mode="lines+markers",
@@ -262,7 +262,7 @@ def grid_figure(
         rr, cc = rr.ravel(), cc.ravel()
         kinds = [CELL_KINDS[rows[r][c]] for r, c in zip(rr, cc, strict=True)]
         fig.add_trace(
-            go.Scatter(
+            Scatter(
                 x=cc,
                 y=rr,
                 mode="markers",
@@ -320,12 +320,10 @@ def policy_figure(
             tip_sym.append(symbols[a])
             tip_size.append(max(4.0, 0.35 * cell * np.sqrt(p)))
     fig.add_trace(
-        go.Scatter(
-            x=seg_x, y=seg_y, mode="lines", line=dict(color="#1D3557", width=2), hoverinfo="skip", showlegend=False
-        )
+        Scatter(x=seg_x, y=seg_y, mode="lines", line=dict(color="#1D3557", width=2), hoverinfo="skip", showlegend=False)
     )
     fig.add_trace(
-        go.Scatter(
+        Scatter(
             x=tip_x,
             y=tip_y,
             mode="markers",
@@ -337,7 +335,7 @@ def policy_figure(
     idx = np.flatnonzero(show)
     stay = pi[idx, 0]
     fig.add_trace(
-        go.Scatter(
+        Scatter(
             x=coords[idx, 1],
             y=coords[idx, 0],
             mode="markers",
@@ -385,7 +383,7 @@ def value_figure(
     diverging = finite.size > 0 and finite.min() < 0 < finite.max()
     fig = new_figure()
     fig.add_trace(
-        go.Heatmap(
+        Heatmap(
             z=walls,
             x=np.arange(n_c),
             y=np.arange(n_r),
@@ -398,7 +396,7 @@ def value_figure(
     )
     kw = dict(colorscale="RdBu", zmid=0.0) if diverging else dict(colorscale="Viridis")
     fig.add_trace(
-        go.Heatmap(
+        Heatmap(
             z=z,
             x=np.arange(n_c),
             y=np.arange(n_r),
@@ -449,14 +447,12 @@ def tv_figure(
     for (label, t, tv), color in zip(curves, palette, strict=True):
         t = np.asarray(t, dtype=float)
         fig.add_trace(
-            go.Scatter(
-                x=np.maximum(t, 1) if log_x else t, y=tv, mode="lines", name=label, line=dict(color=color, width=3)
-            )
+            Scatter(x=np.maximum(t, 1) if log_x else t, y=tv, mode="lines", name=label, line=dict(color=color, width=3))
         )
         tau = (taus or {}).get(label)
         if tau:
             fig.add_trace(
-                go.Scatter(
+                Scatter(
                     x=[tau],
                     y=[eps],
                     mode="markers",
@@ -494,7 +490,7 @@ def line_figure(
     for i, ((label, x, y), color) in enumerate(zip(series, palette, strict=True)):
         dash = dashes[i] if dashes else None
         fig.add_trace(
-            go.Scatter(
+            Scatter(
                 x=x,
                 y=y,
                 mode="lines+markers" if markers else "lines",

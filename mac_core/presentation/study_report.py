@@ -981,7 +981,7 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     run_study(out, quick=quick, **kw)
     wall = time.perf_counter() - t0
     rows = read_study_rows(out)
-    findings = summarise(rows["A"], rows["B"], rows["B′"], rows["C"])
+    findings = summarise(rows["A"], rows["B"], rows["B′"], rows["C"], kw.get("features", "tabular"))
     findings_path = findings_path or os.path.join(out, "findings.csv")
     write_findings(findings, findings_path)
     if rows["C"]:

@@ -14,7 +14,8 @@ class TrainingSlots:
     """Turns on the cores, shared by every Worker of a server: at most `slots` train at any moment.
 
     A Worker trains in turns (`Worker.turn_seconds`), each one taken here first; waiting Workers are served
-    first come, first served (a Worker that has just had a turn queues behind the others), so with more
+    first come, first served (a Worker that has just had a turn queues behind the others; one that has had none
+    yet goes ahead of those, so a fresh Train shows its first samples at once), so with more
     trainings than slots every one of them still moves, each a share of the speed, and the cores left over
     keep the web server and its pages responsive. The app keeps one of these per server process.
 
@@ -48,14 +49,16 @@ class TrainingSlots:
         """How many Workers are training (in a turn or waiting for one)."""
         return self._trainings
 
-    def take(self, stop: threading.Event) -> bool:
-        """Wait for a turn (True), or until `stop` is set and `wake` called (False). Give it back with `give_back`."""
+    def take(self, stop: threading.Event, first: bool = False) -> bool:
+        """Wait for a turn (True), or until `stop` is set and `wake` called (False). Give it back with `give_back`.
+        `first`: the Worker's first turn, queued ahead of every Worker that has had one."""
         with self._lock:
             if self._busy < self.slots and not self._queue:
                 self._busy += 1
                 return True
-            ticket = _Ticket(threading.Condition(self._lock), stop)
-            self._queue.append(ticket)
+            ticket = _Ticket(threading.Condition(self._lock), stop, first)
+            ahead = sum(1 for t in self._queue if t.first) if first else len(self._queue)
+            self._queue.insert(ahead, ticket)
             while not ticket.granted and not stop.is_set():
                 ticket.cond.wait()
             if ticket.granted:
@@ -97,7 +100,13 @@ class TrainingSlots:
 class _Ticket:
     cond: threading.Condition
     stop: threading.Event
+    first: bool = False
     granted: bool = False
+
+
+FIRST_CHUNK = 2_000
+"""Samples per run of a Worker's first chunk: a few milliseconds, so a Train shows samples at once; later
+chunks are sized by the speed measured (`Worker.chunk_seconds`)."""
 
 
 class Worker:
@@ -129,6 +138,8 @@ class Worker:
         self.chunk_seconds = 0.2
         self.error: str = ""
         self._stop = threading.Event()
+        self.first_chunk = threading.Event()
+        """Set once the first chunk has been trained (or the Worker has ended without one)."""
         self._thread = threading.Thread(target=self._loop, name="mac-lab-worker", daemon=True)
 
     def start(self) -> Worker:
@@ -155,7 +166,7 @@ class Worker:
 
     def _loop(self) -> None:
         tr = self.trainer
-        chunk = 20_000
+        chunk = FIRST_CHUNK
         last_seen = time.monotonic()
         if self.slots is not None:
             self.slots.join(self)
@@ -166,9 +177,10 @@ class Worker:
                     break
                 if self.iterations_per_second:
                     tr.step()
+                    self.first_chunk.set()
                     self._stop.wait(1.0 / self.iterations_per_second)
                     continue
-                if self.slots is not None and not self.slots.take(self._stop):
+                if self.slots is not None and not self.slots.take(self._stop, first=not self.first_chunk.is_set()):
                     break
                 # shorter turns when sharing: every training's turn comes round within a second
                 turn = self.slots.turn_seconds(self.chunk_seconds) if self.slots is not None else self.chunk_seconds
@@ -189,8 +201,10 @@ class Worker:
                 active = max(1, sum(not tr.run_done(r) for r in tr.runs))
                 rate = (tr.samples() - before) / max(dt, 1e-3)
                 chunk = int(min(max(rate * turn / active, 1_000), 50_000_000))
+                self.first_chunk.set()
         except Exception as e:  # a worker must never die silently: the page shows this
             self.error = f"{type(e).__name__}: {e}"
         finally:
+            self.first_chunk.set()
             if self.slots is not None:
                 self.slots.leave(self)

@@ -41,7 +41,7 @@ def test_step_explains_itself(page, app_url, artifacts):
     # both methods, each with its rollout drawn on the grid (a path trace of the policy figure)
     tabs = box.locator('[role="tab"]')
     assert [tabs.nth(i).inner_text() for i in range(tabs.count())] == ["MAC, seed 0", "Vanilla AC, seed 0"]
-    chart = box.locator(".stPlotlyChart .js-plotly-plot").first
+    chart = box.locator(".mac-lab-live-chart.js-plotly-plot").first
     chart.wait_for(timeout=30_000)
     names = chart.evaluate("gd => gd.data.map(d => d.name || '')")
     assert any(n.startswith("this rollout") for n in names), names
