@@ -220,9 +220,9 @@ def runs_and_buttons():
     # sooner, and the browser keeps the charts it has); paused or finished, every figure is fresh
     fresh = lambda period: 0.5 * period if running else 0.0  # noqa: E731
 
-    @st.fragment(run_every=min(1.0, 0.25 * slow) if running else None)
+    @st.fragment(run_every=min(1.0, tu.PROGRESS_PERIOD * slow) if running else None)
     def live_progress():
-        """Progress, redrawn 4 times a second while training (down to once a second under load)."""
+        """Progress, redrawn 5 times a second while training (down to once a second under load)."""
         tr = tu.trainer()
         if tr is None:
             st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
@@ -267,11 +267,11 @@ def runs_and_buttons():
         ) > math.log(2):
             st.rerun()  # the server's load changed a lot: redraw at the matching pace
 
-    chart_period = min(10.0, 0.5 * charts)
+    chart_period = min(10.0, tu.CHART_PERIOD * charts)
 
     @st.fragment(run_every=chart_period if running else None)
     def live_chart():
-        """The verdict and the main chart, redrawn twice a second while training (less often under load)."""
+        """The verdict and the main chart, redrawn every 0.4 s while training (less often under load)."""
         tr = tu.trainer()
         if tr is None:
             return

@@ -166,6 +166,12 @@ def training_slots() -> TrainingSlots:
     return TrainingSlots(Limits.from_env().slots)
 
 
+PROGRESS_PERIOD = 0.2
+"""Seconds between the progress readout's redraws while one session trains (the worker's turns are 0.2 s)."""
+CHART_PERIOD = 0.4
+"""Seconds between the verdict's and the main chart's redraws while one session trains."""
+
+
 def redraw_factor() -> float:
     """How much slower than alone the progress readout redraws: 1 up to two trainings per slot, then in
     proportion (every session's redraws cost the server's one Python interpreter, and the browser, time)."""

@@ -6,15 +6,17 @@ It starts `streamlit run app.py` as the browser tests do (`st_browser.serve`, wi
 first), then prints
 - cold start: server start to /_stcore/health, and to the first rendered page;
 - time to first render of the Train page (sidebar click, and a direct load of /train);
-- while the default config trains (both methods × 5 seeds on paper-10x10) for about `--seconds`:
+- while the default config trains (both methods × 5 seeds on paper-10x10, on a budget that outlasts the watch)
+  for about `--seconds`:
   redraws per second of the main chart and of the progress number, and samples/s in total (from the
   progress number over time);
 - while it trains, the CPU spent by this Chromium (its process tree, nothing else's), by the server, and by the
   rest of the host (a shared machine: the other processes' load makes every figure here noisier); the longest
   time the progress number stayed frozen after the first 2 s;
 - click-to-effect of Train (click -> the label says running) and Pause (click -> the label says paused) over
-  `--clicks` rounds (p50 / p95 / max), and the browser's CPU for a click that reruns the whole page (Step while
-  paused: click -> the page idle again), the same p50 / p95 / max;
+  `--clicks` rounds (p50 / p95 / max), and the browser's CPU for a Pause click and for a Step click (paused: it
+  draws the Step box), click -> the page idle again, the same p50 / p95 / max (a click reruns the buttons'
+  column, not the whole page);
 - Pause latency: from the click to the last change of the progress number, and to the "paused" label;
 - the server's RSS (VmRSS of /proc/<pid>/status) before any session, with one session training, and with
   three sessions open (and all three training), hence an estimate of the memory per session.
@@ -134,26 +136,27 @@ if __name__ == "__main__":
                 return int(line.split()[1]) / 1024
         return float("nan")
 
-    # records, in the page, every change of the progress number and of the main chart's lines
     # records, in the page, every change of the progress number and of the main chart's lines: a
     # MutationObserver sees every DOM update (a timer would miss some when the page's main thread is busy);
     # a 10 ms timer beside it tells how responsive that main thread stays (100 ticks/s when idle)
     RECORDER = """() => {
         if (window.__rec) { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }
         const rec = {progress: [], chart: [], ticks: 0, lastP: null, lastC: null};
-        const sig = () => [...document.querySelectorAll('.st-key-chart_J path.js-line')]
-            .map(p => { const d = p.getAttribute('d') || ''; return d.length + ':' + d.slice(-48); }).join('|');
+        // the main chart's draws: the live chart counts them on its node (ui/live_chart.js), cheap to read,
+        // where reading its lines' paths on every DOM change would cost the page more than the chart does
+        const sig = () => { const g = document.querySelector('.st-key-chart_J .mac-lab-live-chart');
+                            return g ? g.dataset.redraws || '' : ''; };
         const check = () => {
             const t = performance.now();
             const el = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
             const p = el ? el.textContent.trim() : null;
             if (p !== rec.lastP) { rec.progress.push([t, p]); rec.lastP = p; }
             const c = sig();
-            if (c && c !== rec.lastC) { rec.chart.push([t, c.length]); rec.lastC = c; }
+            if (c && c !== rec.lastC) { rec.chart.push([t, c]); rec.lastC = c; }
         };
         rec.obs = new MutationObserver(check);
         rec.obs.observe(document.body, {subtree: true, childList: true, characterData: true, attributes: true,
-                                        attributeFilter: ['d']});
+                                        attributeFilter: ['data-redraws']});
         rec.timer = setInterval(() => { rec.ticks++; check(); }, 10);
         rec.t0 = performance.now();
         window.__rec = rec;
@@ -228,7 +231,11 @@ if __name__ == "__main__":
                     probe.context.close()
                     contexts.remove(probe.context)
 
-                # train the default config and watch
+                # train the default config and watch, on a budget that outlasts the watch (the default one takes a
+                # few seconds: its end would fall in the window and leave the readout still)
+                page.goto(url + "/train?budget=200000000")
+                button(page, "train_start").wait_for()
+                wait_idle(page)
                 page.evaluate(RECORDER)
                 t_click = click_at(page, ".st-key-train_start button")
                 cpu = CpuWindow(proc.pid).start()
@@ -290,16 +297,18 @@ if __name__ == "__main__":
                 button(page, "train_start").wait_for()
                 wait_idle(page)
                 now = "() => performance.now()"
-                train_fx, pause_fx, rerun_cpu, rerun_wall = [], [], [], []
+                train_fx, pause_fx, rerun_cpu, rerun_wall, pause_cpu = [], [], [], [], []
                 for _ in range(args.clicks):
                     t0 = click_at(page, ".st-key-train_start button")
                     page.locator(PROGRESS_LABEL, has_text="running").wait_for(timeout=60_000)
                     train_fx.append((page.evaluate(now) - t0) / 1000)
                     time.sleep(2.0)
+                    cpu = CpuWindow(proc.pid).start()
                     t0 = click_at(page, ".st-key-train_pause button")
                     page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
                     pause_fx.append((page.evaluate(now) - t0) / 1000)
                     wait_idle(page, settle=0.5)
+                    pause_cpu.append(cpu.stop()["chromium"])
                     # a click that reruns the whole page, the training paused: the browser's CPU for it
                     before = samples_text(page)
                     cpu = CpuWindow(proc.pid).start()
@@ -316,7 +325,8 @@ if __name__ == "__main__":
                     rerun_wall.append((page.evaluate(now) - t0) / 1000)
                 report("Train click -> 'running' shown", stats(train_fx))
                 report("Pause click -> 'paused' shown", stats(pause_fx))
-                report("a click that reruns the page (Step, paused): browser CPU", stats(rerun_cpu))
+                report("Pause click: browser CPU (click -> page idle 0.5 s later)", stats(pause_cpu))
+                report("Step click (paused; draws the Step box): browser CPU", stats(rerun_cpu))
                 report("  (its wall time, click -> page idle 0.3 s later)", stats(rerun_wall))
                 if args.quick:
                     raise SystemExit(0)
