@@ -3,7 +3,7 @@
 import streamlit as st
 
 from mac_core.experiments import robustness, study
-from mac_core.presentation import robustness_report, study_report
+from mac_core.presentation import networks_report, robustness_report, study_report
 from mac_core.presentation.lessons import LESSONS
 from ui import lessons as ul
 from ui import training as tu
@@ -134,3 +134,30 @@ else:
         "final J/J* decides. Filled dots: the geometric mean over the grids with its 95% interval over seeds; "
         "rings: the worst grid; large dots: the setting each method is given. Hover for the figures."
     )
+
+W.subheader("The authors' networks: does function approximation change the verdicts?")
+networks = networks_report.pairs(findings, study.read_findings(study.NETWORK_FINDINGS_CSV))
+if not networks:
+    st.info(
+        "No networks' findings yet: run `python -m mac_core study --features mlp --parts A --out study-mlp "
+        "--findings mac_core/data/findings-networks.csv` to make them."
+    )
+else:
+    W.md(networks_report.verdict_sentence(networks))
+    W.caption(
+        "Part A again with the authors' two-layer ReLU actor and critic (features = mlp), at the paper's budget; "
+        "J/J* at the budget: the mean over seeds and its 95% interval; a run collapsed when its exact J fell "
+        "below 1% of J*. Pick a setting to open it in Train & compare with the networks."
+    )
+    st.dataframe(networks_report.table_rows(networks), width="stretch", hide_index=True, key="findings_networks")
+    nets = study.read_findings(study.NETWORK_FINDINGS_CSV)
+    by_key = {networks_report.key(f): f for f in nets}
+    pick_net = st.selectbox(
+        "Open a networks' finding",
+        range(len(networks)),
+        format_func=lambda i: " · ".join(str(networks[i][k]) for k in ("map", "protocol", "formulation")),
+        key="findings_pick_networks",
+        help="Any row of the networks' table, side by side in Train & compare, with the networks.",
+    )
+    if st.button("Open in Train & compare", key="findings_open_networks"):
+        tu.open_in_train(study.finding_config(by_key[networks_report.key(networks[pick_net])]))

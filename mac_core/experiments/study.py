@@ -104,6 +104,13 @@ def robustness_path(findings_path: str) -> str:
     return os.path.join(os.path.dirname(os.path.abspath(findings_path)), "robustness.csv")
 
 
+def networks_path(findings_path: str) -> str:
+    """Where part A with the authors' networks goes beside a findings table: findings-networks.csv."""
+    return os.path.join(os.path.dirname(os.path.abspath(findings_path)), "findings-networks.csv")
+
+
+NETWORK_FINDINGS_CSV = networks_path(FINDINGS_CSV)
+"""The app's copy of part A with the authors' networks (`python -m mac_core study --features mlp --parts A`)."""
 ROBUSTNESS_CSV = robustness_path(FINDINGS_CSV)
 """The app's copy of part C's robustness table (`mac_core.experiments.robustness.ROBUSTNESS_COLUMNS`)."""
 

@@ -17,6 +17,7 @@ from mac_core.experiments.study import (
     PROTOCOL_NAMES,
     VERDICTS,
     _num,
+    networks_path,
     read_findings,
     robustness_path,
     run_study,
@@ -27,7 +28,7 @@ from mac_core.experiments.sweep import RECORD_POINTS
 from mac_core.learning.config import METHOD_LABELS as LABELS
 from mac_core.learning.estimators import expected_rollout_length
 
-from . import robustness_report
+from . import networks_report, robustness_report
 from .figures import COLORS, new_figure
 
 FORMULATION_COLORS = {"continue": "#0072B2", "episodes": "#009E73", "restart": "#D55E00"}
@@ -781,7 +782,7 @@ of log₂T_max samples.
 """
 
 
-def _threats(findings: list[dict]) -> str:
+def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
     from mac_core.experiments import study
 
     b = _rows(findings, "B")
@@ -791,11 +792,19 @@ def _threats(findings: list[dict]) -> str:
         decimals = max(len(f[k].partition(".")[2]) for f in b3 for k in ("mac_final", "vanilla_final"))
         counts = "" if all(f["mac_collapsed"] for f in b3) else " and no collapse counts"
         kept = f" Part B′'s findings keep means and intervals to {decimals} decimals{counts} (its sweep rows are not in the repository)."
+    networks_threat = (
+        "- **Tabular, and networks at one budget.** Parts B and C are tabular (one logit per state-action, one "
+        "value per state). Part A ran again with the authors' networks, at the paper's budget only and on the "
+        "paper's two grids (see above): function approximation couples states, and the regime map and the "
+        "robustness comparison may read otherwise with it."
+        if networks
+        else "- **Tabular, not networks.** The authors' actor and critic are small MLPs on (row, col, goal row, goal "
+        "col); ours are tabular (one logit per state-action, one value per state). Function approximation couples "
+        "states, which may change how much a long rollout helps."
+    )
     return f"""## Threats to validity
 
-- **Tabular, not networks.** The authors' actor and critic are small MLPs on (row, col, goal row, goal col);
-  ours are tabular (one logit per state-action, one value per state). Function approximation couples states,
-  which may change how much a long rollout helps.
+{networks_threat}
 - **The average-reward tracker.** The authors track η with an exponential average of each rollout's mean
   reward; ours steps on the MLMC-combined (resp. averaged) f = r − η with the reward step size.
 - **Their logged "reward" is 1/steps-to-goal per episode**, not a long-run average; we plot exact J(θ)/J*,
@@ -826,10 +835,12 @@ def _reproducible(findings: list[dict]) -> str:
     )
 
 
-def reproduction(findings: list[dict], figure_dir: str = "docs/study", robust: list[dict] = ()) -> str:
+def reproduction(
+    findings: list[dict], figure_dir: str = "docs/study", robust: list[dict] = (), networks: list[dict] = ()
+) -> str:
     """REPRODUCTION.md: the verdicts, the plan, the tables and figures, the disagreement with the paper and the
-    threats to validity. Every number in it is read from `findings`, from part C's robustness table `robust`
-    or from the study's plan."""
+    threats to validity. Every number in it is read from `findings`, from part C's robustness table `robust`,
+    from the networks' part A beside the tabular one (`networks_report.pairs`) or from the study's plan."""
     from mac_core.experiments import study
 
     def img(stem: str, alt: str) -> str:
@@ -878,8 +889,9 @@ def reproduction(findings: list[dict], figure_dir: str = "docs/study", robust: l
             "",
             regime_table(findings, "B′"),
             *_part_c(findings, robust, img, figure_dir),
+            networks_report.markdown_section(networks),
             _disagreement(findings),
-            _threats(findings),
+            _threats(findings, networks),
         ]
     )
 
@@ -964,8 +976,9 @@ def write_report(findings_path: str = FINDINGS_CSV, report_path: str = REPORT_MD
     if not findings:
         raise FileNotFoundError(f"--findings: no findings table at {findings_path}")
     robust = robustness.read_table(robustness_path(findings_path))
+    networks = networks_report.pairs(findings, read_findings(networks_path(findings_path)))
     link_dir = os.path.relpath(os.path.abspath(png_dir or FIGURE_DIR), os.path.dirname(os.path.abspath(report_path)))
-    text = reproduction(findings, link_dir.replace(os.sep, "/"), robust)
+    text = reproduction(findings, link_dir.replace(os.sep, "/"), robust, networks)
     with open(report_path, "w", encoding="utf-8") as fh:
         fh.write(text)
     figures_written = write_figures(findings, png_dir, robust) if png_dir else []
