@@ -53,7 +53,8 @@ def test_pairs_count_verdicts_changes_and_collapses():
     assert [(p["protocol"], p["formulation"]) for p in s["changed"]] == [("paper", "continue"), ("fair", "restart")]
     assert s["collapsed"] == {"mac": 9, "vanilla": 2}
     text = nr.verdict_sentence(ps)
-    assert "MAC is ahead in 0 of the 3 settings" in text and "vanilla AC is ahead in 2" in text
+    assert "MAC is ahead in 0 of the 3 part A settings" in text and "vanilla AC is ahead in 2" in text
+    assert nr.coverage(ps) == "paper-6x6 3 of 9"
     assert "differs from the tabular learners' in 2 settings of 3" in text
     assert "MAC's runs collapsed (exact J below 1% of J*) in 9 of 15, vanilla's in 2 of 15" in text
     assert nr.collapses_by_protocol(ps, "mac") == "paper 9 of 10, fair 0 of 5"

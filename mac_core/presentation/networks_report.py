@@ -77,13 +77,21 @@ def verdict_sentence(ps: list[dict]) -> str:
     mac, vanilla, none = (s["verdicts"][v] for v in VERDICTS)
     seeds = sorted({p["seeds"] for p in ps})
     return (
-        f"**With the authors' networks, MAC is ahead in {mac} of the {s['settings']} settings of part A** (the "
-        f"paper's grids × protocols × formulations at the paper's budget, {'/'.join(map(str, seeds))} seeds each); "
+        f"**With the authors' networks, MAC is ahead in {mac} of the {s['settings']} part A settings run with "
+        f"them** (grid × protocol × formulation at the paper's budget, {'/'.join(map(str, seeds))} seeds each: "
+        f"{coverage(ps)}); "
         f"vanilla AC is ahead in {vanilla} and there is no clear difference in {none}. The verdict differs from the "
         f"tabular learners' in {_count(len(s['changed']), 'setting')} of {s['settings']}. MAC's runs collapsed "
         f"(exact J below 1% of J*) in {s['collapsed']['mac']} of {s['runs']}, vanilla's in "
         f"{s['collapsed']['vanilla']} of {s['runs']}."
     )
+
+
+def coverage(ps: list[dict]) -> str:
+    """ "paper-6x6 9 of 9, paper-10x10 1 of 9": how many of each grid's part A settings the pairs hold."""
+    per_grid = len(PROTOCOL_ORDER) * len(FORMULATION_ORDER)
+    grids = sorted({p["map"] for p in ps}, key=lambda g: (g != "paper-6x6", g))
+    return ", ".join(f"{g} {sum(p['map'] == g for p in ps)} of {per_grid}" for g in grids)
 
 
 def collapses_by_protocol(ps: list[dict], m: str) -> str:

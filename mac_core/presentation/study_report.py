@@ -793,9 +793,10 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
         counts = "" if all(f["mac_collapsed"] for f in b3) else " and no collapse counts"
         kept = f" Part B′'s findings keep means and intervals to {decimals} decimals{counts} (its sweep rows are not in the repository)."
     networks_threat = (
-        "- **Tabular, and networks at one budget.** Parts B and C are tabular (one logit per state-action, one "
-        "value per state). Part A ran again with the authors' networks, at the paper's budget only and on the "
-        "paper's two grids (see above): function approximation couples states, and the regime map and the "
+        "- **Tabular, and networks in part A only.** Parts B and C are tabular (one logit per state-action, one "
+        "value per state). Part A ran again with the authors' networks at the paper's budget only, on "
+        f"{networks_report.coverage(networks)} settings (see above; `python -m mac_core study --features mlp --out study-mlp "
+        "--parts A` resumes the rest): function approximation couples states, and the regime map and the "
         "robustness comparison may read otherwise with it."
         if networks
         else "- **Tabular, not networks.** The authors' actor and critic are small MLPs on (row, col, goal row, goal "
