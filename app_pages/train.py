@@ -415,9 +415,8 @@ def runs_and_buttons():
 
 @st.fragment
 def runs_column():
-    """The buttons' column: a click reruns it alone, not the settings beside it (the browser re-renders a third
-    of the page, and the server skips the settings' widgets). The live charts' own timed redraws run outside
-    `tu.CLICK_RUN`."""
+    """The buttons' column: a click reruns it alone, not the settings beside it (neither the server nor the
+    browser redraws the settings' widgets). The live charts' own timed redraws run outside `tu.CLICK_RUN`."""
     ss[tu.CLICK_RUN] = True
     try:
         runs_and_buttons()

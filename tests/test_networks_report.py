@@ -99,3 +99,22 @@ def test_a_networks_finding_whose_verdict_changed_trains_to_its_numbers():
         i = t_interval(res.final(m) / res.j_star)
         assert (round(i.mean, 4), round(i.half, 4)) == (float(row[f"{m}_final"]), float(row[f"{m}_final_ci"])), m
         assert sum(1 for key in res.collapsed if key.startswith(f"{m}/")) == int(row[f"{m}_collapsed"]), m
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lr", [0.002, 0.01])
+def test_macs_networks_collapse_at_the_steps_the_fair_grid_stays_below(lr):
+    """What `study.FAIR_LRS_A_NETWORKS` and REPRODUCTION.md say: with SGD at 0.002 and at 0.01, MAC's networks
+    end at J = 0 on both tuning seeds of paper-6x6 (continue, 1M samples)."""
+    from mac_core.experiments.protocols import paper_config, protocol_config
+    from mac_core.experiments.sweep import FORMULATIONS
+
+    cfg = protocol_config(
+        paper_config("fig1a", method="mac", features="mlp", seeds=study.TUNE_SEEDS, budget=1_000_000),
+        "fair",
+    ).replace(**FORMULATIONS["continue"], lr_actor=lr, lr_critic=lr, lr_reward=lr, record_points=100, tau_points=0)
+    tr = Trainer(cfg)
+    while not tr.done:
+        tr.advance(cfg.budget, workers=os.cpu_count() or 1)
+    res = tr.results()
+    assert list(res.final("mac") / res.j_star) == pytest.approx([0.0, 0.0], abs=1e-3)

@@ -187,23 +187,31 @@ def chart_factor() -> float:
     return max(1.0, slots.trainings / slots.slots)
 
 
+def sharing() -> bool:
+    """Do more trainings than slots share the server (so they take turns)?"""
+    slots = training_slots()
+    return slots.trainings > slots.slots
+
+
 def sharing_note() -> str:
     """A note for the progress label while more trainings than slots share the server, else ""."""
+    if not sharing():
+        return ""
     slots = training_slots()
     n = slots.trainings
-    if n <= slots.slots:
-        return ""
     return f", {n} trainings taking turns on {slots.slots} core{'s' if slots.slots > 1 else ''}"
 
 
-def cached(name: str, key, build, min_age: float = 0.0):
-    """The value `name` (a table) built by `build()`, rebuilt only when `key` changes and the value kept is at
-    least `min_age` seconds old. Kept per session, dropped on Reset."""
+def cached(name: str, key, build, min_age: float = 0.0, keep_any: bool = False):
+    """The value `name` (a table, a chart's JSON) built by `build()`, rebuilt only when `key` changes and the
+    value kept is at least `min_age` seconds old; `keep_any`: the value kept whatever its key and age, never a
+    build (None if nothing is kept). Kept per session, dropped on Reset."""
     cache = st.session_state.setdefault("figure_cache", {})
     hit = cache.get(name)
     now = time.monotonic()
-    if hit is None or (hit[0] != key and now - hit[2] >= min_age):
-        hit = cache[name] = (key, build(), now)
+    if keep_any or (hit is not None and (hit[0] == key or now - hit[2] < min_age)):
+        return None if hit is None else hit[1]
+    hit = cache[name] = (key, build(), now)
     return hit[1]
 
 
@@ -227,19 +235,13 @@ def chart_json(name: str, key, build, min_age: float = 0.0) -> str | None:
     training reuses figures younger than `min_age`. While more trainings than slots share the server, a click's
     rerun while training builds no figure: it reuses the one kept, whatever its age, or draws none yet (None),
     and the chart's next timed redraw brings it up to date."""
-    cache = st.session_state.setdefault("figure_cache", {})
-    key = (key, P.on())
-    hit = cache.get(name)
-    now = time.monotonic()
-    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and sharing_note() != ""
-    if hit is not None and (hit[0] == key or now - hit[2] < min_age or deferred):
-        return hit[1]
-    if deferred:
-        return None
-    with figure_turns():
-        value = LC.figure_json(P.styled(build()))
-    cache[name] = (key, value, now)
-    return value
+
+    def made() -> str:
+        with figure_turns():
+            return LC.figure_json(P.styled(build()))
+
+    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and sharing()
+    return cached(name, (key, P.on()), made, min_age, keep_any=deferred)
 
 
 def download_data(tr: Trainer, *builds):

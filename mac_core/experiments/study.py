@@ -57,8 +57,8 @@ FORMULATION_NAMES = tuple(FORMULATIONS)
 SEEDS_A = (0, 1, 2, 3, 4)
 FAIR_LRS_A = (0.005, 0.02, 0.08)
 FAIR_LRS_A_NETWORKS = (0.0005, 0.002, 0.008)
-"""Part A's `fair` step sizes with the authors' networks: MAC's networks collapse to J = 0 at every step of
-`FAIR_LRS_A` (SGD, constant), so the grid is shifted a decade down."""
+"""Part A's `fair` step sizes with the authors' networks, a decade below `FAIR_LRS_A`: with SGD at 0.002 and
+at 0.01 (constant), MAC's networks ended at J = 0 on both tuning seeds of paper-6x6 (continue, 1M samples)."""
 NETWORK_FEATURES = ("mlp",)
 """Features whose runs cost about a hundred times a tabular run's: part A runs them at the paper's budget
 alone, not `LONG_BUDGET` times it."""

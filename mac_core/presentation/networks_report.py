@@ -163,7 +163,8 @@ def markdown_section(ps: list[dict]) -> str:
             "error is against the critic network's values. Part A ran again with them at the paper's budget (not "
             "5×: a network run costs about a hundred tabular ones), on the same seeds; the `fair` protocol's step "
             f"sizes were tuned over {', '.join(f'{x:g}' for x in lrs)}, a decade below the tabular grid "
-            f"({', '.join(f'{x:g}' for x in study.FAIR_LRS_A)}), at whose steps MAC's networks collapse.",
+            f"({', '.join(f'{x:g}' for x in study.FAIR_LRS_A)}): with SGD at 0.002 and at 0.01, MAC's networks "
+            "ended at J = 0 on both tuning seeds of paper-6x6 (continue, 1M samples).",
             "",
             verdict_sentence(ps),
             "",

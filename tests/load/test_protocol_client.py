@@ -84,8 +84,14 @@ def _states(msg: BackMsg) -> set[bytes]:
     return {w.SerializeToString(deterministic=True) for w in msg.rerun_script.widget_states.widgets}
 
 
-def _fragment_counts(msgs: list[BackMsg]) -> collections.Counter:
-    return collections.Counter(m.rerun_script.fragment_id for m in msgs if m.rerun_script.is_auto_rerun)
+def _fragment_rates(msgs: list[tuple[float, BackMsg]]) -> dict[str, float]:
+    """fragment id -> timed reruns a second, from its first timed rerun to its last (the two sessions train
+    for spans that differ by a second or so: their counts would differ by that alone)."""
+    times = collections.defaultdict(list)
+    for t, m in msgs:
+        if m.rerun_script.is_auto_rerun:
+            times[m.rerun_script.fragment_id].append(t)
+    return {f: (len(ts) - 1) / (ts[-1] - ts[0]) for f, ts in times.items() if len(ts) > 2 and ts[-1] > ts[0]}
 
 
 def test_the_protocol_student_behaves_as_a_chromium_page():
@@ -126,11 +132,12 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
     # the same timers (the download row's fragment, polling for the report, may sit at another place on the page)
     assert sorted(i for _, i in b_timers) == sorted(i for _, i in s_timers)
     assert len(b_timers & s_timers) >= 4, (b_timers, s_timers)
-    # each live fragment rerun about as often: the counts over the whole session (a busy Chromium's timers fire
-    # late and coalesce, so the page may rerun less often than it is asked; never more)
-    bc, sc = _fragment_counts(b_sent), _fragment_counts([m for _, m in s.sent])
+    # each live fragment rerun about as often: timed reruns a second while it has a timer (a busy Chromium's
+    # timers fire late and coalesce, so the page may rerun less often than it is asked; never more)
+    br = _fragment_rates(list(zip((t for t, _ in sent), b_sent, strict=True)))
+    sr = _fragment_rates(s.sent)
     for frag in {f for f, i in b_timers & s_timers if i < 1.0}:
-        assert 0.8 <= sc[frag] / bc[frag] <= 2.0, (frag, bc, sc)
+        assert 0.8 <= sr[frag] / br[frag] <= 2.0, (frag, br, sr)
     # the readout: the browser's metric values are those delivered to the student's kind of reader
     b_numbers = [
         number(m.delta.new_element.metric.body)
