@@ -150,8 +150,6 @@ else:
         "below 1% of J*. Pick a setting to open it in Train & compare with the networks."
     )
     st.dataframe(networks_report.table_rows(networks), width="stretch", hide_index=True, key="findings_networks")
-    nets = study.read_findings(study.NETWORK_FINDINGS_CSV)
-    by_key = {networks_report.key(f): f for f in nets}
     pick_net = st.selectbox(
         "Open a networks' finding",
         range(len(networks)),
@@ -160,4 +158,4 @@ else:
         help="Any row of the networks' table, side by side in Train & compare, with the networks.",
     )
     if st.button("Open in Train & compare", key="findings_open_networks"):
-        tu.open_in_train(study.finding_config(by_key[networks_report.key(networks[pick_net])]))
+        tu.open_in_train(study.finding_config(networks[pick_net]))

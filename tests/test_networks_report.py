@@ -23,8 +23,7 @@ def _row(protocol, formulation, verdict, mac=(0.5, 0.1, 0), vanilla=(0.9, 0.05, 
         "verdict": verdict,
         **{f"mac_{k}": str(v) for k, v in zip(("final", "final_ci", "collapsed"), mac, strict=True)},
         **{f"vanilla_{k}": str(v) for k, v in zip(("final", "final_ci", "collapsed"), vanilla, strict=True)},
-        "mac_lr": "0.01",
-        "vanilla_lr": "0.01",
+        "config": "{}",
     }
 
 

@@ -15,8 +15,8 @@ from mac_core.experiments import study
 from mac_core.experiments.stats import Interval
 from mac_core.experiments.study import VERDICTS
 
-PROTOCOL_ORDER = ("paper", "authors-code", "fair")
-FORMULATION_ORDER = ("continue", "episodes", "restart")
+PROTOCOL_ORDER = study.PROTOCOL_NAMES
+FORMULATION_ORDER = study.FORMULATION_NAMES
 
 
 def key(row: dict) -> tuple:
@@ -26,7 +26,8 @@ def key(row: dict) -> tuple:
 
 def pairs(tabular: list[dict], networks: list[dict]) -> list[dict]:
     """One dict per networks' part A finding that has a tabular twin: the key, both verdicts, the networks' means
-    and half-widths, their collapse counts and seeds; ordered by grid, protocol and formulation."""
+    and half-widths, their collapse counts, seeds and config (what Open trains); ordered by grid, protocol and
+    formulation."""
     twins = {key(r): r for r in tabular if r["part"] == "A"}
     out = []
     for net in (r for r in networks if r["part"] == "A"):
@@ -43,9 +44,8 @@ def pairs(tabular: list[dict], networks: list[dict]) -> list[dict]:
                 "tabular_verdict": tab["verdict"],
                 "network_verdict": net["verdict"],
                 **{f"{m}_{k}": float(net[f"{m}_{k}"]) for m in ("mac", "vanilla") for k in ("final", "final_ci")},
-                **{f"tabular_{m}_final": float(tab[f"{m}_final"]) for m in ("mac", "vanilla")},
                 **{f"{m}_collapsed": int(net[f"{m}_collapsed"]) for m in ("mac", "vanilla")},
-                **{f"{m}_lr": float(net[f"{m}_lr"]) for m in ("mac", "vanilla")},
+                "config": net["config"],
             }
         )
     order = lambda p: (p["map"], PROTOCOL_ORDER.index(p["protocol"]), FORMULATION_ORDER.index(p["formulation"]))  # noqa: E731
