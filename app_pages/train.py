@@ -17,7 +17,7 @@ from mac_core.serving import links
 from mac_core.truth import exact
 from ui import live_chart as LC
 from ui import projector as P
-from ui import state, step_view
+from ui import state, step_view, style
 from ui import training as tu
 from ui import why as why_ui
 from ui import widgets as W
@@ -208,6 +208,8 @@ def runs_and_buttons():
     step_view.show(tr)  # what the last Step did, in Algorithm 1's lines (gone once the runs move on)
 
     running = tu.is_running()
+    if running:
+        style.quiet_status()  # gone with the next rerun of this column after Pause, Reset or the end
 
     throttled = tu.iterations_per_second(ss["speed"]) is not None
     # while training, charts are static images of themselves (no hover layers): cheaper to redraw

@@ -13,5 +13,19 @@ LIVE_CHARTS = """<style>
 </style>"""
 
 
+QUIET_STATUS = """<style>
+/* While the live charts redraw, a fragment reruns several times a second and Streamlit's status widget (the
+   "Running…" mark and its Stop button, top right) would flash on and off with each rerun: on a projector that
+   flicker distracts, its Stop stops a redraw, not the training, and each flash costs the browser a repaint.
+   The progress readout says "running" instead. */
+[data-testid="stStatusWidget"] { display: none !important; }
+</style>"""
+
+
 def page_style() -> None:
     st.html(LIVE_CHARTS)
+
+
+def quiet_status() -> None:
+    """Hide Streamlit's status widget while this rerun's elements stay on the page (`QUIET_STATUS`)."""
+    st.html(QUIET_STATUS)

@@ -12,7 +12,9 @@ first), then prints
   progress number over time);
 - while it trains, the CPU spent by this Chromium (its process tree, nothing else's), by the server, and by the
   rest of the host (a shared machine: the other processes' load makes every figure here noisier); the longest
-  time the progress number stayed frozen after the first 2 s;
+  time the progress number stayed frozen after the first 2 s; beside it the machine's floor, measured first: the
+  same Chromium on a plain page (no Streamlit) whose text changes 5 times a second, and the Train page's CPU as a
+  multiple of it (headless Chromium paints in software here: a laptop's GPU takes much of a frame's cost);
 - click-to-effect of Train (click -> the label says running) and Pause (click -> the label says paused) over
   `--clicks` rounds (p50 / p95 / max), and the browser's CPU for a Pause click and for a Step click (paused: it
   draws the Step box), click -> the page idle again, the same p50 / p95 / max (a click reruns the buttons'
@@ -123,6 +125,12 @@ if __name__ == "__main__":
                 "host_cores": (h1 - self.h0) / dt,
             }
 
+    FLOOR_HZ, FLOOR_SECONDS = 5, 6.0
+    FLOOR_PAGE = (
+        "<html><body style='font-family:sans-serif'><h1>floor</h1><p id=n>0</p><script>let n = 0; setInterval(() => "
+        f"{{ document.getElementById('n').textContent = (++n).toLocaleString(); }}, {1000 // FLOOR_HZ});</script></body></html>"
+    )
+
     def stats(values) -> str:
         if not values:
             return "no samples"
@@ -198,6 +206,14 @@ if __name__ == "__main__":
             return pg
 
         page = new_page()
+        page.goto("about:blank")
+        # the machine's floor: a plain page (no Streamlit) whose text changes FLOOR_HZ times a second, as often as
+        # the Train page's readout; headless Chromium renders in software, so every new frame costs CPU here
+        page.set_content(FLOOR_PAGE)
+        time.sleep(1.0)
+        floor = CpuWindow(os.getpid()).start()
+        time.sleep(FLOOR_SECONDS)
+        floor_cores = floor.stop()["chromium_cores"]
         page.goto("about:blank")
         t_start = time.monotonic()
         with serve(log_name="measure-streamlit.log", warm=False, port=args.port or None, root=args.app) as (url, proc):
@@ -275,6 +291,10 @@ if __name__ == "__main__":
                 ticks = rec["ticks"] / ((rec["now"] - rec["t0"]) / 1000)
                 report("page main-thread responsiveness (10 ms timer ticks/s, 100 = idle)", f"{ticks:.0f} /s")
                 report("Chromium CPU while training (this page's browser)", f"{used['chromium_cores']:.2f} cores")
+                report(
+                    f"  the floor: a plain page whose text changes {FLOOR_HZ} times a second",
+                    f"{floor_cores:.3f} cores (the Train page: {used['chromium_cores'] / max(floor_cores, 1e-3):.0f}×)",
+                )
                 report("server CPU while training", f"{used['server_cores']:.2f} cores")
                 report(
                     "the rest of the host meanwhile (other processes)",

@@ -30,6 +30,8 @@ pytestmark = pytest.mark.browser
 # is still going when we pause it even on a fast machine (it runs at several million samples/s in total).
 SMALL = f"map=paper-6x6&t_max=8&budget=200000000&seeds=2&v={LINK_VERSION}"
 CHART_LINES = ".st-key-chart_J path.js-line"
+# whether the page holds the Train page's style that hides Streamlit's status widget (ui.style.QUIET_STATUS)
+QUIET_STATUS_ON = """() => [...document.querySelectorAll('style')].some(s => s.textContent.includes('stStatusWidget'))"""
 
 
 def _chart_signature(page) -> str:
@@ -60,6 +62,7 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     third = poll(lambda: (s := samples(page)) > second and s, 30, f"the progress number to grow past {second}")
     assert first < second < third
     assert "running" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    assert page.evaluate(QUIET_STATUS_ON), "while training, Streamlit's status widget should be hidden"
     screenshot(page, artifacts / "train-running.png")
 
     # Pause: the number stops
@@ -70,6 +73,7 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     time.sleep(1.0)
     assert samples(page) == paused, "the progress number changed after Pause"
     assert "paused" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    assert not page.evaluate(QUIET_STATUS_ON), "paused, Streamlit's status widget should show again"
     assert_no_exception(page)
 
     # Step: one iteration of each of the 4 runs adds a handful of samples (each rollout ≤ a few × T_max)
