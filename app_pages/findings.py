@@ -64,7 +64,7 @@ W.subheader("Where MLMC pays: the regime map")
 maps = {
     "B": "part B: paper and slow grids, 1M samples",
     "B′": "part B′: restart, 3M samples",
-    "C": "part C: paper grids and side rooms, 3M samples",
+    "C": "part C: paper grids and grids with a near goal, 3M samples",
 }
 part = st.radio(
     "Regime map",
@@ -73,8 +73,9 @@ part = st.radio(
     horizontal=True,
     key="findings_regime_part",
     help="Part B: the paper's grids and slow corridors, where many runs never reach 0.9 J* within 1M samples (the "
-    "triangles are bounds). Part C: the paper's grids and side rooms whose goal is five steps from S but whose "
-    "chains mix slowly, every setting at every step size, 3M samples per run: ratios where part B had bounds.",
+    "triangles are bounds). Part C: the paper's grids and grids whose goal is five steps from S but whose chains "
+    "mix slowly (side rooms, plain or sticky, and four-rooms with its goal near S), every setting at every step "
+    "size, 3M samples per run: ratios where part B had bounds.",
 )
 st.plotly_chart(study_report.regime_figure(findings, part), width="stretch", key="findings_regime")
 W.caption(
@@ -122,7 +123,7 @@ robust = robustness.read_table(study.ROBUSTNESS_CSV)
 if not robust:
     st.info("No robustness table yet: run `python -m mac_core study` (part C) to make it.")
 else:
-    W.md(robustness_report.PROMISE + " The setting is chosen on the tuning seed (the least worst-case slowdown):")
+    W.md(robustness_report.PROMISE + " The setting is chosen on the tuning seeds (the least worst-case slowdown):")
     for form in robustness_report.FORMULATIONS:
         line = robustness_report.verdict_sentence(robust, form)
         if line:

@@ -176,7 +176,7 @@ def test_the_findings_page_shows_the_robustness_verdicts_and_each_regime_map(app
     assert radio.options == [
         "part B: paper and slow grids, 1M samples",
         "part B′: restart, 3M samples",
-        "part C: paper grids and side rooms, 3M samples",
+        "part C: paper grids and grids with a near goal, 3M samples",
     ]
     radio.set_value("C").run()
     assert not at.exception, at.exception

@@ -8,8 +8,8 @@ The plan (`plan`), run with the sweep engine:
   setting at its own best step size (the `fair` protocol over `LRS_B`), in each formulation, `BUDGET_B` samples
   per run; and **B′**, its restart formulation again at `REGIME_RESTART_BUDGET`.
 - **C. The regime map that reaches answers, and robustness**: `GRIDS_C` (the paper's two grids, and side rooms
-  whose goal is five steps from S, so that every formulation can reach it, while the room behind a door, plain or
-  sticky, makes the chain mix slowly), every setting at every step
+  whose goal is five steps from S, so that every formulation can reach it, while the rooms behind a door, plain or
+  sticky, make the chain mix slowly), every setting at every step
   size of `LRS_B` on the tuning and the report seeds, `BUDGET_C` samples per run. Its best settings give a
   regime map of ratios; the fixed settings give the robustness table (`mac_core.experiments.robustness`).
 
@@ -77,6 +77,8 @@ VANILLA_NS = (1, 4, 16, 64, 256)
 LRS_B = (0.02, 0.1, 0.5)
 TUNE_SEEDS = (1000, 1001)
 TUNE_SEEDS_B = (1000,)
+TUNE_SEEDS_C = TUNE_SEEDS
+"""Part C tunes on two seeds: with one, a setting that collapses on most seeds can win by one lucky run."""
 SEEDS_B = (0, 1, 2)
 BUDGET_B = 1_000_000
 
@@ -88,6 +90,7 @@ GRIDS_C = (
     "paper-10x10",
     "side-room-8x6",
     "sticky-room-6x3",
+    "four-rooms-near",
     "side-room-20x14",
     "sticky-room-8x4",
     "sticky-room-8x4-97",
@@ -159,6 +162,7 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
                 "budget": [budget // div],
             }
             steps.append(_every_setting(part, "fair", options, seeds_b))
+    tune = TUNE_SEEDS_C[:1] if quick else TUNE_SEEDS_C
     for method, settings in (("mac", {"t_max": list(T_MAXES)}), ("vanilla", {"vanilla_rollout": list(VANILLA_NS)})):
         if "C" not in parts:
             break
@@ -169,15 +173,15 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
             "formulation": list(FORMULATION_NAMES),
             "budget": [BUDGET_C // div],
         }
-        steps.append(_every_setting("C", "grid", options, seeds_b))
+        steps.append(_every_setting("C", "grid", options, seeds_b, tune))
     if features != "tabular":
         for step in steps:
             step["options"] = {**step["options"], "features": [features]}
     return steps
 
 
-def _every_setting(part: str, kind: str, options: dict, seeds) -> dict:
-    """A regime-map step: every setting of `options` over `LRS_B`, tuned on `TUNE_SEEDS_B`; "fair" reports
+def _every_setting(part: str, kind: str, options: dict, seeds, tune_seeds=TUNE_SEEDS_B) -> dict:
+    """A regime-map step: every setting of `options` over `LRS_B`, tuned on `tune_seeds`; "fair" reports
     each setting at its best step size, "grid" every step size."""
     return {
         "part": part,
@@ -186,7 +190,7 @@ def _every_setting(part: str, kind: str, options: dict, seeds) -> dict:
         "seeds": seeds,
         "protocol": "fair",
         "lrs": LRS_B,
-        "tune_seeds": TUNE_SEEDS_B,
+        "tune_seeds": tuple(tune_seeds),
         "report_budgets": None,
         "dir": REGIME_DIRS[part],
     }

@@ -92,6 +92,14 @@ def _side_room(width: int, height: int, sticky: bool = False) -> str:
     return "\n".join([top, door, *[("~" if sticky else ".") * width] * height])
 
 
+def _four_rooms_near() -> str:
+    """The `four-rooms` preset with its goal moved five steps from S, inside S's own room: the other three rooms
+    behind their doors keep the chain slow to mix, while every rollout from S can reach the goal."""
+    rows = [list(row) for row in PRESETS["four-rooms"].to_text().replace("G", ".").splitlines()]
+    rows[2][3] = "G"
+    return "\n".join("".join(row) for row in rows)
+
+
 STUDY_GRIDS = {
     "serpentine-7x8": GridSpec.from_text(_serpentine(7, 8), name="serpentine-7x8"),
     "serpentine-9x10": GridSpec.from_text(_serpentine(9, 10), name="serpentine-9x10"),
@@ -101,14 +109,16 @@ STUDY_GRIDS = {
     "sticky-corridor-30-95": GridSpec.from_text("S" + "~" * 28 + "G", name="sticky-corridor-30-95", stick=0.95),
     "side-room-8x6": GridSpec.from_text(_side_room(8, 6), name="side-room-8x6"),
     "side-room-20x14": GridSpec.from_text(_side_room(20, 14), name="side-room-20x14"),
+    "four-rooms-near": GridSpec.from_text(_four_rooms_near(), name="four-rooms-near"),
     "sticky-room-6x3": GridSpec.from_text(_side_room(6, 3, sticky=True), name="sticky-room-6x3", stick=0.9),
     "sticky-room-8x4": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4", stick=0.9),
     "sticky-room-8x4-97": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4-97", stick=0.97),
     "sticky-room-8x4-99": GridSpec.from_text(_side_room(8, 4, sticky=True), name="sticky-room-8x4-99", stick=0.99),
 }
 """Slow-mixing grids of the regime map besides the presets: serpentine corridors (one path, folded), 1-wide
-corridors of sticky cells (a move succeeds with probability 1 - stick), and side rooms (plain or sticky) beside a
-goal five steps from S, whose chains mix slowly though every rollout from S can reach the goal."""
+corridors of sticky cells (a move succeeds with probability 1 - stick), and side rooms (plain or sticky, or the
+three other rooms of `four-rooms`) beside a goal five steps from S, whose chains mix slowly though every rollout
+from S can reach the goal."""
 
 
 def config_map(name_or_text: str) -> str | GridSpec:

@@ -993,7 +993,7 @@ CLAIM = Lesson(
             ),
             watch=(
                 "These are the settings each method is given when τ_mix is unknown: one setting for all "
-                f"{len(GRIDS_C)} grids of the study's part C, chosen on a tuning seed (Findings page, *One setting "
+                f"{len(GRIDS_C)} grids of the study's part C, chosen on the tuning seeds (Findings page, *One setting "
                 "for every grid*). Here MAC reaches 0.9 J* at least twice as fast as vanilla on every "
                 f"seed: vanilla's {ONE_SETTING.vanilla_rollout}-sample rollouts, which grids with a far goal need, "
                 f"cost {ONE_SETTING.vanilla_rollout} samples an update where MAC's average "

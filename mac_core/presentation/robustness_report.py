@@ -82,7 +82,7 @@ def robustness_figure(robust: list[dict]):
                         f"{LABELS[m]} {_setting(r)}, {form}<br>geometric mean {_f(r, 'geomean_vs_any'):.3g} "
                         f"(95% {_f(r, 'geomean_vs_any_low'):.3g}–{_f(r, 'geomean_vs_any_high'):.3g})<br>worst "
                         f"{_f(r, 'worst_vs_any'):.3g}; reaches 0.9 J* on {r['reached']} of {r['grids']} grids"
-                        + ("<br>chosen on the tuning seed" if r["chosen"] == "yes" else "")
+                        + ("<br>chosen on the tuning seeds" if r["chosen"] == "yes" else "")
                         for r in rows
                     ],
                     hoverinfo="text",
@@ -147,7 +147,7 @@ def markdown_section(robust: list[dict], figure: str | None = None) -> str:
         "A setting's slowdown on a grid is its samples to 0.9 J* (the geometric mean over the report seeds; a seed "
         "that never gets there counts at the budget, a lower bound) over the best such figure on that grid (either "
         "method, any setting and step size); where no setting gets there, final J/J* decides. The setting each "
-        "method gets is chosen on the tuning seed alone (the least worst-case slowdown there) and judged on the "
+        "method gets is chosen on the tuning seeds alone (the least worst-case slowdown there) and judged on the "
         "report seeds; intervals are 95% t-intervals over seeds of the geometric mean over the grids. The whole "
         "table is `mac_core/data/robustness.csv`.",
         "",

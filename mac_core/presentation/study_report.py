@@ -786,12 +786,6 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
     from mac_core.experiments import study
 
     b = _rows(findings, "B")
-    b3 = _rows(findings, "B′")
-    kept = ""
-    if b3:
-        decimals = max(len(f[k].partition(".")[2]) for f in b3 for k in ("mac_final", "vanilla_final"))
-        counts = "" if all(f["mac_collapsed"] for f in b3) else " and no collapse counts"
-        kept = f" Part B′'s findings keep means and intervals to {decimals} decimals{counts} (its sweep rows are not in the repository)."
     networks_threat = (
         "- **Tabular, and networks in part A only.** Parts B and C are tabular (one logit per state-action, one "
         "value per state). Part A ran again with the authors' networks at the paper's budget only, on "
@@ -813,12 +807,12 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
 - **Budgets.** Part B uses {_short(int(b[0]["budget"]))} samples per run: on the slowest grids neither method
   reaches 0.9 J*, and ratios there are taken at 0.5 J* or are bounds (▲/▼ in the figure).
 - **Step-size grids are coarse** ({len(study.LRS_B)} values in part B, {len(study.FAIR_LRS_A)} in part A), tuning
-  uses {len(study.TUNE_SEEDS_B)} seed in part B and {len(study.TUNE_SEEDS)} in part A, and the best setting is
+  uses {len(study.TUNE_SEEDS_B)} seed in part B and {len(study.TUNE_SEEDS)} in parts A and C, and the best setting is
   chosen by the area under J/J*, which rewards early progress as well as the final value. A finer grid could
   move individual ratios; it would not let a fixed N see rewards beyond N steps from S under *restart*.
 - **Seeds.** {_rows(findings, "A")[0]["seeds"]} fresh seeds in part A, {b[0]["seeds"]} in part B; the 95%
   intervals are t-intervals over seeds. Verdicts say "{VERDICTS[2]}" whenever the intervals overlap.
-- **Bit-reproducibility.** {_reproducible(findings)}{kept}
+- **Bit-reproducibility.** {_reproducible(findings)}
 - **Collapse.** Large step sizes make some runs lock onto a loop with J ≈ 0; such runs are flagged
   (`collapsed_at`) and counted in the averages (they are part of what a step size does).
 """
@@ -828,11 +822,11 @@ def _reproducible(findings: list[dict]) -> str:
     heads = headlines(findings)
     runs, samples = headline_cost(findings)
     return (
-        f"The {len(heads)} headline findings (the Findings page's) were recomputed on this code's random stream, "
-        f"the runs' xoshiro256+ (docs/design.md §4.3), by `python -m mac_core study --rerun-headlines` ({runs:,} "
-        f"runs, {_short(samples)} samples): each one's Open button trains the same runs on the same seeds, and a "
-        "test trains every headline and finds its numbers. The other rows were computed with an earlier random "
-        "stream: rerunning the plan gives statistically equivalent, not bit-identical, rows."
+        "Every row of the findings table comes from one run of the plan on this code's random stream, the runs' "
+        "xoshiro256+ (docs/design.md §4.3): each finding's Open button trains the same runs on the same seeds, and "
+        f"a test trains the {len(heads)} headline findings (the Findings page's; {runs:,} runs, {_short(samples)} "
+        "samples) and finds their numbers. After a change to the learners, `python -m mac_core study "
+        "--rerun-headlines` trains the headlines again on the new code."
     )
 
 
@@ -908,12 +902,12 @@ def _part_c(findings: list[dict], robust: list[dict], img, figure_dir: str) -> l
     return [
         f"## Part C: a regime map that reaches answers ({_short(int(c[0]['budget']))} samples per run)",
         "",
-        f"The paper's two grids and side rooms whose goal is five steps from S, so that a rollout from S reaches it "
-        f"in every formulation, while the room behind a door (plain or sticky) makes the uniform policy's chain mix "
-        f"slowly: {_join(sorted({f['map'] for f in c}))}. "
-        f"Every setting ran at every step size on the tuning seed and the report seeds ({size[0]:,} runs, "
-        f"{_short(size[1])} samples; into `OUT/{study.REGIME_DIRS['C']}`); each method's best setting is chosen on "
-        "the tuning seed.",
+        f"The paper's two grids and grids whose goal is five steps from S, so that a rollout from S reaches it in "
+        f"every formulation, while the rooms behind a door (a side room, plain or sticky, or the three other rooms "
+        f"of four-rooms) make the uniform policy's chain mix slowly: {_join(sorted({f['map'] for f in c}))}. "
+        f"Every setting ran at every step size on the tuning seeds ({_join([str(s) for s in study.TUNE_SEEDS_C])}) "
+        f"and the report seeds ({size[0]:,} runs, {_short(size[1])} samples; into `OUT/{study.REGIME_DIRS['C']}`); "
+        "each method's best setting is chosen by its mean area under J/J* over the tuning seeds.",
         "",
         *(
             f"- *{form}*: {_regime_summary([f for f in c if f['formulation'] == form])}."
