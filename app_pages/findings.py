@@ -140,8 +140,8 @@ W.subheader("The authors' networks: does function approximation change the verdi
 networks = networks_report.pairs(findings, study.read_findings(study.NETWORK_FINDINGS_CSV))
 if not networks:
     st.info(
-        "No networks' findings yet: run `python -m mac_core study --features mlp --parts A --out study-mlp "
-        "--findings mac_core/data/findings-networks.csv` to make them."
+        "No networks' findings yet: run `python -m mac_core study --parts N --findings mac_core/data/findings.csv` "
+        "to make them (part A with the authors' networks, written beside the findings table)."
     )
 else:
     W.md(networks_report.verdict_sentence(networks))

@@ -240,7 +240,7 @@ def _write(results, out: str, name: str, title: str) -> None:
 
 def _study(args, p_study) -> int:
     """`study`: a run into --out, or with --report-only the report from the findings table."""
-    from mac_core.experiments.study import FINDINGS_CSV
+    from mac_core.experiments.study import FINDINGS_CSV, PARTS
     from mac_core.experiments.sweep import SweepError
     from mac_core.presentation.study_report import FIGURE_DIR, write_report
     from mac_core.presentation.study_report import main as study_main
@@ -260,8 +260,8 @@ def _study(args, p_study) -> int:
         return 0
     if args.rerun_headlines:
         return _rerun_headlines(args, p_study)
-    if args.parts.strip("ABC") or not args.parts:
-        return _fail(p_study, f"--parts: one or more of A, B and C (e.g. ABC), got {args.parts!r}")
+    if args.parts.strip(PARTS) or not args.parts:
+        return _fail(p_study, f"--parts: one or more of A, B, C and N (e.g. {PARTS}), got {args.parts!r}")
     problem = _folder_problem("--out", args.out) or (args.png and _folder_problem("--png", args.png))
     problem = problem or (args.findings and _file_problem("--findings", args.findings))
     if args.workers is not None and args.workers < 1:
@@ -286,7 +286,8 @@ def _study(args, p_study) -> int:
         return _interrupted(p_study, e, args.out)
     except OSError as e:
         return _fail(p_study, f"--out {args.out}: cannot write ({e.strerror}: {e.filename}); finished rows are kept")
-    print(f"study: {info['findings']} findings in {info['findings_path']}; sweeps took {info['wall_time']:.0f} s")
+    wrote = [f"{info[k]} findings in {info[k + '_path']}" for k in ("findings", "networks") if info[k]]
+    print(f"study: {'; '.join(wrote) or 'no findings'}; sweeps took {info['wall_time']:.0f} s")
     return 0
 
 
@@ -397,9 +398,10 @@ def main(argv=None) -> int:
     )
     p_study.add_argument(
         "--parts",
-        default="ABC",
+        default="ABCN",
         help="A (the paper's grids), B (the regime map and part B′), C (the regime map that reaches answers, "
-        "and robustness), or several (default ABC); two processes may run parts at once, then one more "
+        "and robustness), N (part A with the authors' networks, into OUT/networks, its findings beside the "
+        "findings table), or several (default ABCN); two processes may run parts at once, then one more "
         "`study` run only summarises",
     )
     p_study.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")

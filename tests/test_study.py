@@ -278,6 +278,10 @@ def test_quick_study_writes_only_under_out(tmp_path):
         (m, f) for m in ("mac", "vanilla") for f in study.FORMULATION_NAMES
     }
     assert (out / "tables.md").is_file()
+    # part N: part A with the authors' networks, its findings beside the findings table, opened with them
+    networks = study.read_findings(study.networks_path(str(out / "findings.csv")))
+    assert {(f["part"], f["map"]) for f in networks} == {("A", g) for g in study.PAPER_GRIDS}
+    assert {study.finding_config(f).features for f in networks} == {"mlp"}
     # the plan's count is what ran
     size = study.plan_size(study.plan(quick=True))
     for part, path in (
@@ -285,6 +289,7 @@ def test_quick_study_writes_only_under_out(tmp_path):
         ("B", out / "regime" / "sweep.csv"),
         ("B′", out / "regime-restart-3M" / "sweep.csv"),
         ("C", out / "regime-reach" / "sweep.csv"),
+        ("N", out / study.NETWORKS_DIR / "sweep.csv"),
     ):
         rows = study.read_rows(str(path))
         assert (len(rows), sum(int(r["budget"]) for r in rows)) == size[part], part

@@ -100,6 +100,11 @@ GRIDS_C = (
 BUDGET_C = 3_000_000
 REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M", "C": "regime-reach"}
 """part -> the folder under the study's `out` that holds its sweep.csv (part A's is `out` itself)."""
+NETWORKS_DIR = "networks"
+"""Part N (part A with the authors' networks): its sweep.csv is under `out/networks`."""
+PARTS = "ABCN"
+"""The study's parts: A (the paper's grids), B (the regime map, with B′), C (the regime map that reaches answers,
+and robustness), N (part A again with the authors' networks, `NETWORK_FEATURES`)."""
 
 
 def robustness_path(findings_path: str) -> str:
@@ -113,24 +118,38 @@ def networks_path(findings_path: str) -> str:
 
 
 NETWORK_FINDINGS_CSV = networks_path(FINDINGS_CSV)
-"""The app's copy of part A with the authors' networks (`python -m mac_core study --features mlp --parts A`)."""
+"""The app's copy of part A with the authors' networks (the study's part N)."""
 ROBUSTNESS_CSV = robustness_path(FINDINGS_CSV)
 """The app's copy of part C's robustness table (`mac_core.experiments.robustness.ROBUSTNESS_COLUMNS`)."""
 
 
-def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> list[dict]:
+def plan(quick: bool = False, parts: str = PARTS, features: str = "tabular") -> list[dict]:
     """The study as a list of sweeps, each {"part", "kind" ("sweep", "fair" or "grid": every step size on the
     tuning and the report seeds), "options", "seeds", "protocol", "lrs", "tune_seeds", "report_budgets",
     "dir"}; part B includes part B′. `quick` is a seconds-long version (budgets / 200, fewer seeds and grids)
-    for tests. `features` other than "tabular" ("mlp": the authors' networks) runs every sweep with them;
-    sweep rows do not name the features, so such a plan needs its own `out` folder. With networks
-    (`NETWORK_FEATURES`) part A runs at the paper's budget alone, its `fair` protocol over `FAIR_LRS_A_NETWORKS`."""
+    for tests. `features` other than "tabular" ("mlp": the authors' networks) runs every sweep with them (and no
+    part N); sweep rows do not name the features, so such a plan needs its own `out` folder. With networks
+    (`NETWORK_FEATURES`) part A runs at the paper's budget alone, its `fair` protocol over `FAIR_LRS_A_NETWORKS`;
+    part N is that part A, with the first of `NETWORK_FEATURES`, under `out/NETWORKS_DIR`."""
+    steps = _part_a(quick, features) if "A" in parts else []
+    if "N" in parts and features == "tabular":
+        for step in _part_a(quick, NETWORK_FEATURES[0]):
+            steps.append({**step, "part": "N", "dir": NETWORKS_DIR})
+    steps += _regime_parts(quick, parts)
+    if features != "tabular":
+        for step in steps:
+            step["options"] = {**step["options"], "features": [features]}
+    return steps
+
+
+def _part_a(quick: bool, features: str) -> list[dict]:
+    """Part A's sweeps (see `plan`) with `features` (named in their options when they are networks)."""
     div = 200 if quick else 1
-    seeds_a, seeds_b = (SEEDS_A[:2], SEEDS_B[:1]) if quick else (SEEDS_A, SEEDS_B)
+    seeds_a = SEEDS_A[:2] if quick else SEEDS_A
     tune = TUNE_SEEDS[:1] if quick else TUNE_SEEDS
     steps = []
     networks = features in NETWORK_FEATURES
-    for grid, (t_max, n, budget) in PAPER_GRIDS.items() if "A" in parts else ():
+    for grid, (t_max, n, budget) in PAPER_GRIDS.items():
         budgets = [budget // div] if networks else [budget // div, LONG_BUDGET * budget // div]
         options = {
             "map": [grid],
@@ -149,6 +168,17 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
             else:
                 step.update(kind="sweep")
             steps.append(step)
+    if networks:
+        for step in steps:
+            step["options"] = {**step["options"], "features": [features]}
+    return steps
+
+
+def _regime_parts(quick: bool, parts: str) -> list[dict]:
+    """Parts B, B′ and C's sweeps (see `plan`), their options without the features."""
+    div = 200 if quick else 1
+    seeds_b = SEEDS_B[:1] if quick else SEEDS_B
+    steps = []
     grids = REGIME_GRIDS[:3] if quick else REGIME_GRIDS
     for part, formulations, budget in (
         (("B", FORMULATION_NAMES, BUDGET_B), ("B′", ("restart",), REGIME_RESTART_BUDGET)) if "B" in parts else ()
@@ -174,9 +204,6 @@ def plan(quick: bool = False, parts: str = "ABC", features: str = "tabular") -> 
             "budget": [BUDGET_C // div],
         }
         steps.append(_every_setting("C", "grid", options, seeds_b, tune))
-    if features != "tabular":
-        for step in steps:
-            step["options"] = {**step["options"], "features": [features]}
     return steps
 
 
@@ -225,13 +252,14 @@ def run_study(
     quick: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
-    parts="AB",
+    parts: str = PARTS,
     features: str = "tabular",
     **kw,
 ):
-    """Run the plan into `out/sweep.csv` (part A), `out/regime/sweep.csv` (B) and `out/regime-restart-3M/sweep.csv`
-    (B′), resumable. One set of worker processes serves every sweep (unless `scheduler` names a cluster).
-    `features`: as `plan` (give "mlp" its own `out`)."""
+    """Run the plan into `out/sweep.csv` (part A), `out/regime/sweep.csv` (B), `out/regime-restart-3M/sweep.csv`
+    (B′), `out/regime-reach/sweep.csv` (C) and `out/networks/sweep.csv` (N), resumable. One set of worker
+    processes serves every sweep (unless `scheduler` names a cluster). `features`: as `plan` (give "mlp" its own
+    `out`)."""
     if scheduler:
         return _run_steps(plan(quick, parts, features), out, scheduler=scheduler, **kw)
     with local_pool(workers) as pool:
@@ -268,6 +296,7 @@ def read_study_rows(out: str) -> dict:
     return {
         "A": read_rows(os.path.join(out, "sweep.csv")),
         **{part: read_rows(os.path.join(out, d, "sweep.csv")) for part, d in REGIME_DIRS.items()},
+        "N": read_rows(os.path.join(out, NETWORKS_DIR, "sweep.csv")),
     }
 
 

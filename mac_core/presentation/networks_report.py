@@ -1,8 +1,8 @@
 """Part A with the authors' networks beside part A with tabular learners: does function approximation change
 the verdicts? For the Findings page and REPRODUCTION.md.
 
-The networks' findings table (`mac_core.experiments.study.NETWORK_FINDINGS_CSV`, written by
-`python -m mac_core study --features mlp --parts A --findings mac_core/data/findings-networks.csv`) has part A's
+The networks' findings table (`mac_core.experiments.study.NETWORK_FINDINGS_CSV`, written beside the findings
+table by the study's part N, e.g. `python -m mac_core study --parts N --findings mac_core/data/findings.csv`) has part A's
 rows at the paper's budget; each is paired with the tabular row of the same grid, protocol, formulation and
 budget in the study's findings table.
 """

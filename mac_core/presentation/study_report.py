@@ -13,6 +13,7 @@ from mac_core.experiments.study import (
     FORMULATION_NAMES,
     FORMULATIONS,
     LONG_BUDGET,
+    NETWORK_FEATURES,
     PAPER_GRIDS,
     PROTOCOL_NAMES,
     VERDICTS,
@@ -789,8 +790,8 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
     networks_threat = (
         "- **Tabular, and networks in part A only.** Parts B and C are tabular (one logit per state-action, one "
         "value per state). Part A ran again with the authors' networks at the paper's budget only, on "
-        f"{networks_report.coverage(networks)} settings (see above; `python -m mac_core study --features mlp --out study-mlp "
-        "--parts A` resumes the rest): function approximation couples states, and the regime map and the "
+        f"{networks_report.coverage(networks)} settings (see above; part N of `python -m mac_core study`, "
+        "`--parts N` alone): function approximation couples states, and the regime map and the "
         "robustness comparison may read otherwise with it."
         if networks
         else "- **Tabular, not networks.** The authors' actor and critic are small MLPs on (row, col, goal row, goal "
@@ -981,8 +982,9 @@ def write_report(findings_path: str = FINDINGS_CSV, report_path: str = REPORT_MD
 
 
 def main(out: str, quick: bool = False, png_dir: str | None = None, findings_path: str | None = None, **kw) -> dict:
-    """Run the study into `out`; write the findings table (default `out/findings.csv`), `out/tables.md` and
-    (with `png_dir`) the figures as PNG. Nothing is written outside `out` unless a path says so."""
+    """Run the study into `out`; write the findings table (default `out/findings.csv`), beside it part C's
+    robustness table and part N's networks findings, `out/tables.md` and (with `png_dir`) the figures as PNG.
+    Nothing is written outside `out` unless a path says so."""
     from mac_core.experiments.study import read_study_rows
 
     t0 = time.perf_counter()
@@ -991,14 +993,25 @@ def main(out: str, quick: bool = False, png_dir: str | None = None, findings_pat
     rows = read_study_rows(out)
     findings = summarise(rows["A"], rows["B"], rows["B′"], rows["C"], kw.get("features", "tabular"))
     findings_path = findings_path or os.path.join(out, "findings.csv")
-    write_findings(findings, findings_path)
+    if findings:  # `out` holds tabular rows: a run of part N alone leaves the findings table as it is
+        write_findings(findings, findings_path)
     if rows["C"]:
         robustness.write_table(robustness.summarise(rows["C"]), robustness_path(findings_path))
-    with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
-        fh.write(markdown_tables(read_findings(findings_path)))
-    if png_dir:
+    networks = summarise(rows["N"], [], features=NETWORK_FEATURES[0])
+    if networks:  # part A with the authors' networks, beside the findings table
+        write_findings(networks, networks_path(findings_path))
+    if findings:
+        with open(os.path.join(out, "tables.md"), "w", encoding="utf-8") as fh:
+            fh.write(markdown_tables(read_findings(findings_path)))
+    if png_dir and findings:
         write_figures(read_findings(findings_path), png_dir, robustness.read_table(robustness_path(findings_path)))
-    return {"wall_time": wall, "findings": len(findings), "findings_path": findings_path}
+    return {
+        "wall_time": wall,
+        "findings": len(findings),
+        "findings_path": findings_path,
+        "networks": len(networks),
+        "networks_path": networks_path(findings_path),
+    }
 
 
 # -- the headlines again on this code -------------------------------------------------------------------------
