@@ -360,3 +360,21 @@ def test_report_only_draws_the_figures_the_report_links(tmp_path):
     assert sorted(linked) == sorted(os.path.basename(p) for p in info["figures"])
     for path in info["figures"]:
         assert Image.open(path).size == (study_report.FIGURE_SIZE["width"], study_report.FIGURE_SIZE["height"])
+
+
+@pytest.mark.slow
+def test_a_run_of_part_n_alone_writes_the_networks_table_and_leaves_the_findings_table(tmp_path):
+    import shutil
+
+    from mac_core.__main__ import main
+
+    findings = tmp_path / "data" / "findings.csv"
+    findings.parent.mkdir()
+    shutil.copy(study.FINDINGS_CSV, findings)
+    before = findings.read_bytes()
+    args = ["study", "--quick", "--parts", "N", "--out", str(tmp_path / "out"), "--workers", "1"]
+    assert main([*args, "--findings", str(findings)]) == 0
+    assert findings.read_bytes() == before, "a run of part N alone rewrote the findings table"
+    networks = study.read_findings(study.networks_path(str(findings)))
+    assert {(f["part"], f["map"]) for f in networks} == {("A", g) for g in study.PAPER_GRIDS}
+    assert not (tmp_path / "out" / "sweep.csv").exists()  # no tabular part ran

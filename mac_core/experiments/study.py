@@ -136,10 +136,12 @@ def plan(quick: bool = False, parts: str = PARTS, features: str = "tabular") -> 
         for step in _part_a(quick, NETWORK_FEATURES[0]):
             steps.append({**step, "part": "N", "dir": NETWORKS_DIR})
     steps += _regime_parts(quick, parts)
-    if features != "tabular":
-        for step in steps:
-            step["options"] = {**step["options"], "features": [features]}
-    return steps
+    return _with_features(steps, features) if features != "tabular" else steps
+
+
+def _with_features(steps: list[dict], features: str) -> list[dict]:
+    """`steps` whose every sweep names `features` in its options."""
+    return [{**step, "options": {**step["options"], "features": [features]}} for step in steps]
 
 
 def _part_a(quick: bool, features: str) -> list[dict]:
@@ -168,10 +170,7 @@ def _part_a(quick: bool, features: str) -> list[dict]:
             else:
                 step.update(kind="sweep")
             steps.append(step)
-    if networks:
-        for step in steps:
-            step["options"] = {**step["options"], "features": [features]}
-    return steps
+    return _with_features(steps, features) if networks else steps
 
 
 def _regime_parts(quick: bool, parts: str) -> list[dict]:
