@@ -9,6 +9,7 @@ from streamlit.testing.v1 import AppTest
 
 from mac_core.experiments import robustness, study
 from mac_core.experiments.sweep import COLUMNS
+from mac_core.model.grid import PRESETS
 from mac_core.presentation import study_report
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -378,3 +379,15 @@ def test_a_run_of_part_n_alone_writes_the_networks_table_and_leaves_the_findings
     networks = study.read_findings(study.networks_path(str(findings)))
     assert {(f["part"], f["map"]) for f in networks} == {("A", g) for g in study.PAPER_GRIDS}
     assert not (tmp_path / "out" / "sweep.csv").exists()  # no tabular part ran
+
+
+def test_part_c_grids_have_a_goal_five_steps_from_s_and_their_mixing_times_span_30_times():
+    from mac_core.experiments.sweep import STUDY_GRIDS
+
+    near = [g for g in study.GRIDS_C if g not in study.PAPER_GRIDS]
+    assert near and all(STUDY_GRIDS[g].shortest_path() == 5 for g in near)
+    assert STUDY_GRIDS["four-rooms-near"].shape == PRESETS["four-rooms"].shape  # the preset, its goal moved
+    taus = {f["map"]: float(f["tau_mix_uniform"]) for f in study.read_findings() if f["part"] == "C"}
+    assert set(taus) == set(study.GRIDS_C)
+    assert max(taus.values()) >= 30 * min(taus.values())
+    assert list(study.GRIDS_C) == sorted(study.GRIDS_C, key=taus.get)  # fastest-mixing first, as documented
