@@ -391,3 +391,15 @@ def test_part_c_grids_have_a_goal_five_steps_from_s_and_their_mixing_times_span_
     assert set(taus) == set(study.GRIDS_C)
     assert max(taus.values()) >= 30 * min(taus.values())
     assert list(study.GRIDS_C) == sorted(study.GRIDS_C, key=taus.get)  # fastest-mixing first, as documented
+
+
+def test_the_threats_say_how_many_of_macs_part_c_episode_runs_collapsed_where_its_ratio_is_a_bound():
+    findings = study.read_findings()
+    bounds = [f for f in findings if f["part"] == "C" and f["formulation"] == "episodes" and f["ratio_bound"] == "<"]
+    assert bounds and all(float(f["mac_final"]) < 0.9 for f in bounds)
+    text = " ".join(study_report.reproduction(findings).split())
+    collapsed, runs = sum(int(f["mac_collapsed"]) for f in bounds), sum(int(f["seeds"]) for f in bounds)
+    assert f"never reached 0.9 J* on {len(bounds)} of {len(study.GRIDS_C)} grids" in text
+    assert f"{collapsed} of its {runs} runs there collapsed" in text and collapsed > runs / 2
+    reached = [{**f, "ratio_bound": "="} if f in bounds else f for f in findings]
+    assert "MAC's best setting never reached" not in study_report.reproduction(reached)

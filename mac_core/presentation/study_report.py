@@ -806,9 +806,9 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
 - **Their logged "reward" is 1/steps-to-goal per episode**, not a long-run average; we plot exact J(θ)/J*,
   which is what the theory speaks of. Curves in the two units are not comparable point for point.
 - **Budgets.** Part B uses {_short(int(b[0]["budget"]))} samples per run: on the slowest grids neither method
-  reaches 0.9 J*, and ratios there are taken at 0.5 J* or are bounds (▲/▼ in the figure).
+  reaches 0.9 J*, and ratios there are taken at 0.5 J* or are bounds (▲/▼ in the figure).{_episodes_collapse(findings)}
 - **Step-size grids are coarse** ({len(study.LRS_B)} values in part B, {len(study.FAIR_LRS_A)} in part A), tuning
-  uses {len(study.TUNE_SEEDS_B)} seed in part B and {len(study.TUNE_SEEDS)} in parts A and C, and the best setting is
+  uses {len(study.TUNE_SEEDS_B)} seed in part B, {len(study.TUNE_SEEDS)} in part A and {len(study.TUNE_SEEDS_C)} in part C, and the best setting is
   chosen by the area under J/J*, which rewards early progress as well as the final value. A finer grid could
   move individual ratios; it would not let a fixed N see rewards beyond N steps from S under *restart*.
 - **Seeds.** {_rows(findings, "A")[0]["seeds"]} fresh seeds in part A, {b[0]["seeds"]} in part B; the 95%
@@ -817,6 +817,19 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
 - **Collapse.** Large step sizes make some runs lock onto a loop with J ≈ 0; such runs are flagged
   (`collapsed_at`) and counted in the averages (they are part of what a step size does).
 """
+
+
+def _episodes_collapse(findings: list[dict]) -> str:
+    """Part C under episodes: where MAC's ratio is a bound, how many of its report runs collapsed."""
+    bounds = [f for f in _rows(findings, "C") if f["formulation"] == "episodes" and f["ratio_bound"] == "<"]
+    if not bounds:
+        return ""
+    collapsed, runs = sum(int(f["mac_collapsed"]) for f in bounds), sum(int(f["seeds"]) for f in bounds)
+    return (
+        f" In part C under *episodes*, MAC's best setting never reached 0.9 J* on {len(bounds)} of "
+        f"{len({f['map'] for f in _rows(findings, 'C')})} grids, and {collapsed} of its {runs} runs there collapsed, "
+        "so its ratios there are bounds, not a measure of its speed."
+    )
 
 
 def _reproducible(findings: list[dict]) -> str:
