@@ -31,7 +31,9 @@ pytestmark = pytest.mark.browser
 SMALL = f"map=paper-6x6&t_max=8&budget=200000000&seeds=2&v={LINK_VERSION}"
 CHART_LINES = ".st-key-chart_J path.js-line"
 # whether the page holds the Train page's style that hides Streamlit's status widget (ui.style.QUIET_STATUS)
-QUIET_STATUS_ON = """() => [...document.querySelectorAll('style')].some(s => s.textContent.includes('stStatusWidget'))"""
+QUIET_STATUS_ON = (
+    """() => [...document.querySelectorAll('style')].some(s => s.textContent.includes('stStatusWidget'))"""
+)
 
 
 def _chart_signature(page) -> str:
