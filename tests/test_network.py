@@ -289,7 +289,11 @@ def test_the_study_plan_takes_the_networks():
 
     steps = plan(quick=True, features="mlp")
     assert steps and all(step["options"]["features"] == ["mlp"] for step in steps)
-    assert all("features" not in step["options"] for step in plan(quick=True))  # the tabular plan as it was
+    tabular = plan(quick=True)  # the tabular parts as they were; part N is part A with the networks
+    assert all("features" not in step["options"] for step in tabular if step["part"] != "N")
+    part_n = [step for step in tabular if step["part"] == "N"]
+    assert part_n and all(step["options"]["features"] == ["mlp"] for step in part_n)
+    assert [s["options"] for s in part_n] == [s["options"] for s in steps if s["part"] == "A"]
 
 
 def test_the_train_page_steps_and_draws_the_networks(app_path):
