@@ -60,6 +60,22 @@ def test_pairs_count_verdicts_changes_and_collapses():
     assert nr.verdict_sentence([]).startswith("The networks' part A has not been run")
 
 
+def test_pairs_at_both_budgets_say_so_and_count_each():
+    """Part N at the paper's budget and 5× it: the text names both budgets and counts each grid's settings at each."""
+    long = str(study.LONG_BUDGET * study.PAPER_GRIDS["paper-6x6"][2])
+    tabular = [_row("paper", "continue", "x"), {**_row("paper", "continue", "x"), "budget": long}]
+    networks = [_row("paper", "continue", "x"), {**_row("paper", "continue", "x"), "budget": long}]
+    ps = nr.pairs(tabular, networks)
+    assert [p["budget"] for p in ps] == [3_000_000, 15_000_000]
+    assert nr.budgets(ps) == "the paper's budget and 5× it"
+    assert nr.coverage(ps) == "paper-6x6 1 of 9 at the paper's budget, 1 of 9 at 5× it"
+    assert "at the paper's budget and 5× it" in nr.verdict_sentence(ps)
+    assert nr.budgets(ps[:1]) == "the paper's budget" and nr.coverage(ps[:1]) == "paper-6x6 1 of 9"
+    assert [r["budget"] for r in nr.table_rows(ps)] == [3_000_000, 15_000_000]
+    assert "| 15,000,000 |" in nr.markdown_section(ps) and "not in this table yet" not in nr.markdown_section(ps)
+    assert "part N's runs at 5× it are not in this table yet" in nr.markdown_section(ps[:1])
+
+
 def test_an_interval_is_clipped_to_what_j_can_be():
     (p,) = nr.pairs([_row("paper", "continue", "x")], [_row("paper", "continue", "x", mac=(0.9, 0.5, 0))])
     assert nr.table_rows([p])[0]["MAC (networks) J/J*"] == "0.900 (0.400 to 1.000)"

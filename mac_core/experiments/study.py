@@ -60,8 +60,7 @@ FAIR_LRS_A_NETWORKS = (0.0005, 0.002, 0.008)
 """Part A's `fair` step sizes with the authors' networks, a decade below `FAIR_LRS_A`: with SGD at 0.002 and
 at 0.01 (constant), MAC's networks ended at J = 0 on both tuning seeds of paper-6x6 (continue, 1M samples)."""
 NETWORK_FEATURES = ("mlp",)
-"""Features whose runs cost about a hundred times a tabular run's: part A runs them at the paper's budget
-alone, not `LONG_BUDGET` times it."""
+"""The authors' networks: part A with them (part N) tunes its `fair` step sizes over `FAIR_LRS_A_NETWORKS`."""
 REGIME_GRIDS = (
     "paper-6x6",
     "paper-10x10",
@@ -129,7 +128,7 @@ def plan(quick: bool = False, parts: str = PARTS, features: str = "tabular") -> 
     "dir"}; part B includes part B′. `quick` is a seconds-long version (budgets / 200, fewer seeds and grids)
     for tests. `features` other than "tabular" ("mlp": the authors' networks) runs every sweep with them (and no
     part N); sweep rows do not name the features, so such a plan needs its own `out` folder. With networks
-    (`NETWORK_FEATURES`) part A runs at the paper's budget alone, its `fair` protocol over `FAIR_LRS_A_NETWORKS`;
+    (`NETWORK_FEATURES`) part A's `fair` protocol tunes over `FAIR_LRS_A_NETWORKS`;
     part N is that part A, with the first of `NETWORK_FEATURES`, under `out/NETWORKS_DIR`."""
     steps = _part_a(quick, features) if "A" in parts else []
     if "N" in parts and features == "tabular":
@@ -152,7 +151,7 @@ def _part_a(quick: bool, features: str) -> list[dict]:
     steps = []
     networks = features in NETWORK_FEATURES
     for grid, (t_max, n, budget) in PAPER_GRIDS.items():
-        budgets = [budget // div] if networks else [budget // div, LONG_BUDGET * budget // div]
+        budgets = [budget // div, LONG_BUDGET * budget // div]
         options = {
             "map": [grid],
             "method": ["mac", "vanilla"],

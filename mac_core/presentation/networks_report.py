@@ -3,7 +3,7 @@ the verdicts? For the Findings page and REPRODUCTION.md.
 
 The networks' findings table (`mac_core.experiments.study.NETWORK_FINDINGS_CSV`, written beside the findings
 table by the study's part N, e.g. `python -m mac_core study --parts N --findings mac_core/data/findings.csv`) has part A's
-rows at the paper's budget; each is paired with the tabular row of the same grid, protocol, formulation and
+rows at the paper's budget and at `study.LONG_BUDGET` times it; each is paired with the tabular row of the same grid, protocol, formulation and
 budget in the study's findings table.
 """
 
@@ -26,7 +26,7 @@ def key(row: dict) -> tuple:
 
 def pairs(tabular: list[dict], networks: list[dict]) -> list[dict]:
     """One dict per networks' part A finding that has a tabular twin: the key, both verdicts, the networks' means
-    and half-widths, their collapse counts, seeds and config (what Open trains); ordered by grid, protocol and
+    and half-widths, their collapse counts, seeds and config (what Open trains); ordered by grid, budget, protocol and
     formulation."""
     twins = {key(r): r for r in tabular if r["part"] == "A"}
     out = []
@@ -48,7 +48,12 @@ def pairs(tabular: list[dict], networks: list[dict]) -> list[dict]:
                 "config": net["config"],
             }
         )
-    order = lambda p: (p["map"], PROTOCOL_ORDER.index(p["protocol"]), FORMULATION_ORDER.index(p["formulation"]))  # noqa: E731
+    order = lambda p: (  # noqa: E731
+        p["map"],
+        p["budget"],
+        PROTOCOL_ORDER.index(p["protocol"]),
+        FORMULATION_ORDER.index(p["formulation"]),
+    )
     return sorted(out, key=order)
 
 
@@ -78,7 +83,7 @@ def verdict_sentence(ps: list[dict]) -> str:
     seeds = sorted({p["seeds"] for p in ps})
     return (
         f"**With the authors' networks, MAC is ahead in {mac} of the {s['settings']} part A settings run with "
-        f"them** (grid × protocol × formulation at the paper's budget, {'/'.join(map(str, seeds))} seeds each: "
+        f"them** (grid × protocol × formulation at {budgets(ps)}, {'/'.join(map(str, seeds))} seeds each: "
         f"{coverage(ps)}); "
         f"vanilla AC is ahead in {vanilla} and there is no clear difference in {none}. The verdict differs from the "
         f"tabular learners' in {_count(len(s['changed']), 'setting')} of {s['settings']}. MAC's runs collapsed "
@@ -87,11 +92,28 @@ def verdict_sentence(ps: list[dict]) -> str:
     )
 
 
+def budget_label(p: dict) -> str:
+    """ "the paper's budget" or "5× it": which of part A's budgets a pair is at."""
+    paper = study.PAPER_GRIDS[p["map"]][2]
+    return "the paper's budget" if p["budget"] == paper else f"{p['budget'] / paper:g}× it"
+
+
+def budgets(ps: list[dict]) -> str:
+    """ "the paper's budget and 5× it" (or one of them): the budgets the pairs hold."""
+    labels = sorted({budget_label(p) for p in ps}, key=lambda b: b != "the paper's budget")
+    return " and ".join(labels)
+
+
 def coverage(ps: list[dict]) -> str:
-    """ "paper-6x6 9 of 9, paper-10x10 1 of 9": how many of each grid's part A settings the pairs hold."""
+    """ "paper-6x6 9 of 9, paper-10x10 1 of 9": how many of each grid's part A settings the pairs hold, at each
+    budget when they hold more than one ("paper-6x6 9 of 9 at the paper's budget, 3 of 9 at 5× it")."""
     per_grid = len(PROTOCOL_ORDER) * len(FORMULATION_ORDER)
     grids = sorted({p["map"] for p in ps}, key=lambda g: (g != "paper-6x6", g))
-    return ", ".join(f"{g} {sum(p['map'] == g for p in ps)} of {per_grid}" for g in grids)
+    labels = sorted({budget_label(p) for p in ps}, key=lambda b: b != "the paper's budget")
+    if len(labels) == 1:
+        return ", ".join(f"{g} {sum(p['map'] == g for p in ps)} of {per_grid}" for g in grids)
+    per = lambda g, b: sum(p["map"] == g and budget_label(p) == b for p in ps)  # noqa: E731
+    return ", ".join(f"{g} " + ", ".join(f"{per(g, b)} of {per_grid} at {b}" for b in labels) for g in grids)
 
 
 def collapses_by_protocol(ps: list[dict], m: str) -> str:
@@ -131,6 +153,7 @@ def table_rows(ps: list[dict]) -> list[dict]:
             "grid": p["map"],
             "protocol": p["protocol"],
             "formulation": p["formulation"],
+            "budget": p["budget"],
             "MAC (networks) J/J*": _cell(p, "mac"),
             "vanilla (networks) J/J*": _cell(p, "vanilla"),
             "networks' verdict": p["network_verdict"],
@@ -145,12 +168,14 @@ def markdown_section(ps: list[dict]) -> str:
     if not ps:
         return ""
     head = (
-        "| grid | protocol | formulation | MAC (networks) | vanilla (networks) | networks' verdict | tabular verdict |"
+        "| grid | protocol | formulation | budget | MAC (networks) | vanilla (networks) | networks' verdict "
+        "| tabular verdict |"
     )
-    lines = [head, "|" + "---|" * 7]
+    lines = [head, "|" + "---|" * 8]
     for p in ps:
         lines.append(
-            f"| {p['map']} | {p['protocol']} | {p['formulation']} | {_cell(p, 'mac')} | {_cell(p, 'vanilla')} "
+            f"| {p['map']} | {p['protocol']} | {p['formulation']} | {p['budget']:,} | {_cell(p, 'mac')} "
+            f"| {_cell(p, 'vanilla')} "
             f"| {p['network_verdict']} | {p['tabular_verdict']} |"
         )
     lrs = study.FAIR_LRS_A_NETWORKS
@@ -160,8 +185,9 @@ def markdown_section(ps: list[dict]) -> str:
             "",
             "The actor and the critic are the authors' two-layer ReLU networks (64, 64) on (row, col, goal row, goal "
             "col), for both methods; J(θ), ∇J and τ_mix are those of the policy the actor network induces, the critic "
-            "error is against the critic network's values. Part A ran again with them at the paper's budget (not "
-            "5×: a network run costs about a hundred tabular ones), on the same seeds; the `fair` protocol's step "
+            f"error is against the critic network's values. Part A ran again with them at {budgets(ps)}"
+            + ("" if "×" in budgets(ps) else f" (part N's runs at {study.LONG_BUDGET}× it are not in this table yet)")
+            + ", on the same seeds; the `fair` protocol's step "
             f"sizes were tuned over {', '.join(f'{x:g}' for x in lrs)}, a decade below the tabular grid "
             f"({', '.join(f'{x:g}' for x in study.FAIR_LRS_A)}): with SGD at 0.002 and at 0.01, MAC's networks "
             "ended at J = 0 on both tuning seeds of paper-6x6 (continue, 1M samples).",

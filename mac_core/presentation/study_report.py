@@ -789,8 +789,8 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
     b = _rows(findings, "B")
     networks_threat = (
         "- **Tabular, and networks in part A only.** Parts B and C are tabular (one logit per state-action, one "
-        "value per state). Part A ran again with the authors' networks at the paper's budget only, on "
-        f"{networks_report.coverage(networks)} settings (see above; part N of `python -m mac_core study`, "
+        "value per state). Part A ran again with the authors' networks at "
+        f"{networks_report.budgets(networks)}, on {networks_report.coverage(networks)} settings (see above; part N of `python -m mac_core study`, "
         "`--parts N` alone): function approximation couples states, and the regime map and the "
         "robustness comparison may read otherwise with it."
         if networks
