@@ -83,6 +83,7 @@ W.caption(
     "best MAC setting's (to 0.5 J* where neither reached 0.9). Triangles are bounds: ▲ vanilla never got there "
     "within the budget, ▼ MAC never did. Hover for the settings."
 )
+st.info(study_report.episodes_cut(), icon=":material/warning:")
 
 W.subheader("The paper's grids: protocols × formulations")
 grid = st.radio("Grid", list(study.PAPER_GRIDS), horizontal=True, key="findings_grid", help="The paper's two grids.")
@@ -146,7 +147,8 @@ if not networks:
 else:
     W.md(networks_report.verdict_sentence(networks))
     W.caption(
-        "Part A again with the authors' two-layer ReLU actor and critic (features = mlp), at the paper's budget; "
+        f"Part A again with the authors' two-layer ReLU actor and critic (features = mlp), at "
+        f"{networks_report.budgets(networks)}; "
         "J/J* at the budget: the mean over seeds and its 95% interval; a run collapsed when its exact J fell "
         "below 1% of J*. Pick a setting to open it in Train & compare with the networks."
     )
@@ -154,7 +156,10 @@ else:
     pick_net = st.selectbox(
         "Open a networks' finding",
         range(len(networks)),
-        format_func=lambda i: " · ".join(str(networks[i][k]) for k in ("map", "protocol", "formulation")),
+        format_func=lambda i: (
+            " · ".join(str(networks[i][k]) for k in ("map", "protocol", "formulation"))
+            + f" · {networks[i]['budget']:,}"
+        ),
         key="findings_pick_networks",
         help="Any row of the networks' table, side by side in Train & compare, with the networks.",
     )

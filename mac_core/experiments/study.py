@@ -99,6 +99,12 @@ GRIDS_C = (
 BUDGET_C = 3_000_000
 REGIME_DIRS = {"B": "regime", "B′": "regime-restart-3M", "C": "regime-reach"}
 """part -> the folder under the study's `out` that holds its sweep.csv (part A's is `out` itself)."""
+CUT_PROBE = {"map": "side-room-8x6", "lr": 0.02, "episode_length": 200, "budget": 400_000, "seeds": (0, 1)}
+"""The threat to validity of the *episodes* formulation, probed (REPRODUCTION.md, and a test that runs it): on
+this grid, SGD at this step size, a rollout cut where its episode ends and averaged over the samples it has (as
+the authors' code does) makes vanilla AC with N >= 2 collapse as MAC does, while N = 1 (never cut) learns; with
+the cut rollout's samples weighted 1/N each, N = 2 learns too."""
+
 NETWORKS_DIR = "networks"
 """Part N (part A with the authors' networks): its sweep.csv is under `out/networks`."""
 PARTS = "ABCN"

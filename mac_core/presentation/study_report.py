@@ -807,6 +807,7 @@ def _threats(findings: list[dict], networks: list[dict] = ()) -> str:
   which is what the theory speaks of. Curves in the two units are not comparable point for point.
 - **Budgets.** Part B uses {_short(int(b[0]["budget"]))} samples per run: on the slowest grids neither method
   reaches 0.9 J*, and ratios there are taken at 0.5 J* or are bounds (▲/▼ in the figure).{_episodes_collapse(findings)}
+- {episodes_cut()}
 - **Step-size grids are coarse** ({len(study.LRS_B)} values in part B, {len(study.FAIR_LRS_A)} in part A), tuning
   uses {len(study.TUNE_SEEDS_B)} seed in part B, {len(study.TUNE_SEEDS)} in part A and {len(study.TUNE_SEEDS_C)} in part C, and the best setting is
   chosen by the area under J/J*, which rewards early progress as well as the final value. A finer grid could
@@ -829,6 +830,27 @@ def _episodes_collapse(findings: list[dict]) -> str:
         f" In part C under *episodes*, MAC's best setting never reached 0.9 J* on {len(bounds)} of "
         f"{len({f['map'] for f in _rows(findings, 'C')})} grids, and {collapsed} of its {runs} runs there collapsed, "
         "so its ratios there are bounds, not a measure of its speed."
+    )
+
+
+def episodes_cut() -> str:
+    """The *episodes* formulation's bias, as the probe `study.CUT_PROBE` measured it (a test runs it): one
+    paragraph of markdown, for REPRODUCTION.md's threats and the Findings page."""
+    from mac_core.experiments import study
+
+    p = study.CUT_PROBE
+    seeds = " and ".join(map(str, p["seeds"]))
+    return (
+        "**Episodes cut rollouts as the authors' code does, and that biases every rollout longer than one "
+        "sample.** A rollout that reaches the goal (or the episode's time-out) ends there and is averaged over the "
+        "n samples it has (`np.mean(rewards)` in the authors' `run_gridworld_env.py`; MAC's `cut_mlmc_weights`), "
+        "so a rollout's weights depend on the actions it took: one that reaches the goal is shorter and its reward "
+        "weighs more, and η tracks the mean over rollouts of each rollout's mean reward, not the reward per "
+        f"sample. On {p['map']} (episodes of {p['episode_length']}, SGD at {p['lr']:g}, {p['budget']:,} samples, "
+        f"seeds {seeds}), vanilla AC with N 2 and N 4 collapses (J below 1% of J*) as MAC with T_max 4 does, "
+        "while N 1, never cut, ends above 0.95 J*; with a cut rollout's samples weighted 1/N each (summing to "
+        "n/N), N 2 ends above 0.95 J* too. Under *episodes*, the verdicts against MAC say as much about this "
+        "averaging as about MLMC."
     )
 
 
