@@ -65,6 +65,19 @@ def test_a_cut_rollout_whose_samples_keep_the_weight_one_over_n_learns(monkeypat
         assert j / tr.j_star > 0.95, run.seed
 
 
+@pytest.mark.slow
+def test_mac_learns_under_episodes_when_the_goal_cuts_no_rollout(monkeypatch):
+    """The readable learner with episodes that end at their time-out alone (`env_step` never says the episode
+    ended; the goal still sends the chain to S): MAC with T_max 4 learns where the goal's cut collapses it."""
+    step = learners.env_step
+    monkeypatch.setattr(learners, "env_step", lambda *a: (*step(*a)[:2], False))
+    tr = Trainer(_config("mac", t_max=4))
+    for run in tr.runs:
+        learners.run(tr.mdp, run.cfg, tr.phi, run.state, P["budget"], 10**9)
+        j = tr.recorder(run.state.theta, run.state.omega, False, exact.TAU_CAP)[0]
+        assert j / tr.j_star > 0.95, run.seed
+
+
 def test_the_findings_page_and_reproduction_md_say_it(app_path):
     from streamlit.testing.v1 import AppTest
 

@@ -103,7 +103,8 @@ CUT_PROBE = {"map": "side-room-8x6", "lr": 0.02, "episode_length": 200, "budget"
 """The threat to validity of the *episodes* formulation, probed (REPRODUCTION.md, and a test that runs it): on
 this grid, SGD at this step size, a rollout cut where its episode ends and averaged over the samples it has (as
 the authors' code does) makes vanilla AC with N >= 2 collapse as MAC does, while N = 1 (never cut) learns; with
-the cut rollout's samples weighted 1/N each, N = 2 learns too."""
+the cut rollout's samples weighted 1/N each, N = 2 learns too, and so does MAC when only the time-out ends an
+episode."""
 
 NETWORKS_DIR = "networks"
 """Part N (part A with the authors' networks): its sweep.csv is under `out/networks`."""

@@ -849,7 +849,8 @@ def episodes_cut() -> str:
         f"sample. On {p['map']} (episodes of {p['episode_length']}, SGD at {p['lr']:g}, {p['budget']:,} samples, "
         f"seeds {seeds}), vanilla AC with N 2 and N 4 collapses (J below 1% of J*) as MAC with T_max 4 does, "
         "while N 1, never cut, ends above 0.95 J*; with a cut rollout's samples weighted 1/N each (summing to "
-        "n/N), N 2 ends above 0.95 J* too. Under *episodes*, the verdicts against MAC say as much about this "
+        "n/N), N 2 ends above 0.95 J* too, and so does MAC with T_max 4 when an episode ends at its time-out "
+        "alone (the goal then cuts no rollout). Under *episodes*, the verdicts against MAC say as much about this "
         "averaging as about MLMC."
     )
 
