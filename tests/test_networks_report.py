@@ -71,7 +71,7 @@ def test_pairs_at_both_budgets_say_so_and_count_each():
     assert nr.coverage(ps) == "paper-6x6 1 of 9 at the paper's budget, 1 of 9 at 5× it"
     assert "at the paper's budget and 5× it" in nr.verdict_sentence(ps)
     assert nr.budgets(ps[:1]) == "the paper's budget" and nr.coverage(ps[:1]) == "paper-6x6 1 of 9"
-    assert [r["budget"] for r in nr.table_rows(ps)] == [3_000_000, 15_000_000]
+    assert [r["budget"] for r in nr.table_rows(ps)] == ["3,000,000", "15,000,000"]
     assert "| 15,000,000 |" in nr.markdown_section(ps) and "not in this table yet" not in nr.markdown_section(ps)
     assert "part N's runs at 5× it are not in this table yet" in nr.markdown_section(ps[:1])
 

@@ -153,7 +153,7 @@ def table_rows(ps: list[dict]) -> list[dict]:
             "grid": p["map"],
             "protocol": p["protocol"],
             "formulation": p["formulation"],
-            "budget": p["budget"],
+            "budget": f"{p['budget']:,}",
             "MAC (networks) J/J*": _cell(p, "mac"),
             "vanilla (networks) J/J*": _cell(p, "vanilla"),
             "networks' verdict": p["network_verdict"],
