@@ -3,8 +3,8 @@ the verdicts? For the Findings page and REPRODUCTION.md.
 
 The networks' findings table (`mac_core.experiments.study.NETWORK_FINDINGS_CSV`, written beside the findings
 table by the study's part N, e.g. `python -m mac_core study --parts N --findings mac_core/data/findings.csv`) has part A's
-rows at the paper's budget and at `study.LONG_BUDGET` times it; each is paired with the tabular row of the same grid, protocol, formulation and
-budget in the study's findings table.
+rows at the paper's budget and at `study.LONG_BUDGET` times it; each is paired with the tabular row of the same
+grid, protocol, formulation and budget in the study's findings table.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ def key(row: dict) -> tuple:
 
 def pairs(tabular: list[dict], networks: list[dict]) -> list[dict]:
     """One dict per networks' part A finding that has a tabular twin: the key, both verdicts, the networks' means
-    and half-widths, their collapse counts, seeds and config (what Open trains); ordered by grid, budget, protocol and
-    formulation."""
+    and half-widths, their collapse counts, seeds and config (what Open trains); ordered by grid, budget,
+    protocol and formulation."""
     twins = {key(r): r for r in tabular if r["part"] == "A"}
     out = []
     for net in (r for r in networks if r["part"] == "A"):
@@ -92,16 +92,23 @@ def verdict_sentence(ps: list[dict]) -> str:
     )
 
 
+PAPER_BUDGET = "the paper's budget"
+
+
 def budget_label(p: dict) -> str:
     """ "the paper's budget" or "5× it": which of part A's budgets a pair is at."""
     paper = study.PAPER_GRIDS[p["map"]][2]
-    return "the paper's budget" if p["budget"] == paper else f"{p['budget'] / paper:g}× it"
+    return PAPER_BUDGET if p["budget"] == paper else f"{p['budget'] / paper:g}× it"
+
+
+def budget_labels(ps: list[dict]) -> list[str]:
+    """The `budget_label`s of the pairs, the paper's budget first."""
+    return sorted({budget_label(p) for p in ps}, key=lambda b: b != PAPER_BUDGET)
 
 
 def budgets(ps: list[dict]) -> str:
     """ "the paper's budget and 5× it" (or one of them): the budgets the pairs hold."""
-    labels = sorted({budget_label(p) for p in ps}, key=lambda b: b != "the paper's budget")
-    return " and ".join(labels)
+    return " and ".join(budget_labels(ps))
 
 
 def coverage(ps: list[dict]) -> str:
@@ -109,7 +116,7 @@ def coverage(ps: list[dict]) -> str:
     budget when they hold more than one ("paper-6x6 9 of 9 at the paper's budget, 3 of 9 at 5× it")."""
     per_grid = len(PROTOCOL_ORDER) * len(FORMULATION_ORDER)
     grids = sorted({p["map"] for p in ps}, key=lambda g: (g != "paper-6x6", g))
-    labels = sorted({budget_label(p) for p in ps}, key=lambda b: b != "the paper's budget")
+    labels = budget_labels(ps)
     if len(labels) == 1:
         return ", ".join(f"{g} {sum(p['map'] == g for p in ps)} of {per_grid}" for g in grids)
     per = lambda g, b: sum(p["map"] == g and budget_label(p) == b for p in ps)  # noqa: E731
@@ -186,7 +193,11 @@ def markdown_section(ps: list[dict]) -> str:
             "The actor and the critic are the authors' two-layer ReLU networks (64, 64) on (row, col, goal row, goal "
             "col), for both methods; J(θ), ∇J and τ_mix are those of the policy the actor network induces, the critic "
             f"error is against the critic network's values. Part A ran again with them at {budgets(ps)}"
-            + ("" if "×" in budgets(ps) else f" (part N's runs at {study.LONG_BUDGET}× it are not in this table yet)")
+            + (
+                ""
+                if budget_labels(ps) != [PAPER_BUDGET]
+                else f" (part N's runs at {study.LONG_BUDGET}× it are not in this table yet)"
+            )
             + ", on the same seeds; the `fair` protocol's step "
             f"sizes were tuned over {', '.join(f'{x:g}' for x in lrs)}, a decade below the tabular grid "
             f"({', '.join(f'{x:g}' for x in study.FAIR_LRS_A)}): with SGD at 0.002 and at 0.01, MAC's networks "
