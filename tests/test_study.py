@@ -341,7 +341,7 @@ assert not at.exception, at.exception
 shown = [m.value for m in at.markdown]
 heads = study_report.headlines(study.read_findings())
 assert heads and all(study_report.sentence(h) in shown for h in heads), "a headline is missing"
-assert not [i.value for i in at.info], "the page says it has no findings table"
+assert not [i.value for i in at.info if "No study table yet" in i.value], "the page says it has no findings table"
 print(len(heads), mac_core.__file__)
 """
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}

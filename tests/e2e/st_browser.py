@@ -206,27 +206,34 @@ def canvas_cell_xy(page, row: float, col: float) -> tuple[float, float]:
     return tuple(page.wait_for_function(js, arg=[row, col], timeout=30_000).json_value())
 
 
-def paint_cell(page, row: int, col: int, char: str = "#") -> None:
-    """Click cell (row, col) of the builder's grid and wait until the map text shows `char` there. On a
-    loaded machine plotly may not listen yet when the canvas first appears, so a click that changed nothing
-    within 10 s is repeated (at most 3 clicks; painting is idempotent and a painted cell is never re-clicked)."""
+def click_cell(page, row: int, col: int, done: str, arg=None) -> None:
+    """Click cell (row, col) of the builder's grid and wait until the JS predicate `done` (called with `arg`)
+    holds. On a loaded machine plotly may not listen yet when the canvas first appears, so a click that changed
+    nothing within 10 s is repeated (at most 3 clicks: give it a click whose repeat changes nothing more, and
+    a cell whose predicate holds is never clicked again)."""
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-    # (the map box is briefly absent while the page redraws: not painted yet, rather than an error)
-    painted = """(a) => { const t = document.querySelector('[data-testid="stTextArea"] textarea');
-        return !!t && (t.value.split('\\n')[a[0]] || '')[a[1]] === a[2]; }"""
     for attempt in range(3):
-        if attempt and page.evaluate(painted, [row, col, char]):
+        if attempt and page.evaluate(done, arg):
             break
         x, y = canvas_cell_xy(page, row, col)
         page.mouse.click(x, y)
         try:
-            page.wait_for_function(painted, arg=[row, col, char], timeout=10_000)
+            page.wait_for_function(done, arg=arg, timeout=10_000)
             break
         except PlaywrightTimeout:
             if attempt == 2:
                 raise
     wait_idle(page)
+
+
+def paint_cell(page, row: int, col: int, char: str = "#") -> None:
+    """Click cell (row, col) of the builder's grid and wait until the map text shows `char` there (painting is
+    idempotent, so `click_cell` may repeat the click)."""
+    # (the map box is briefly absent while the page redraws: not painted yet, rather than an error)
+    painted = """(a) => { const t = document.querySelector('[data-testid="stTextArea"] textarea');
+        return !!t && (t.value.split('\\n')[a[0]] || '')[a[1]] === a[2]; }"""
+    click_cell(page, row, col, painted, [row, col, char])
 
 
 # -- the Train page ----------------------------------------------------------------------------------

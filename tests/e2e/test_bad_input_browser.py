@@ -7,7 +7,7 @@ another host."""
 from __future__ import annotations
 
 import pytest
-from st_browser import assert_no_exception, canvas_cell_xy, goto_page, screenshot, wait_idle
+from st_browser import assert_no_exception, click_cell, goto_page, screenshot, wait_idle
 
 pytestmark = pytest.mark.browser
 
@@ -22,6 +22,11 @@ def _error(page, *says: str) -> str:
     text = loc.inner_text()
     assert all(s in text for s in says), text
     return text
+
+
+ERROR_SHOWN = """(text) => [...document.querySelectorAll('[data-testid="stAlertContentError"]')]
+    .some((e) => e.innerText.includes(text))"""
+"""A JS predicate: an error message on the page says `text`."""
 
 
 def _type_number(page, key: str, value: str, press: str = "Enter") -> tuple[str, str]:
@@ -44,16 +49,12 @@ def test_bad_clicks_numbers_and_uploads(page, app_url, artifacts, tmp_path):
     page.locator(".stPlotlyChart .js-plotly-plot").first.wait_for()
     good = _map_text(page)
 
-    # clicks: a wall on the only start, then on the only goal
-    x, y = canvas_cell_xy(page, 0, 0)
-    page.mouse.click(x, y)
-    wait_idle(page)
+    # clicks: a wall on the only start, then on the only goal (refused: a repeated click changes nothing more)
+    click_cell(page, 0, 0, ERROR_SHOWN, "no start")
     _error(page, "Brush:", "no start")
     page.mouse.wheel(0, 400)  # the goal's row is below the fold
     page.wait_for_timeout(300)
-    x, y = canvas_cell_xy(page, 9, 9)
-    page.mouse.click(x, y)
-    wait_idle(page)
+    click_cell(page, 9, 9, ERROR_SHOWN, "no goal")
     _error(page, "Brush:", "no goal")
     assert _map_text(page) == good
     assert_no_exception(page)

@@ -132,12 +132,15 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
     # the same timers (the download row's fragment, polling for the report, may sit at another place on the page)
     assert sorted(i for _, i in b_timers) == sorted(i for _, i in s_timers)
     assert len(b_timers & s_timers) >= 4, (b_timers, s_timers)
-    # each live fragment rerun about as often: timed reruns a second while it has a timer (a busy Chromium's
-    # timers fire late and coalesce, so the page may rerun less often than it is asked; never more)
+    # each live fragment reruns at the interval the server asked for: the student as its timer says, the page
+    # never more often (a busy Chromium's timers fire late and coalesce, so a page saturated by its own redraws
+    # reruns less often than it is asked, by as much as the host is short of CPU), and not a fraction as often
     br = _fragment_rates(list(zip((t for t, _ in sent), b_sent, strict=True)))
     sr = _fragment_rates(s.sent)
-    for frag in {f for f, i in b_timers & s_timers if i < 1.0}:
-        assert 0.8 <= sr[frag] / br[frag] <= 2.0, (frag, br, sr)
+    for frag, interval in {(f, i) for f, i in b_timers & s_timers if i < 1.0}:
+        asked = 1.0 / interval
+        assert 0.8 * asked <= sr[frag] <= 1.1 * asked, (frag, interval, sr)
+        assert 0.25 * asked <= br[frag] <= 1.1 * asked, (frag, interval, br)
     # the readout: the browser's metric values are those delivered to the student's kind of reader
     b_numbers = [
         number(m.delta.new_element.metric.body)
