@@ -1,28 +1,13 @@
-"""MAC Lab: entry point. Sets the page config, registers the pages and shows the lesson being followed."""
+"""MAC Lab's server: the Streamlit app (every page runs `app_script.py`) and the live feed's route.
+
+`streamlit run app.py` serves it. The route `/live-feed` answers a training page's own poller with what the page
+shows live (the progress readout, the live charts' new figures) outside Streamlit's script reruns: see
+`ui/live_feed.py`.
+"""
 
 import streamlit as st
+from starlette.routing import Route
 
-from ui import projector, state, style
-from ui.lessons import sidebar as lesson_sidebar
-from ui.widgets import glossary_sidebar
+from ui.live_feed import ROUTE, feed_route
 
-st.set_page_config(page_title="MAC Lab", page_icon="🧭", layout="wide")
-state.warm_up_kernels()  # once per server: the compiled training code ready before the first Train
-
-pages = [
-    st.Page("app_pages/home.py", title="Home", icon=":material/home:", default=True),
-    st.Page("app_pages/lessons.py", title="Lessons", icon=":material/school:"),
-    st.Page("app_pages/grid_builder.py", title="Grid builder", icon=":material/grid_on:"),
-    st.Page("app_pages/train.py", title="Train & compare", icon=":material/monitoring:"),
-    st.Page("app_pages/mlmc.py", title="MLMC estimator lab", icon=":material/casino:"),
-    st.Page("app_pages/mixing.py", title="Mixing explorer", icon=":material/cyclone:"),
-    st.Page("app_pages/findings.py", title="Findings", icon=":material/fact_check:"),
-    st.Page("app_pages/theory.py", title="Paper & theory", icon=":material/menu_book:"),
-]
-page = st.navigation(pages)
-style.page_style()  # live charts are never left hidden (see ui/style.py)
-projector.sidebar()  # projector mode: a toggle on every page, kept in the URL
-lesson_sidebar(page.title)  # the step being followed, beside the page it is about
-glossary_sidebar()  # every symbol and its meaning (the pages' tooltips define the ones they print)
-page.run()
-projector.keep_in_url()  # after a page that rewrote the query parameters
+app = st.App("app_script.py", routes=[Route(ROUTE, feed_route)])

@@ -1,7 +1,5 @@
 """Train & compare: MAC and vanilla actor-critic side by side, live, with the exact truth beside them."""
 
-import math
-
 import streamlit as st
 
 from mac_core.experiments import verdict
@@ -12,12 +10,10 @@ from mac_core.learning.estimators import default_vanilla_rollout, expected_rollo
 from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
 from mac_core.presentation import figures, report
-from mac_core.presentation import grid_figures as gridviz
 from mac_core.serving import links
-from mac_core.truth import exact
 from ui import live_chart as LC
+from ui import live_feed, live_readout, state, step_view, style
 from ui import projector as P
-from ui import state, step_view, style
 from ui import training as tu
 from ui import why as why_ui
 from ui import widgets as W
@@ -214,46 +210,39 @@ def runs_and_buttons():
     throttled = tu.iterations_per_second(ss["speed"]) is not None
     # while training, charts are static images of themselves (no hover layers): cheaper to redraw
     static = running
-
-    # redraw periods stretch when many sessions train at once (each redraw costs the server and the browser):
-    # the progress readout to once a second at most, the charts in proportion to the trainings per slot
-    slow, charts = tu.redraw_factor(), tu.chart_factor()
+    feed = tu.feed()  # what the page shows live; the page's poller keeps the readout and the charts up to date
+    if feed is None:
+        st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
+        return
+    seed = ss.get("view_seed") if ss.get("view_seed") in tr.config.seeds else tr.config.seeds[0]
+    feed.view = live_feed.View(P.on(), ss.get("grid_view") or "policy", seed, throttled)
+    pace = feed.pace()
     # while training, a click's rerun reuses figures younger than half their period (the click's effect shows
     # sooner, and the browser keeps the charts it has); paused or finished, every figure is fresh
     fresh = lambda period: 0.5 * period if running else 0.0  # noqa: E731
 
-    @st.fragment(run_every=min(1.0, tu.PROGRESS_PERIOD * slow) if running else None)
+    def draw(key: str, where=None) -> None:
+        chart = feed.charts(pace).get(key)
+        fig, stamp = tu.live_figure(chart, fresh(chart.period)) if chart is not None else (None, 0.0)
+        if fig is not None:  # None: a click's rerun under load; the feed draws it
+            LC.chart(fig, key=key, static=static, where=where, stamp=stamp)
+
+    @st.fragment
     def live_progress():
-        """Progress, redrawn 5 times a second while training (down to once a second under load)."""
-        tr = tu.trainer()
-        if tr is None:
-            st.info("Press **Train** to start, or **Step** to go one iteration at a time.")
-            return
+        """Progress: samples per run, each method's speed and a progress bar, kept up to date by the page's poller
+        while training; the poller's last answer (the run ended) reruns this fragment, and it the page."""
         now_running = tu.is_running()
         with st.container(key="progress"):
             if ss.get("fresh_run_notice"):
                 st.info(ss["fresh_run_notice"])
-            cols = st.columns(len(tr.config.methods) + 1)
-            # one sample count on screen: samples per run (as on the charts' x axis), reached by every run
-            per_run = tu.samples_per_run(tr)
-            cols[0].metric(
-                "samples per run",
-                f"{per_run:,}",
-                help="Environment steps that every run has taken (the x axis of the charts); "
-                f"{len(tr.runs)} runs = {len(tr.config.methods)} method(s) × {len(tr.config.seeds)} seed(s).",
-            )
-            for col, m in zip(cols[1:], tr.config.methods, strict=True):
-                col.metric(
-                    P.label(f"{figures.LABELS[m]} samples/s"),
-                    f"{tr.samples_per_second(m):,.0f}",
-                    help="Environment steps per second of one core (the worker trains on one), over this method's runs.",
-                )
-            frac = per_run / tr.budget
-            st.progress(
-                min(1.0, frac),
-                text=f"{per_run:,} of {tr.budget:,} samples per run"
-                + (f" — running{tu.sharing_note()}" if now_running else (" — finished" if tr.done else " — paused")),
-            )
+            live_readout.show(feed, now_running)
+        if running and not now_running:
+            st.rerun()  # the worker finished: redraw the buttons and stop polling
+
+    @st.fragment(run_every=min(10.0, live_feed.VERDICT_PERIOD * pace.charts) if running else None)
+    def live_verdict():
+        """The runs stopped early or collapsed, the verdict and why, redrawn every 5 s while training (less
+        often under load): each redraw is a rerun, which costs the browser far more than the feed's updates."""
         for r in tr.runs:
             if r.stop_reason:
                 st.warning(f"{figures.LABELS[r.method]} seed {r.seed}: {r.stop_reason}")
@@ -262,63 +251,20 @@ def runs_and_buttons():
                     f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.records.collapsed_at:,} samples: its "
                     "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it."
                 )
-        if running and not now_running:
-            st.rerun()  # the worker finished: redraw the buttons and stop polling
-        if running and max(
-            abs(math.log(tu.redraw_factor() / slow)), abs(math.log(tu.chart_factor() / charts))
-        ) > math.log(2):
-            st.rerun()  # the server's load changed a lot: redraw at the matching pace
-
-    chart_period = min(10.0, tu.CHART_PERIOD * charts)
-
-    @st.fragment(run_every=chart_period if running else None)
-    def live_chart():
-        """The verdict and the main chart, redrawn every 0.4 s while training (less often under load)."""
-        tr = tu.trainer()
-        if tr is None:
-            return
-        version, table = tu.records_table(tr, fresh(chart_period))
-        chart_slot = st.container() if P.on() else None  # projector mode: the main chart first, the verdict under it
+        _, table = feed.table()
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
-            v = verdict.verdict(table, tr.j_star, tu.stopped_runs(tr), tr.j_min, running=not tr.done)
+            v = verdict.verdict(table, tr.j_star, live_feed.stopped_runs(tr), tr.j_min, running=not tr.done)
             if v is not None:
                 W.md(f"**Verdict at {v.samples:,} samples per run: {v.sentence}.**", help=verdict.RULE)
                 W.md("  \n".join(f"{figures.LABELS[m]}: {v.unit} = {e.text()}" for m, e in v.estimates.items()))
                 W.md(report.seed_markdown(v))  # each seed's value: what the means above are of
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
-        learning = lambda: figures.learning_figure(table, tr.j_star, j_min=tr.j_min, stopped=tu.stopped_runs(tr))  # noqa: E731
-        fig = tu.chart_json("J", version, learning, fresh(chart_period))
-        if fig is not None:  # None: a click's rerun under load; the next timed redraw draws it
-            LC.chart(fig, key="chart_J", static=static, where=chart_slot)
+        if running and (not tu.is_running() or feed.pace().far_from(pace)):
+            st.rerun()  # the run ended, or the server's load changed a lot: redraw at the matching pace
 
-    details_period = min(30.0, 2.0 * charts)
-
-    @st.fragment(run_every=details_period if running else None)
-    def live_details():
-        """The other exact metrics, redrawn every 2 s (less often under load)."""
-        tr = tu.trainer()
-        if tr is None:
-            return
-        version = tu.records_version(tr)
-        columns = 1 if P.on() else 2  # projector mode: the four panels stacked (their larger type needs the width)
-        panel = lambda: figures.metrics_panel(tu.records_table(tr)[1], columns=columns, stopped=tu.stopped_runs(tr))  # noqa: E731
-        fig = tu.chart_json(f"metrics{columns}", version, panel, fresh(details_period))
-        if fig is not None:
-            LC.chart(fig, key="chart_metrics", static=static)
-        counts = lambda: figures.rollout_histogram({m: tr.rollout_counts(m) for m in tr.config.methods})  # noqa: E731
-        fig = tu.chart_json("rollouts", version, counts, fresh(details_period))
-        if fig is not None:
-            LC.chart(fig, key="chart_rollouts", static=static)
-
-    # the grids cost the browser most to redraw: every 3 s at full speed, twice a second when watching
-    grids_period = 0.5 if throttled else min(30.0, 3.0 * charts)
-
-    @st.fragment(run_every=grids_period if running else None)
+    @st.fragment
     def grid_views():
-        tr = tu.trainer()
-        if tr is None:
-            return
         W.subheader("The learners' grids")
         g1, g2 = st.columns(2)
         view = g1.segmented_control(
@@ -328,40 +274,23 @@ def runs_and_buttons():
             key="grid_view",
             help="Policy arrows sized by π(a|s); the critic's differential value φ(s)ᵀω; how often each state was visited.",
         )
-        seed = g2.selectbox("Seed shown", tr.config.seeds, key="view_seed", help="Which seed's learner to draw.")
+        shown = g2.selectbox("Seed shown", tr.config.seeds, key="view_seed", help="Which seed's learner to draw.")
+        feed.view = live_feed.View(P.on(), view or "policy", shown, throttled)
         # side by side; one under the other in projector mode (its larger type needs the width)
         cols = [st.container() for _ in tr.config.methods] if P.on() else st.columns(len(tr.config.methods))
         for col, m in zip(cols, tr.config.methods, strict=True):
-            run = next(r for r in tr.runs if r.method == m and r.seed == seed)
-
-            def build(s=run.state, name=f"{figures.LABELS[m]} (seed {seed})"):
-                if view == "critic value":
-                    return gridviz.value_figure(tr.mdp, tr.critic_values(s.omega), title=f"{name}: critic V_ω(s)")
-                if view == "visits":
-                    return gridviz.visitation_figure(tr.mdp, s.visits, title=f"{name}: state visits")
-                path = list(s.last_path[: s.last_path_len]) if throttled else None
-                return gridviz.policy_figure(
-                    tr.mdp,
-                    exact.softmax(tr.policy_logits(s.theta)),
-                    title=f"{name}: policy π_θ",
-                    path=path,
-                    path_name="last rollout",
-                )
-
-            # one figure kept per view and seed shown: a new choice is drawn at once, not after the period
-            fig = tu.chart_json(
-                f"grid_{m}_{view}_{seed}_{throttled}", (id(tr), run.state.t), build, fresh(grids_period)
-            )
-            if fig is not None:
-                LC.chart(fig, key=f"grid_{m}", static=static, where=col)
+            draw(f"grid_{m}", where=col)
 
     if P.on():  # projector mode: the main chart and the verdict right under the buttons, the progress below
-        live_chart()
+        draw("chart_J")
+        live_verdict()
         live_progress()
     else:
         live_progress()
-        live_chart()
-    live_details()
+        live_verdict()
+        draw("chart_J")
+    draw("chart_metrics")
+    draw("chart_rollouts")
     grid_views()
 
     tr = tu.trainer()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from app_charts import chart_specs
+from app_charts import chart_specs, readout
 from streamlit.testing.v1 import AppTest
 
 TEXT_KINDS = ("title", "header", "subheader", "markdown", "caption", "latex", "info", "warning", "error", "success")
@@ -64,6 +64,11 @@ def printed(at: AppTest) -> list[Printed]:
             out.append(Printed(kind, str(body), getattr(proto, "help", "") or ""))
     for m in at.metric:
         out.append(Printed("metric", f"{m.label}\n{m.value}", m.proto.help or ""))
+    shown = readout(at)  # the Train page's progress readout (its own component)
+    for m in shown["metrics"] if shown else []:
+        out.append(Printed("metric", f"{m['label']}\n{m['value']}", m["help"]))
+    if shown:
+        out.append(Printed("progress", shown["text"], ""))
     for kind in WIDGET_KINDS:
         for w in getattr(at, kind):
             text = str(w.label)

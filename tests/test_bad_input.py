@@ -308,7 +308,7 @@ class Classroom:
 @pytest.fixture(scope="module")
 def classroom():
     # not `from conftest import APP`: in a whole run another folder's conftest module may hold that name
-    c = Classroom(str(pathlib.Path(__file__).resolve().parents[1] / "app.py"))
+    c = Classroom(str(pathlib.Path(__file__).resolve().parents[1] / "app_script.py"))
     yield c
     c.close()
 

@@ -157,7 +157,7 @@ def test_mixing_explorer_sharp_policy_needs_shorter_rollouts_as_its_caption_says
 
 
 # -- the glossary: every symbol printed is defined, and defined where it is printed ---------------------------
-APP = str(pathlib.Path(__file__).resolve().parents[1] / "app.py")
+APP = str(pathlib.Path(__file__).resolve().parents[1] / "app_script.py")
 PAGES = {
     "app_pages/home.py": None,
     "app_pages/grid_builder.py": None,

@@ -247,10 +247,13 @@ def test_each_seeds_value_is_shown_under_the_verdict(app_path):
 
 def test_one_sample_count_per_run_with_separators(app_path):
     at, tr = _finished_run(app_path)
-    counts = [m for m in at.metric if "samples" in m.label and "samples/s" not in m.label]
-    assert [(m.label, m.value) for m in counts] == [("samples per run", "4,000")]
-    progress = at.get("progress")[0].proto.text
-    assert progress.startswith("4,000 of 4,000 samples per run"), progress
+    from app_charts import readout
+
+    shown = readout(at)
+    counts = [m for m in shown["metrics"] if "samples" in m["label"] and "samples/s" not in m["label"]]
+    assert [(m["label"], m["value"]) for m in counts] == [("samples per run", "4,000")]
+    assert shown["text"].startswith("4,000 of 4,000 samples per run"), shown["text"]
+    assert shown["fraction"] == 1.0 and shown["text"].endswith(" — finished")
 
 
 def test_train_after_a_finished_run_starts_a_fresh_one(app_path):
@@ -310,65 +313,79 @@ def test_a_grid_with_no_positive_reward_shows_a_verdict_on_j(app_path):
 # -- redraws under load: figures reused for a while, charts slowed in proportion to the trainings -------------
 
 
-def test_a_cached_figure_is_rebuilt_when_its_data_moved_and_it_is_old_enough(monkeypatch):
-    from ui import training as tu
+def _feed(monkeypatch, clock, tr=None, trainings: int = 0):
+    from mac_core.serving.slots import TrainingSlots
+    from ui import live_feed
 
+    monkeypatch.setattr(live_feed.time, "monotonic", lambda: clock[0])
+    slots = TrainingSlots(2)
+    for _ in range(trainings):
+        slots.join(object())
+    return live_feed.LiveFeed(tr, {}, lambda: slots)
+
+
+def test_a_cached_figure_is_rebuilt_when_its_data_moved_and_it_is_old_enough(monkeypatch):
     clock = [100.0]
-    monkeypatch.setattr(tu.st, "session_state", {})
-    monkeypatch.setattr(tu.time, "monotonic", lambda: clock[0])
+    feed = _feed(monkeypatch, clock)
     builds = []
 
     def build(tag):
         builds.append(tag)
         return tag
 
-    assert tu.cached("J", 1, lambda: build("v1"), min_age=2.0) == "v1"
-    assert tu.cached("J", 1, lambda: build("again")) == "v1"  # same data: never rebuilt
+    assert feed.cached("J", 1, lambda: build("v1"), min_age=2.0) == ("v1", 100.0)
+    assert feed.cached("J", 1, lambda: build("again"))[0] == "v1"  # same data: never rebuilt
     clock[0] += 1.0
-    assert tu.cached("J", 2, lambda: build("v2"), min_age=2.0) == "v1"  # moved, but the figure is 1 s old
-    assert tu.cached("J", 2, lambda: build("v2")) == "v2"  # no minimum age (paused): rebuilt at once
+    assert feed.cached("J", 2, lambda: build("v2"), min_age=2.0)[0] == "v1"  # moved, but the figure is 1 s old
+    assert feed.cached("J", 2, lambda: build("v2")) == ("v2", 101.0)  # no minimum age (paused): rebuilt at once
     clock[0] += 2.0
-    assert tu.cached("J", 3, lambda: build("v3"), min_age=2.0) == "v3"  # 2 s old: rebuilt
+    assert feed.cached("J", 3, lambda: build("v3"), min_age=2.0)[0] == "v3"  # 2 s old: rebuilt
+    assert feed.cached("J", 4, lambda: build("v4"), keep_any=True)[0] == "v3"  # kept whatever its key
     assert builds == ["v1", "v2", "v3"]
 
 
-def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout_less(monkeypatch):
+def test_the_charts_slow_in_proportion_to_the_trainings_per_slot_and_the_readout_less():
     from mac_core.serving.slots import TrainingSlots
-    from ui import training as tu
+    from ui.live_feed import Pace
 
     slots = TrainingSlots(2)
-    monkeypatch.setattr(tu, "training_slots", lambda: slots)
     seen, workers = [], []
     for n in (1, 2, 4, 10):
         while len(workers) < n:
             workers.append(object())
             slots.join(workers[-1])
-        seen.append((n, tu.redraw_factor(), tu.chart_factor()))
-    assert seen == [(1, 1.0, 1.0), (2, 1.0, 1.0), (4, 1.0, 2.0), (10, 2.5, 5.0)]
+        pace = Pace.of(slots)
+        seen.append((n, pace.redraw, pace.charts, pace.progress_period(), bool(pace.sharing)))
+    assert seen == [
+        (1, 1.0, 1.0, 0.2, False),
+        (2, 1.0, 1.0, 0.2, False),
+        (4, 1.0, 2.0, 0.2, True),
+        (10, 2.5, 5.0, 0.5, True),
+    ]
+    assert Pace.of(slots).sharing == ", 10 trainings taking turns on 2 cores"
+    assert Pace(1.0, 1.0).far_from(Pace(1.0, 2.5)) and not Pace(1.0, 1.0).far_from(Pace(1.0, 1.9))
 
 
-def test_a_table_kept_past_new_records_says_which_records_it_holds(monkeypatch):
-    """The main chart is keyed by the table's version: a table kept young (min_age) while new records came
-    must not lend its figure the newer version, or the paused page would keep that figure as fresh."""
+def test_the_table_and_the_main_chart_follow_every_new_record(monkeypatch):
+    """The main chart is keyed by the records' version, and the table it is drawn from is rebuilt for every new
+    record, so a figure kept never stands for records it does not hold."""
     from types import SimpleNamespace
 
-    from ui import training as tu
-
-    clock = [100.0]
-    monkeypatch.setattr(tu.st, "session_state", {})
-    monkeypatch.setattr(tu.time, "monotonic", lambda: clock[0])
     from mac_core.learning.records import Records
 
-    run = SimpleNamespace(records=Records())
+    run = SimpleNamespace(records=Records(), method="mac", seed=0, stop_reason="", state=SimpleNamespace(t=0))
     run.records.columns["samples"].append(1)
-    tr = SimpleNamespace(runs=[run], table=lambda: {"points": len(run.records.columns["samples"])})
-    v1, t1 = tu.records_table(tr)
+    tr = SimpleNamespace(
+        runs=[run], table=lambda: {"points": len(run.records.columns["samples"])}, config=SimpleNamespace(methods=())
+    )
+    clock = [100.0]
+    feed = _feed(monkeypatch, clock, tr)
+    v1, t1 = feed.table()
+    assert t1 == {"points": 1} and feed.charts()["chart_J"].version == v1
     run.records.columns["samples"].append(2)  # a new record
-    clock[0] += 0.1
-    v, t = tu.records_table(tr, min_age=0.25)  # kept: 0.1 s old
-    assert (v, t) == (v1, t1) and v != tu.records_version(tr)
-    v2, t2 = tu.records_table(tr)  # paused: no minimum age, rebuilt for the records as they are
-    assert v2 == tu.records_version(tr) and t2 == {"points": 2}
+    clock[0] += 0.01
+    v2, t2 = feed.table()
+    assert t2 == {"points": 2} and v2 != v1 and feed.charts()["chart_J"].version == v2
 
 
 # -- the live charts: the core's figures, sent whole to a chart that stays mounted ---------------------------
@@ -402,6 +419,6 @@ def test_the_live_charts_carry_the_cores_figures_under_fixed_keys(app_path):
         tr.mdp, exact.softmax(run.state.theta), title="MAC (seed 0): policy π_θ", path=None, path_name="last rollout"
     )
     assert charts["grid_mac"] == json.loads(policy.to_json())
-    sent = {el.key: json.loads(el.proto.json) for el in at.get("bidi_component")}
+    sent = {el.key: json.loads(el.proto.json) for el in at.get("bidi_component") if el.key in charts}
     assert all(d["config"]["staticPlot"] is False for d in sent.values())  # paused: hover and zoom
     assert all(d["plotly"].endswith("/plotly.min.js") for d in sent.values())

@@ -14,7 +14,15 @@ from mac_core import GridError, GridSpec
 from mac_core.model.grid import MAX_JSON_DEPTH, json_depth
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SOURCES = sorted([*ROOT.glob("mac_core/**/*.py"), *ROOT.glob("ui/*.py"), *ROOT.glob("app_pages/*.py"), ROOT / "app.py"])
+SOURCES = sorted(
+    [
+        *ROOT.glob("mac_core/**/*.py"),
+        *ROOT.glob("ui/*.py"),
+        *ROOT.glob("app_pages/*.py"),
+        ROOT / "app.py",
+        ROOT / "app_script.py",
+    ]
+)
 
 
 def _calls(path):
@@ -46,13 +54,14 @@ def _is_pickle_like(node) -> bool:
 def test_pages_open_no_files_and_run_no_commands_from_user_input():
     """The pages and session helpers never open a file or start a process with a name from the user
     (the only process is the fixed numba warm-up; downloads are served from memory)."""
-    for path in [*ROOT.glob("app_pages/*.py"), *ROOT.glob("ui/*.py"), ROOT / "app.py"]:
+    for path in [*ROOT.glob("app_pages/*.py"), *ROOT.glob("ui/*.py"), ROOT / "app.py", ROOT / "app_script.py"]:
         for name, node in _calls(path):
-            if (
-                path.name == "live_chart.py"
-                and ast.unparse(node) == "(pathlib.Path(__file__).parent / 'live_chart.js').read_text()"
+            if (path.name, ast.unparse(node)) in (
+                ("live_chart.py", "(pathlib.Path(__file__).parent / 'live_chart.js').read_text()"),
+                ("live_readout.py", "(_HERE / 'live_readout.js').read_text()"),
+                ("live_readout.py", "(_HERE / 'live_readout.css').read_text()"),
             ):
-                continue  # the component's own script, a path fixed beside the module
+                continue  # a component's own script or style, a path fixed beside the module
             assert name not in ("open", "read_text", "read_bytes", "write_text", "unlink", "system"), (
                 f"{path.name}:{node.lineno}"
             )
@@ -97,4 +106,4 @@ def test_streamlit_config_keeps_the_server_private_and_quiet():
 
 def test_the_page_icon_is_an_emoji_not_a_fetched_icon():
     """A ':material/...:' page icon makes the browser fetch the favicon from fonts.gstatic.com."""
-    assert 'page_icon=":material' not in (ROOT / "app.py").read_text()
+    assert 'page_icon=":material' not in (ROOT / "app_script.py").read_text()

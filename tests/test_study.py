@@ -327,14 +327,14 @@ def test_the_built_wheel_carries_the_findings_and_the_findings_page_shows_them(t
     app = tmp_path / "app"
     shutil.copytree(ROOT / "app_pages", app / "app_pages", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "ui", app / "ui", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "app.py", app / "app.py")
+    shutil.copy(ROOT / "app_script.py", app / "app_script.py")
     script = """
 import mac_core, sys
 from streamlit.testing.v1 import AppTest
 from mac_core.experiments import study
 from mac_core.presentation import study_report
 assert "site-packages" in mac_core.__file__, mac_core.__file__
-at = AppTest.from_file("app.py", default_timeout=120)
+at = AppTest.from_file("app_script.py", default_timeout=120)
 at.run()
 at.switch_page("app_pages/findings.py").run()
 assert not at.exception, at.exception

@@ -1,6 +1,10 @@
 // A plotly figure kept mounted: each new figure (plotly's JSON) goes to Plotly.react on the same node.
 // Loaded by ui/live_chart.py as an st.components.v2 module; Streamlit calls the default export again
 // with the new data whenever the figure changes, and the returned function when the chart goes away.
+// While the run trains, new figures also come from the page's live feed (ui/live_readout.js), as a window
+// event carrying {element key: {figure, stamp}}; a figure older than the one drawn is never drawn.
+
+const FIGURES_EVENT = "mac-lab-live-figures"; // as ui/live_readout.js sends it
 
 function loadPlotly(url) {
   if (window.Plotly) return Promise.resolve(window.Plotly);
@@ -61,7 +65,7 @@ export default function (component) {
     const error = document.createElement("div");
     error.className = "mac-lab-live-chart-error";
     parentElement.append(gd, error);
-    state = parentElement.__macLabChart = { gd, error, busy: false, next: null, redraws: 0, observer: null };
+    state = parentElement.__macLabChart = { gd, error, busy: false, next: null, redraws: 0, observer: null, stamp: -1 };
     state.observer = new ResizeObserver(() => {
       // (not while the chart is hidden or leaving the page: plotly refuses to size a plot it cannot see)
       if (state.drawn && window.Plotly && gd.isConnected && gd.offsetParent !== null) {
@@ -69,8 +73,19 @@ export default function (component) {
       }
     });
     state.observer.observe(gd);
+    state.onFigures = (e) => {
+      const f = e.detail[state.name];
+      if (f && state.last && f.stamp > state.stamp) {
+        state.next = { ...state.last, figure: f.figure, stamp: f.stamp };
+        state.draw();
+      }
+    };
+    window.addEventListener(FIGURES_EVENT, state.onFigures);
   }
-  state.next = data;
+  state.name = data.name;
+  state.last = data;
+  if (!state.drawn || (data.stamp || 0) >= state.stamp) state.next = data;
+  else if (JSON.stringify(data.config || {}) !== state.config) state.next = { ...data, figure: state.shown, stamp: state.stamp };
   const draw = async () => {
     if (state.busy) return; // the newest figure is drawn when the current draw ends
     state.busy = true;
@@ -98,6 +113,8 @@ export default function (component) {
         await plot(state.gd, fig.data || [], layout, d.config || {});
         state.error.textContent = "";
         state.figure = d.figure;
+        state.stamp = Math.max(state.stamp, d.stamp || 0);
+        state.shown = d.figure;
         state.drawn = true;
         state.redraws += 1;
         state.gd.dataset.redraws = String(state.redraws);
@@ -109,6 +126,7 @@ export default function (component) {
       state.busy = false;
     }
   };
+  state.draw = draw;
   draw();
   // Streamlit runs this cleanup when the chart goes away, and also at once for a call overtaken by newer data
   // (its module import was still pending): only a chart no longer on the page is taken down
@@ -116,6 +134,7 @@ export default function (component) {
     setTimeout(() => {
       if (parentElement.isConnected || parentElement.__macLabChart !== state) return;
       state.observer.disconnect();
+      window.removeEventListener(FIGURES_EVENT, state.onFigures);
       if (window.Plotly) window.Plotly.purge(state.gd);
       delete parentElement.__macLabChart;
     }, 0);

@@ -45,14 +45,22 @@ def figure_json(fig: go.Figure) -> str:
     return fig.to_json()
 
 
-def chart(fig: go.Figure | str, key: str, static: bool = False, where=None) -> None:
+def chart(fig: go.Figure | str, key: str, static: bool = False, where=None, stamp: float = 0.0) -> None:
     """Draw `fig` (a figure, or its `figure_json`) under the element key `key`; a later call with the same key
-    updates the chart in place.
+    updates the chart in place, and so does a figure for `key` that the page's live feed brings (`ui.live_feed`).
 
     `static`: no hover or zoom (plotly's staticPlot; cheaper while the chart redraws several times a second).
-    `where`: a container or column to draw in (default: the current one)."""
+    `where`: a container or column to draw in (default: the current one).
+    `stamp`: when the figure was built (the server's monotonic clock): a figure older than the one drawn is not
+    drawn (a rerun of the page may send one that the feed has already replaced)."""
     config = {"displaylogo": False, "staticPlot": bool(static), "responsive": True}
-    data = {"figure": fig if isinstance(fig, str) else figure_json(fig), "config": config, "plotly": _plotly_js_url()}
+    data = {
+        "figure": fig if isinstance(fig, str) else figure_json(fig),
+        "config": config,
+        "plotly": _plotly_js_url(),
+        "name": key,
+        "stamp": stamp,
+    }
     if where is None:
         _component()(key=key, data=data, width="stretch", height="content")
     else:

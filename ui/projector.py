@@ -1,7 +1,7 @@
 """Projector mode: one toggle in the sidebar (key `projector`, kept in the URL as ?projector=1) that makes the
 type 1.5× larger (charts' 1.6×), lines thicker, the contrast high and every chart use the Okabe–Ito palette, on every page.
 
-`app.py` draws the toggle and the page style (`sidebar`, every run, before the page); pages pass each figure
+`app_script.py` draws the toggle and the page style (`sidebar`, every run, before the page); pages pass each figure
 through `styled` before `st.plotly_chart` (or `ui.live_chart.chart`, the Train page's live charts).
 """
 
@@ -30,7 +30,7 @@ _CSS = f"""<style>
 html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
 .stApp, .stApp p, .stApp li, .stApp label, .stApp span, .stApp h1, .stApp h2, .stApp h3,
 [data-testid="stCaptionContainer"], [data-testid="stCaptionContainer"] *, [data-testid="stMetricLabel"],
-[data-testid="stMetricValue"], [data-testid="stSidebar"] a span {{ color: #000000 !important; }}
+[data-testid="stMetricValue"], [data-testid="stSidebar"] a span, .mac-lab-readout * {{ color: #000000 !important; }}
 .stApp {{ background: #FFFFFF !important; }}
 [data-testid="stSidebar"] {{ background: #FFFFFF !important; border-right: 2px solid #000000; }}
 /* a projector's screen is small: use its width for content, not for margins */
@@ -38,7 +38,7 @@ html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
   padding-top: 2.75rem !important; max-width: none !important; }}
 [data-testid="stHeader"] {{ height: 2.5rem !important; min-height: 0 !important; }}
 [data-testid="stCaptionContainer"] {{ opacity: 1 !important; }}
-[data-testid="stMetricValue"] > div {{ font-size: 1.75rem !important; }}  /* long numbers fit their column */
+[data-testid="stMetricValue"] > div, .mac-lab-metric-value {{ font-size: 1.75rem !important; }}  /* long numbers fit */
 .stApp button {{ border-width: 2px !important; border-color: #000000; }}
 .stApp button[kind="primary"], .stApp button[kind="primary"] * {{ color: #FFFFFF !important; }}
 [data-testid="stMain"] a {{ color: #0047AB !important; text-decoration: underline; }}
@@ -114,9 +114,9 @@ def keep_in_url() -> None:
     _keep_in_url()
 
 
-def label(text: str) -> str:
-    """`text`, or its shorter form (SHORT) in projector mode."""
-    return SHORT.get(text, text) if on() else text
+def label(text: str, projector: bool | None = None) -> str:
+    """`text`, or its shorter form (SHORT) in projector mode (this session's, unless `projector` says)."""
+    return SHORT.get(text, text) if (on() if projector is None else projector) else text
 
 
 def settings_and_charts(grid: str):

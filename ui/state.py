@@ -33,7 +33,7 @@ def set_grid(spec: GridSpec) -> None:
 
 @st.cache_resource(show_spinner=False)
 def warm_up_kernels() -> threading.Thread:
-    """Once per server process, from its first page view (app.py calls this): a background thread makes the
+    """Once per server process, from its first page view (app_script.py calls this): a background thread makes the
     compiled training code ready before the class's first Train. It fills numba's on-disk cache in a
     separate process (compiling takes ≈ 14 s on a fresh machine and would hold this server's GIL), then
     loads the cached code into this process (≈ 0.4 s), so the first Train neither compiles nor loads."""

@@ -1,4 +1,4 @@
-"""Page-wide CSS that every page gets (drawn by app.py before the page)."""
+"""Page-wide CSS that every page gets (drawn by app_script.py before the page)."""
 
 from __future__ import annotations
 

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import multiprocessing
 import sys
-import threading
-import time
 import types
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import fields
@@ -25,9 +23,8 @@ from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
-from . import live_chart as LC
-from . import projector as P
-from . import step_view
+from . import live_feed, step_view
+from .live_feed import LiveChart, LiveFeed
 from .state import current_grid, limits, set_grid
 
 SPEEDS = ("full speed", "50 it/s", "20 it/s", "10 it/s", "5 it/s", "2 it/s", "1 it/s")
@@ -127,6 +124,21 @@ def worker() -> Worker | None:
     return st.session_state.get("worker")
 
 
+def feed() -> LiveFeed | None:
+    """The session's live feed (`ui.live_feed`) of its trainer (None without one): made with the trainer, dropped
+    on Reset."""
+    ss, tr = st.session_state, trainer()
+    if tr is None:
+        return None
+    f = ss.get("live_feed")
+    if f is None or f.trainer is not tr:
+        if f is not None:
+            f.drop()
+        f = ss["live_feed"] = LiveFeed(tr, ss.setdefault("figure_cache", {}), training_slots)
+        f.worker = worker()
+    return f
+
+
 def is_running() -> bool:
     w = worker()
     return w is not None and w.running
@@ -155,6 +167,7 @@ def start(cfg: TrainConfig, speed: str) -> None:
         w = st.session_state["worker"] = Worker(
             tr, iterations_per_second(speed), alive=_session_alive(), slots=slots
         ).start()
+        feed().worker = w
         w.first_chunk.wait(FIRST_CHUNK_WAIT)  # the page this click draws then shows the training moving
 
 
@@ -166,82 +179,29 @@ def training_slots() -> TrainingSlots:
     return TrainingSlots(Limits.from_env().slots)
 
 
-PROGRESS_PERIOD = 0.2
-"""Seconds between the progress readout's redraws while one session trains (the worker's turns are 0.2 s)."""
-CHART_PERIOD = 0.4
-"""Seconds between the verdict's and the main chart's redraws while one session trains."""
-
-
-def redraw_factor() -> float:
-    """How much slower than alone the progress readout redraws: 1 up to two trainings per slot, then in
-    proportion (every session's redraws cost the server's one Python interpreter, and the browser, time)."""
-    slots = training_slots()
-    return max(1.0, slots.trainings / (2 * slots.slots))
-
-
-def chart_factor() -> float:
-    """How much slower than alone the live charts redraw: 1 up to one training per slot, then in proportion,
-    so the server builds about as many figures a second however many sessions train (a figure costs the
-    server 30-250 ms of Python, and the browser about as much to draw)."""
-    slots = training_slots()
-    return max(1.0, slots.trainings / slots.slots)
-
-
-def sharing() -> bool:
-    """Do more trainings than slots share the server (so they take turns)?"""
-    slots = training_slots()
-    return slots.trainings > slots.slots
-
-
-def sharing_note() -> str:
-    """A note for the progress label while more trainings than slots share the server, else ""."""
-    if not sharing():
-        return ""
-    slots = training_slots()
-    n = slots.trainings
-    return f", {n} trainings taking turns on {slots.slots} core{'s' if slots.slots > 1 else ''}"
-
-
-def cached(name: str, key, build, min_age: float = 0.0, keep_any: bool = False):
-    """The value `name` (a table, a chart's JSON) built by `build()`, rebuilt only when `key` changes and the
-    value kept is at least `min_age` seconds old; `keep_any`: the value kept whatever its key and age, never a
-    build (None if nothing is kept). Kept per session, dropped on Reset."""
-    cache = st.session_state.setdefault("figure_cache", {})
-    hit = cache.get(name)
-    now = time.monotonic()
-    if keep_any or (hit is not None and (hit[0] == key or now - hit[2] < min_age)):
-        return None if hit is None else hit[1]
-    hit = cache[name] = (key, build(), now)
-    return hit[1]
-
-
-@st.cache_resource(show_spinner=False)
-def figure_turns() -> threading.RLock:
-    """One live figure built at a time on this server, shared by every session. Thirty sessions that build
-    figures at once would share the one interpreter thirty ways, the web server's event loop with them, so
-    every page's next message would wait for all thirty; in turn, a click's effect (sent before the charts)
-    goes out at once and only the charts wait. Reentrant: a figure's build may read the cached table."""
-    return threading.RLock()
+def cached(name: str, key, build, min_age: float = 0.0):
+    """The value `name` built by `build()`, rebuilt only when `key` changes and the value kept is at least
+    `min_age` seconds old: kept in the session's figure cache (its live feed's), dropped on Reset."""
+    f = feed()
+    if f is not None:
+        return f.cached(name, key, build, min_age)[0]
+    return build()
 
 
 CLICK_RUN = "click_run"
-"""Session-state flag: set while the buttons' column runs (a click, or the whole page), unset in the live
-charts' own timed redraws."""
+"""Session-state flag: set while the buttons' column runs (a click, or the whole page), unset in the page's own
+timed reruns."""
 
 
-def chart_json(name: str, key, build, min_age: float = 0.0) -> str | None:
-    """A live chart's plotly JSON (styled for projector mode when it is on), made from `build()` and kept as
-    `cached` keeps values: a chart whose data has not moved costs nothing to redraw, and a click's rerun while
-    training reuses figures younger than `min_age`. While more trainings than slots share the server, a click's
-    rerun while training builds no figure: it reuses the one kept, whatever its age, or draws none yet (None),
-    and the chart's next timed redraw brings it up to date."""
-
-    def made() -> str:
-        with figure_turns():
-            return LC.figure_json(P.styled(build()))
-
-    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and sharing()
-    return cached(name, (key, P.on()), made, min_age, keep_any=deferred)
+def live_figure(chart: LiveChart, min_age: float = 0.0) -> tuple[str | None, float]:
+    """(plotly JSON, time built) of a live chart's figure for a run of the page, kept as the feed keeps figures: a
+    chart whose data has not moved costs nothing to redraw, and a click's rerun while training reuses figures
+    younger than `min_age`. While more trainings than slots share the server, a click's rerun while training builds
+    no figure: it reuses the one kept, whatever its age, or draws none yet (None), and the feed brings it up to
+    date."""
+    f = feed()
+    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and bool(f.pace().sharing)
+    return f.figure(chart, min_age, keep_any=deferred)
 
 
 def download_data(tr: Trainer, *builds):
@@ -255,7 +215,7 @@ def download_data(tr: Trainer, *builds):
     Made at every run while training, the files would cost every redraw of the page (the report ~0.4 s)."""
     if is_running():
         return builds
-    key = (records_version(tr), tr.samples())
+    key = (live_feed.records_version(tr), tr.samples())
     return tuple(cached(f"download{i}", key, build) for i, build in enumerate(builds))
 
 
@@ -284,7 +244,7 @@ def report_data(tr: Trainer, title: str):
     if is_running():
         st.session_state.pop("report_job", None)
         return (lambda: report.report_html(tr.results(), title)), False
-    key = (records_version(tr), tr.samples())
+    key = (live_feed.records_version(tr), tr.samples())
     job = st.session_state.get("report_job")
     if job is None or job[0] != key:
         job = st.session_state["report_job"] = (key, report_pool().submit(report.report_html, tr.results(), title))
@@ -294,19 +254,6 @@ def report_data(tr: Trainer, title: str):
         return job[1].result(), False
     except Exception as e:  # the file cannot be made: the page says why, and a new sample count retries
         return f"The report could not be made: {type(e).__name__}: {e}", False
-
-
-def records_version(tr: Trainer) -> tuple:
-    """Changes whenever a run records a point (or the trainer is replaced)."""
-    return (id(tr), sum(len(r.records) for r in tr.runs))
-
-
-def records_table(tr: Trainer, min_age: float = 0.0) -> tuple[tuple, dict]:
-    """(the records version the table was built at, the trainer's table), kept as `cached` keeps values. A
-    figure drawn from it is keyed by that version: with a `min_age` the table may be older than the records,
-    and a figure keyed by the newer version would then be taken for fresh after the run paused."""
-    version = records_version(tr)
-    return cached("table", version, lambda: (version, tr.table()), min_age)
 
 
 def _session_alive():
@@ -355,6 +302,9 @@ def reset() -> None:
     st.session_state.pop("link_versions_note", None)
     pause()
     st.session_state["trainer"] = None
+    old = st.session_state.pop("live_feed", None)
+    if old is not None:
+        old.drop()
     st.session_state.pop("worker_error", None)
     st.session_state.pop("fresh_run_notice", None)
     st.session_state.pop("figure_cache", None)
@@ -390,15 +340,3 @@ def pending_changes(active: TrainConfig, wanted: TrainConfig) -> list[str]:
             label = FIELD_LABELS.get(f.name, f.name.replace("_", " "))
             out.append(f"{label} {_shown(f.name, a)} → {_shown(f.name, b)}")
     return out
-
-
-# -- what the page shows of a training -------------------------------------------------------------
-def stopped_runs(tr: Trainer) -> set[tuple[str, int]]:
-    """(method, seed) of the runs that stopped early (diverged)."""
-    return {(r.method, r.seed) for r in tr.runs if r.stop_reason}
-
-
-def samples_per_run(tr: Trainer) -> int:
-    """The samples every run still going has processed (all runs, if all stopped early): the x axis's unit."""
-    going = [r.state.samples for r in tr.runs if not r.stop_reason] or [r.state.samples for r in tr.runs]
-    return min(going)

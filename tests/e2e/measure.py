@@ -23,7 +23,7 @@ first), then prints
 - the server's RSS (VmRSS of /proc/<pid>/status) before any session, with one session training, and with
   three sessions open (and all three training), hence an estimate of the memory per session.
 
-Every time below is measured with the page's own clock (performance.now), sampled every 10 ms. `--quick` skips
+Every time below is measured with the page's own clock (performance.now), at each change of the page. `--quick` skips
 the cold start and the three-session memory figures; `--app DIR` serves another checkout's app.py (e.g. a
 worktree of an older commit, to compare it with this one measured by the same script).
 """
@@ -144,34 +144,46 @@ if __name__ == "__main__":
                 return int(line.split()[1]) / 1024
         return float("nan")
 
-    # records, in the page, every change of the progress number and of the main chart's lines: a
-    # MutationObserver sees every DOM update (a timer would miss some when the page's main thread is busy);
-    # a 10 ms timer beside it tells how responsive that main thread stays (100 ticks/s when idle)
+    # records, in the page, every change of the progress number and of the main chart's draws: a MutationObserver
+    # sees every DOM update (a timer would miss some when the page's main thread is busy, and a fast one would
+    # cost the page more than what it measures)
     RECORDER = """() => {
-        if (window.__rec) { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }
-        const rec = {progress: [], chart: [], ticks: 0, lastP: null, lastC: null};
+        if (window.__rec) { window.__rec.obs.disconnect(); }
+        const rec = {progress: [], chart: [], lastP: null, lastC: null};
         // the main chart's draws: the live chart counts them on its node (ui/live_chart.js), cheap to read,
         // where reading its lines' paths on every DOM change would cost the page more than the chart does
         const sig = () => { const g = document.querySelector('.st-key-chart_J .mac-lab-live-chart');
                             return g ? g.dataset.redraws || '' : ''; };
         const check = () => {
             const t = performance.now();
-            const el = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+            const el = document.querySelector('.st-key-progress .mac-lab-metric-value');
             const p = el ? el.textContent.trim() : null;
             if (p !== rec.lastP) { rec.progress.push([t, p]); rec.lastP = p; }
             const c = sig();
             if (c && c !== rec.lastC) { rec.chart.push([t, c]); rec.lastC = c; }
         };
-        rec.obs = new MutationObserver(check);
-        rec.obs.observe(document.body, {subtree: true, childList: true, characterData: true, attributes: true,
-                                        attributeFilter: ['data-redraws']});
-        rec.timer = setInterval(() => { rec.ticks++; check(); }, 10);
+        // the whole page until the readout and the main chart are there, then those two alone (a chart's redraw
+        // changes thousands of nodes, each a record for an observer of the whole page)
+        const all = {subtree: true, childList: true, characterData: true, attributes: true,
+                     attributeFilter: ['data-redraws']};
+        rec.obs = new MutationObserver(() => {
+            check();
+            const readout = document.querySelector('.st-key-progress .mac-lab-readout');
+            const chart = document.querySelector('.st-key-chart_J .mac-lab-live-chart');
+            if (readout && chart && !rec.narrow) {
+                rec.narrow = true;
+                rec.obs.disconnect();
+                rec.obs.observe(readout, all);
+                rec.obs.observe(chart, {attributes: true, attributeFilter: ['data-redraws']});
+            }
+        });
+        rec.obs.observe(document.body, all);
         rec.t0 = performance.now();
         window.__rec = rec;
     }"""
     READ = """() => ({now: performance.now(), progress: window.__rec.progress, chart: window.__rec.chart,
-                      ticks: window.__rec.ticks, t0: window.__rec.t0})"""
-    PROGRESS_LABEL = '.st-key-progress [data-testid="stProgress"]'
+                      t0: window.__rec.t0})"""
+    PROGRESS_LABEL = ".st-key-progress .mac-lab-progress"
 
     def as_int(text):
         text = (text or "").replace(",", "").strip()
@@ -179,7 +191,7 @@ if __name__ == "__main__":
 
     def samples_text(page) -> str:
         return page.evaluate(
-            """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+            """() => { const e = document.querySelector('.st-key-progress .mac-lab-metric-value');
                        return e ? e.textContent.trim() : ''; }"""
         )
 
@@ -254,19 +266,21 @@ if __name__ == "__main__":
                 wait_idle(page)
                 page.evaluate(RECORDER)
                 t_click = click_at(page, ".st-key-train_start button")
-                cpu = CpuWindow(proc.pid).start()
                 page.locator(PROGRESS_LABEL).wait_for()
                 first_number = page.evaluate(READ)["progress"]
                 t_seen = next((t for t, p in first_number if as_int(p) is not None), None)
                 page.wait_for_function(
-                    """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                    """() => { const e = document.querySelector('.st-key-progress .mac-lab-metric-value');
                                return e && +e.textContent.replace(/,/g, '') > 0; }""",
                     timeout=120_000,
                 )
                 t_moving = page.evaluate("() => performance.now()")
                 report("Train click -> progress shown", f"{(t_seen - t_click) / 1000:.2f} s")
                 report("Train click -> first samples counted", f"{(t_moving - t_click) / 1000:.2f} s")
-                # watch for args.seconds (or until the training finishes)
+                # watch for args.seconds (or until the training finishes), the CPU from 2 s after the first samples
+                # (the charts' first draws are a click's cost, below)
+                time.sleep(2.0)
+                cpu = CpuWindow(proc.pid).start()
                 deadline = time.monotonic() + args.seconds
                 rss_train = []
                 finished = False
@@ -288,8 +302,6 @@ if __name__ == "__main__":
                 times = [t_moving + 2000] + [t for t, _ in prog if t > t_moving + 2000] + [rec["now"]]
                 frozen = max(b - a for a, b in zip(times, times[1:], strict=False)) / 1000
                 report("progress number: longest frozen, after the first 2 s", f"{frozen:.2f} s")
-                ticks = rec["ticks"] / ((rec["now"] - rec["t0"]) / 1000)
-                report("page main-thread responsiveness (10 ms timer ticks/s, 100 = idle)", f"{ticks:.0f} /s")
                 report("Chromium CPU while training (this page's browser)", f"{used['chromium_cores']:.2f} cores")
                 report(
                     f"  the floor: a plain page whose text changes {FLOOR_HZ} times a second",
@@ -312,7 +324,7 @@ if __name__ == "__main__":
                     report("server RSS with one session training (max while watching)", f"{max(rss_train):.0f} MB")
 
                 # clicks, on a training that is surely still running: a budget 50× the default
-                page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")
+                page.evaluate("() => window.__rec.obs.disconnect()")
                 page.goto(url + "/train?budget=200000000")
                 button(page, "train_start").wait_for()
                 wait_idle(page)
@@ -334,7 +346,7 @@ if __name__ == "__main__":
                     cpu = CpuWindow(proc.pid).start()
                     t0 = click_at(page, ".st-key-train_step button")
                     page.wait_for_function(
-                        """(b) => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                        """(b) => { const e = document.querySelector('.st-key-progress .mac-lab-metric-value');
                                    return e && e.textContent.trim() !== b; }""",
                         arg=before,
                         timeout=60_000,
@@ -352,13 +364,13 @@ if __name__ == "__main__":
                     raise SystemExit(0)
 
                 # Pause latency, on a training that is surely still running: a budget 50× the default
-                page.evaluate("() => { window.__rec.obs.disconnect(); clearInterval(window.__rec.timer); }")
+                page.evaluate("() => window.__rec.obs.disconnect()")
                 page.goto(url + "/train?budget=200000000")
                 button(page, "train_start").wait_for()
                 wait_idle(page)
                 button(page, "train_start").click()
                 page.wait_for_function(
-                    """() => { const e = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+                    """() => { const e = document.querySelector('.st-key-progress .mac-lab-metric-value');
                                return e && +e.textContent.replace(/,/g, '') > 0; }""",
                     timeout=120_000,
                 )

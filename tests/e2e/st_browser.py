@@ -237,8 +237,8 @@ def paint_cell(page, row: int, col: int, char: str = "#") -> None:
 
 
 # -- the Train page ----------------------------------------------------------------------------------
-PROGRESS_NUMBER = '.st-key-progress [data-testid="stMetricValue"]'
-PROGRESS_LABEL = '.st-key-progress [data-testid="stProgress"]'
+PROGRESS_NUMBER = ".st-key-progress .mac-lab-metric-value"
+PROGRESS_LABEL = ".st-key-progress .mac-lab-progress"
 
 
 def button(page, key: str):

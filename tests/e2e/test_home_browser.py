@@ -58,7 +58,7 @@ def test_see_mac_win_reaches_mac_ahead_with_its_why(page, app_url, artifacts):
         """() => ['verdict', 'why'].map(k => document.querySelector('.st-key-' + k).getBoundingClientRect().top)"""
     )
     assert boxes[0] < boxes[1], boxes
-    poll(lambda: "finished" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text(), 120, "the end")
+    poll(lambda: "finished" in page.locator(".st-key-progress .mac-lab-progress").inner_text(), 120, "the end")
     wait_idle(page, timeout=60)
     assert "MAC ahead" in _verdict(page)
     assert_no_exception(page)
@@ -67,7 +67,7 @@ def test_see_mac_win_reaches_mac_ahead_with_its_why(page, app_url, artifacts):
 
 def test_see_them_tie_trains_the_paper_s_formulation(page, app_url, artifacts):
     _open_from_home(page, app_url, showcase.TIE)
-    poll(lambda: "finished" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text(), 120, "the end")
+    poll(lambda: "finished" in page.locator(".st-key-progress .mac-lab-progress").inner_text(), 120, "the end")
     wait_idle(page, timeout=60)
     assert "no clear difference" in _verdict(page), _verdict(page)
     assert "both see the rewards" in page.locator(".st-key-why").first.inner_text()

@@ -114,7 +114,7 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     page.goto(f"{app_url}/train?{SMALL}")
     wait_idle(page, timeout=90)
     page.locator(".st-key-train_start button").first.click()
-    page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=120_000)
+    page.locator(".st-key-progress .mac-lab-progress", has_text="finished").wait_for(timeout=120_000)
     wait_idle(page, timeout=60)
     text = verdict.first.inner_text()
     # at the budget: an iteration is atomic, so a run may end up to T_max - 1 = 7 samples past it
@@ -209,7 +209,7 @@ def _open_lesson_step(page, app_url, projector: bool) -> None:
     wait_idle(page, timeout=90)
     assert page.locator("h1").first.inner_text().strip() == "Train & compare"
     click(page, "train_start")  # (a Step would open its explanation above the charts)
-    page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=300_000)
+    page.locator(".st-key-progress .mac-lab-progress", has_text="finished").wait_for(timeout=300_000)
     for key in ("chart_J", "chart_metrics", "grid_mac", "grid_vanilla"):
         page.locator(f".st-key-{key} .mac-lab-live-chart .main-svg").first.wait_for(timeout=120_000)
     page.locator(".st-key-dl_csv button").first.wait_for(timeout=60_000)
@@ -276,7 +276,7 @@ def test_the_train_page_fits_a_projector(browser, app_url, artifacts, size):
         page.goto(f"{app_url}/train?projector=1&map=paper-6x6&t_max=8&budget=1000&seeds=1&v={LINK_VERSION}")
         wait_idle(page, timeout=90)
         click(page, "train_start")
-        page.locator('.st-key-progress [data-testid="stProgress"]', has_text="finished").wait_for(timeout=120_000)
+        page.locator(".st-key-progress .mac-lab-progress", has_text="finished").wait_for(timeout=120_000)
         page.locator(".st-key-download_report button:not([disabled])").first.wait_for(timeout=120_000)
         wait_idle(page, timeout=60)
         assert page.evaluate(OVERFLOWING) == []

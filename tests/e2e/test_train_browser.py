@@ -63,7 +63,7 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     poll(lambda: _chart_signature(page) != chart0, 30, "the main chart to redraw")
     third = poll(lambda: (s := samples(page)) > second and s, 30, f"the progress number to grow past {second}")
     assert first < second < third
-    assert "running" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    assert "running" in page.locator(".st-key-progress .mac-lab-progress").inner_text()
     assert page.evaluate(QUIET_STATUS_ON), "while training, Streamlit's status widget should be hidden"
     screenshot(page, artifacts / "train-running.png")
 
@@ -74,7 +74,7 @@ def test_train_pause_step_reset(page, app_url, artifacts):
     assert paused >= third
     time.sleep(1.0)
     assert samples(page) == paused, "the progress number changed after Pause"
-    assert "paused" in page.locator('.st-key-progress [data-testid="stProgress"]').inner_text()
+    assert "paused" in page.locator(".st-key-progress .mac-lab-progress").inner_text()
     assert not page.evaluate(QUIET_STATUS_ON), "paused, Streamlit's status widget should show again"
     assert_no_exception(page)
 

@@ -43,10 +43,10 @@ RECORDER = """() => {
     const rec = {num: [], label: [], lastN: null, lastL: null, errors: []};
     const check = () => {
         const t = performance.now();
-        const el = document.querySelector('.st-key-progress [data-testid="stMetricValue"]');
+        const el = document.querySelector('.st-key-progress .mac-lab-metric-value');
         const n = el ? el.textContent.trim() : null;
         if (n !== rec.lastN) { rec.num.push([t, n]); rec.lastN = n; }
-        const lb = document.querySelector('.st-key-progress [data-testid="stProgress"]');
+        const lb = document.querySelector('.st-key-progress .mac-lab-progress');
         const l = lb ? lb.textContent.trim() : null;
         if (l !== rec.lastL) { rec.label.push([t, l]); rec.lastL = l; }
     };
@@ -137,7 +137,7 @@ def run_load(browser, url: str, proc, sessions: int, seconds: float, browser_nic
     pg = new_page(ctx)
     pg.goto(f"{url}/train?{QUERY}")
     pg.locator(".st-key-train_step button").first.click()
-    pg.locator('.st-key-progress [data-testid="stMetricValue"]').first.wait_for()
+    pg.locator(".st-key-progress .mac-lab-metric-value").first.wait_for()
     pg.locator(".st-key-train_reset button").first.click()
     pg.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
     ctx.close()

@@ -10,7 +10,11 @@ auth token; the server assigns the session). Like the frontend, a `Student`
   when the interval changes, cleared by `stop_auto_rerun`), which sends a fragment rerun (`fragment_id`,
   `is_auto_rerun`) with the widgets' states;
 - reads the deltas: each widget's value (what the frontend would send back), the Train page's progress readout
-  (the "samples per run" metric and the progress bar's text), alerts, exception elements.
+  (its component's data: the "samples per run" number and the progress bar's text), alerts, exception elements;
+- while the readout's data says the run trains, polls the page's live feed (`ui/live_feed.py`) over HTTP at the
+  period it asks, as the readout's script does (`ui/live_readout.js`): each answer's readout is a change of the
+  numbers, each figure one for a chart; when an answer says the run ended, sends the readout's "ended" trigger
+  as a rerun of its fragment.
 
 It parses every message and draws nothing: thirty of them cost the host a few percent of a core, so a load test
 measures the server. `tests/load/test_protocol_client.py` checks it against a Chromium page on the same server.
@@ -19,10 +23,12 @@ measures the server. `tests/load/test_protocol_client.py` checks it against a Ch
 from __future__ import annotations
 
 import asyncio
+import json
 import threading
 import time
 from dataclasses import dataclass, field
 
+import httpx
 from streamlit.proto.Alert_pb2 import Alert
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
@@ -33,6 +39,13 @@ from websockets.exceptions import ConnectionClosed
 
 READOUT = "samples per run"
 """The label of the Train page's progress number."""
+READOUT_COMPONENT = "mac_lab_live_readout"
+"""The Train page's progress readout (`ui/live_readout.py`)."""
+FIRST_POLL = 0.2
+"""Seconds from the readout's drawing to its poller's first request (then the feed's period)."""
+TRIGGERS = "$$STREAMLIT_INTERNAL_KEY_{}__events"
+"""The widget id under which a components.v2 element's triggers go back (Streamlit 1.68: its element id and
+"events"), as a JSON list of {"event", "value"}."""
 WAIT_NOTICE = "MACLAB_MAX_TRAININGS"
 """Part of the notice a server at its training cap shows instead of starting a training."""
 
@@ -118,6 +131,8 @@ class Student:
     sent: list[tuple[float, BackMsg]] = field(default_factory=list)
     auto_reruns: dict[str, float] = field(default_factory=dict)  # fragment id -> interval the timer runs at
     auto_rerun_log: list[tuple[float, str, float]] = field(default_factory=list)  # every auto_rerun received
+    figures: list[tuple[float, str]] = field(default_factory=list)  # (t, chart key) of every figure the feed sent
+    polls: list[tuple[float, float]] = field(default_factory=list)  # (sent, answered) of every request to the feed
     closed_by_server: str = ""  # the close code and reason, if the server closed the websocket
     messages: int = 0
     bytes_in: int = 0
@@ -134,6 +149,8 @@ class Student:
         self._drawn: set[str] = set()  # widget ids drawn by the current full run
         self.finished = asyncio.Event()  # set at each script_finished
         self.connected = asyncio.Event()
+        self._poller: asyncio.Task | None = None
+        self._http: httpx.AsyncClient | None = None
 
     # -- driving it ---------------------------------------------------------------------------------
     async def start(self) -> Student:
@@ -168,6 +185,11 @@ class Student:
         self._leaving = True
         for t in self._timers.values():
             t.cancel()
+        if self._poller is not None:
+            self._poller.cancel()
+            await asyncio.gather(self._poller, return_exceptions=True)
+        if self._http is not None:
+            await self._http.aclose()
         if self._ws is not None:
             await self._ws.close()
         if self._reader is not None:
@@ -182,7 +204,9 @@ class Student:
         return self.numbers[-1][1] if self.numbers else None
 
     # -- the protocol -------------------------------------------------------------------------------
-    async def _rerun(self, first: bool = False, trigger: str = "", fragment_id: str = "") -> float:
+    async def _rerun(
+        self, first: bool = False, trigger: str = "", fragment_id: str = "", events: tuple[str, list] | None = None
+    ) -> float:
         msg = BackMsg()
         cs = msg.rerun_script
         cs.query_string = self._query
@@ -193,9 +217,11 @@ class Student:
             cs.widget_states.widgets.extend(self._widgets.values())
         if trigger:
             cs.widget_states.widgets.append(WidgetState(id=trigger, trigger_value=True))
+        if events is not None:  # a component's triggers: a rerun of the fragment that drew it
+            cs.widget_states.widgets.append(WidgetState(id=events[0], json_trigger_value=json.dumps(events[1])))
         if fragment_id:
             cs.fragment_id = fragment_id
-            cs.is_auto_rerun = True
+            cs.is_auto_rerun = events is None
         ci = cs.context_info
         ci.timezone, ci.timezone_offset, ci.locale = "UTC", 0, "en-US"
         ci.url, ci.is_embedded, ci.color_scheme = f"{self.url}/{self.page}", False, "light"
@@ -267,9 +293,56 @@ class Student:
                 self._widgets = {k: v for k, v in self._widgets.items() if k in self._drawn}
             self.finished.set()
         elif kind == "delta" and msg.delta.WhichOneof("type") == "new_element":
-            self._element(msg.delta.new_element, now)
+            self._element(msg.delta.new_element, now, msg.delta.fragment_id)
 
-    def _element(self, el, now: float) -> None:
+    # -- the readout and its poller -----------------------------------------------------------------
+    def _readout(self, readout: dict, now: float) -> None:
+        n = number(readout["metrics"][0]["value"]) if readout["metrics"][0]["label"] == READOUT else None
+        if n is not None and (not self.numbers or self.numbers[-1][1] != n):
+            self.numbers.append((now, n))
+        if not self.labels or self.labels[-1][1] != readout["text"]:
+            self.labels.append((now, readout["text"]))
+
+    def _readout_drawn(self, component, now: float, fragment_id: str) -> None:
+        """The readout's element: its numbers, and (as its script does at every new data) its poller restarted
+        while the run trains."""
+        data = json.loads(component.json)
+        self._readout(data["readout"], now)
+        if self._poller is not None:
+            self._poller.cancel()
+            self._poller = None
+        if data["running"]:
+            self._poller = asyncio.create_task(self._poll(data, TRIGGERS.format(component.id), fragment_id))
+
+    async def _poll(self, data: dict, events: str, fragment_id: str) -> None:
+        """The readout's script: ask the feed every `period` seconds (from the last request's start), draw what it
+        answers; when it says the run ended, send the "ended" trigger and stop."""
+        if self._http is None:
+            self._http = httpx.AsyncClient(timeout=60.0)
+        url, since, wait = self.url + data["url"], 0.0, min(data["period"], FIRST_POLL)
+        while True:
+            await asyncio.sleep(wait)
+            began = time.monotonic()
+            try:
+                answer = (await self._http.get(f"{url}&since={since!r}")).json()
+            except httpx.HTTPError as e:  # as the page: try again in a while
+                self.exceptions.append((time.monotonic(), f"live feed: {type(e).__name__}: {e}"))
+                wait = 2.0
+                continue
+            now = time.monotonic()
+            self.polls.append((began, now))
+            if answer.get("gone"):
+                return
+            self._readout(answer["readout"], now)
+            for key, f in answer["figures"].items():
+                self.figures.append((now, key))
+                since = max(since, f["stamp"])
+            if not answer["running"]:
+                await self._rerun(fragment_id=fragment_id, events=(events, [{"event": "ended", "value": True}]))
+                return
+            wait = max(0.0, answer["period"] - (time.monotonic() - began))
+
+    def _element(self, el, now: float, fragment_id: str = "") -> None:
         kind = el.WhichOneof("type")
         if kind in WIDGETS:
             inner = getattr(el, kind)
@@ -279,13 +352,8 @@ class Student:
                 self._widgets[inner.id] = ws
         elif kind == "button":
             self._buttons[el.button.id.rsplit("-", 1)[-1]] = el.button.id
-        elif kind == "metric" and el.metric.label == READOUT:
-            n = number(el.metric.body)
-            if n is not None and (not self.numbers or self.numbers[-1][1] != n):
-                self.numbers.append((now, n))
-        elif kind == "progress":
-            if not self.labels or self.labels[-1][1] != el.progress.text:
-                self.labels.append((now, el.progress.text))
+        elif kind == "bidi_component" and el.bidi_component.component_name == READOUT_COMPONENT:
+            self._readout_drawn(el.bidi_component, now, fragment_id)
         elif kind == "alert":
             self.alerts.append((now, el.alert.format, el.alert.body))
         elif kind == "exception":

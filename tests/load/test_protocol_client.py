@@ -1,19 +1,18 @@
 """The protocol-level student (protocol.Student) checked against a real Chromium page on the same server: one
 after the other, each opens the Train page, presses Train, is watched, presses Pause. They must send the same
-widget states with the click, be sent the same fragment timers, rerun each fragment about as often, and see
+widget states with the click, be sent the same fragment timers, poll the page's live feed about as often, and see
 the same readout: a number that grows while training and stops at "paused"."""
 
 from __future__ import annotations
 
 import asyncio
-import collections
 import os
 import shutil
 import time
 
 import pytest
 from harness import QUERY, click_at, in_thread, launch, poll, serve
-from protocol import READOUT, Student, number
+from protocol import Student, number
 from protocol import run as run_async
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
@@ -27,6 +26,7 @@ def _browser_session(url: str) -> dict:
     from playwright.sync_api import sync_playwright
 
     frames: list[tuple[str, float, bytes]] = []
+    feed: list[float] = []  # when the page asked its live feed
 
     def on_ws(ws):
         ws.on("framesent", lambda p: frames.append(("sent", time.monotonic(), p)))
@@ -37,23 +37,26 @@ def _browser_session(url: str) -> dict:
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.on("websocket", on_ws)
+            page.on("request", lambda r: feed.append(time.monotonic()) if "/live-feed" in r.url else None)
             page.goto(f"{url}/train?{QUERY}")
             page.locator(".st-key-train_start button").first.wait_for()
             page.locator('[data-testid="stAlertContentInfo"]', has_text="Press").first.wait_for()
             click_at(page, ".st-key-train_start button")
-            number_el = page.locator('.st-key-progress [data-testid="stMetricValue"]').first
+            number_el = page.locator(".st-key-progress .mac-lab-metric-value").first
             poll(lambda: number(number_el.inner_text()) or 0, 120, "the page to train")
             seen, t_end = [], time.monotonic() + WATCH
             while time.monotonic() < t_end:  # Playwright delivers the frames while it is called
                 seen.append(number(number_el.inner_text()))
                 page.wait_for_timeout(50)
             click_at(page, ".st-key-train_pause button")
-            label = page.locator('.st-key-progress [data-testid="stProgress"]').first
+            label = page.locator(".st-key-progress .mac-lab-progress").first
             poll(lambda: "paused" in label.inner_text(), 60, "the page to pause")
             page.wait_for_timeout(1500)
             after = number(number_el.inner_text())
             page.wait_for_timeout(1500)
-            return {"frames": frames, "numbers": seen, "stopped": after == number(number_el.inner_text())}
+            return {
+                "frames": frames, "feed": feed, "numbers": seen, "stopped": after == number(number_el.inner_text())
+            }  # fmt: skip
         finally:
             browser.close()
 
@@ -82,16 +85,6 @@ async def _student_session(url: str) -> dict:
 
 def _states(msg: BackMsg) -> set[bytes]:
     return {w.SerializeToString(deterministic=True) for w in msg.rerun_script.widget_states.widgets}
-
-
-def _fragment_rates(msgs: list[tuple[float, BackMsg]]) -> dict[str, float]:
-    """fragment id -> timed reruns a second, from its first timed rerun to its last (the two sessions train
-    for spans that differ by a second or so: their counts would differ by that alone)."""
-    times = collections.defaultdict(list)
-    for t, m in msgs:
-        if m.rerun_script.is_auto_rerun:
-            times[m.rerun_script.fragment_id].append(t)
-    return {f: (len(ts) - 1) / (ts[-1] - ts[0]) for f, ts in times.items() if len(ts) > 2 and ts[-1] > ts[0]}
 
 
 def test_the_protocol_student_behaves_as_a_chromium_page():
@@ -131,24 +124,20 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
     s_timers = {(f, i) for _, f, i in s.auto_rerun_log}
     # the same timers (the download row's fragment, polling for the report, may sit at another place on the page)
     assert sorted(i for _, i in b_timers) == sorted(i for _, i in s_timers)
-    assert len(b_timers & s_timers) >= 4, (b_timers, s_timers)
-    # each live fragment reruns at the interval the server asked for: the student as its timer says, the page
-    # never more often (a busy Chromium's timers fire late and coalesce, so a page saturated by its own redraws
-    # reruns less often than it is asked, by as much as the host is short of CPU), and not a fraction as often
-    br = _fragment_rates(list(zip((t for t, _ in sent), b_sent, strict=True)))
-    sr = _fragment_rates(s.sent)
-    for frag, interval in {(f, i) for f, i in b_timers & s_timers if i < 1.0}:
-        asked = 1.0 / interval
-        assert 0.8 * asked <= sr[frag] <= 1.1 * asked, (frag, interval, sr)
-        assert 0.25 * asked <= br[frag] <= 1.1 * asked, (frag, interval, br)
-    # the readout: the browser's metric values are those delivered to the student's kind of reader
-    b_numbers = [
-        number(m.delta.new_element.metric.body)
-        for m in b_recv
-        if m.WhichOneof("type") == "delta" and m.delta.new_element.metric.label == READOUT
-    ]
-    assert len(set(b_numbers)) >= 5 and len({n for _, n in s.numbers}) >= 5
+    assert b_timers & s_timers, (b_timers, s_timers)
+    # the live feed, asked at the period it answers (0.2 s alone): the student as the readout's script says, the
+    # page never more often (a busy Chromium's timers fire late), and not a fraction as often
+    asked = 1.0 / 0.2
+    s_polls = [t for t, _ in s.polls if st["t_watch"] <= t <= st["t_pause"]]
+    s_rate = (len(s_polls) - 1) / (s_polls[-1] - s_polls[0])
+    b_polls = b["feed"][len(b["feed"]) // 4 :]  # (from a while after the Train click)
+    b_rate = (len(b_polls) - 1) / (b_polls[-1] - b_polls[0])
+    assert 0.8 * asked <= s_rate <= 1.1 * asked, s_rate
+    assert 0.25 * asked <= b_rate <= 1.1 * asked, b_rate
+    # the readout: a number that grows, changing about as often for both
+    assert len({n for _, n in s.numbers}) >= 5 and len({x for x in b["numbers"] if x}) >= 5
     grow = [n for t, n in s.numbers if st["t_watch"] <= t <= st["t_pause"]]
     assert grow == sorted(grow) and len(set(grow)) >= 0.4 * len(set(x for x in b["numbers"] if x)), (grow, b["numbers"])
+    assert {k for _, k in s.figures} >= {"chart_J"}, "the feed sent the student no main chart"
     assert b["stopped"] and st["stopped"], "the number moved after Pause"
     assert "paused" in s.labels[-1][1]

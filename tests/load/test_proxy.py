@@ -50,7 +50,7 @@ def _two_sessions(url: str) -> None:
                 page.set_default_timeout(60_000)
                 page.goto(f"{url}/train?map=paper-6x6&budget=200000000&seeds=1")
                 page.locator(".st-key-train_start button").first.click()
-                label = page.locator('.st-key-progress [data-testid="stProgress"]')
+                label = page.locator(".st-key-progress .mac-lab-progress")
                 label.filter(has_text="running").wait_for()
                 page.locator(".st-key-train_pause button").first.click()
                 label.filter(has_text="paused").wait_for()

@@ -1,0 +1,98 @@
+"""The Train page's live feed: what its route answers a training page's poller, and that it is what the page's own
+runs draw (one code path)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import types
+
+import pytest
+from starlette.requests import Request
+
+from mac_core.learning.config import TrainConfig
+from mac_core.learning.trainer import Trainer
+from mac_core.presentation import figures
+from mac_core.serving.slots import TrainingSlots
+from ui import live_feed
+
+
+@pytest.fixture(scope="module")
+def trainer():
+    tr = Trainer(TrainConfig(map="paper-6x6", t_max=8, seeds=(0, 1), budget=4_000, record_points=20))
+    tr.advance(2_000)
+    return tr
+
+
+def _feed(tr, running: bool) -> live_feed.LiveFeed:
+    feed = live_feed.LiveFeed(tr, {}, lambda: TrainingSlots(1))
+    feed.worker = types.SimpleNamespace(running=running)
+    return feed
+
+
+def _ask(query: str) -> dict:
+    request = Request({"type": "http", "method": "GET", "path": live_feed.ROUTE, "query_string": query.encode()})
+    return json.loads(asyncio.run(live_feed.feed_route(request)).body)
+
+
+def test_the_route_answers_the_readout_and_each_rebuilt_figure_once(trainer):
+    feed = _feed(trainer, running=True)
+    first = _ask(f"token={feed.token}&since=0")
+    per_run = live_feed.samples_per_run(trainer)
+    assert first["running"] is True and first["period"] == live_feed.PROGRESS_PERIOD
+    assert first["readout"] == live_feed.readout(trainer, True)
+    assert first["readout"]["metrics"][0] == {
+        "label": "samples per run",
+        "value": f"{per_run:,}",
+        "help": first["readout"]["metrics"][0]["help"],
+    }
+    assert first["readout"]["text"] == f"{per_run:,} of 4,000 samples per run — running"
+    # one figure built per answer (the readout never waits for several), the oldest first; then the next ones
+    assert len(first["figures"]) == 1
+    seen = dict(first["figures"])
+    since = max(f["stamp"] for f in seen.values())
+    for _ in range(len(feed.charts())):
+        answer = _ask(f"token={feed.token}&since={since}")
+        assert all(f["stamp"] > since for f in answer["figures"].values())
+        seen.update(answer["figures"])
+        since = max([since, *(f["stamp"] for f in answer["figures"].values())])
+    assert set(seen) == {"chart_J", "chart_metrics", "chart_rollouts", "grid_mac", "grid_vanilla"}
+    J = figures.learning_figure(trainer.table(), trainer.j_star, j_min=trainer.j_min, stopped=set())
+    assert json.loads(seen["chart_J"]["figure"]) == json.loads(J.to_json())  # the core's figure, as the page draws it
+    # nothing moved: nothing is sent again
+    assert _ask(f"token={feed.token}&since={since}")["figures"] == {}
+
+
+def test_a_page_and_the_route_share_the_figures(trainer):
+    """A figure the route built is the one a run of the page draws (same cache, same stamp): a rerun never sends
+    a chart an older figure than the feed has."""
+    feed = _feed(trainer, running=True)
+    sent = _ask(f"token={feed.token}&since=0")["figures"]
+    (key,) = sent
+    figure, stamp = feed.figure(feed.charts()[key], min_age=0.0)
+    assert (figure, stamp) == (sent[key]["figure"], sent[key]["stamp"])
+
+
+def test_a_paused_feed_sends_the_readout_alone_and_a_dropped_one_is_gone(trainer):
+    feed = _feed(trainer, running=False)
+    answer = _ask(f"token={feed.token}&since=0")
+    assert answer["running"] is False and answer["figures"] == {}
+    assert answer["readout"]["text"].endswith(" — paused")
+    feed.drop()
+    assert _ask(f"token={feed.token}&since=0") == {"gone": True}
+    assert _ask("token=nonsense&since=zzz") == {"gone": True}
+    feed = _feed(trainer, running=False)
+    assert _ask(f"token={feed.token}&since=nan")["running"] is False  # a strange `since` is taken as 0
+
+
+def test_the_registry_holds_feeds_weakly(trainer):
+    """A feed goes with its session's state: the registry does not keep it alive."""
+    import gc
+
+    feed = _feed(trainer, running=False)
+    token = feed.token
+    assert live_feed.feeds()[token] is feed
+    del feed
+    gc.collect()
+    assert token not in live_feed.feeds()
+    assert _ask(f"token={token}") == {"gone": True}
