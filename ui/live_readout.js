@@ -7,22 +7,22 @@
 export const FIGURES_EVENT = "mac-lab-live-figures";
 const FIRST_POLL_MS = 200;
 
+function el(tag, className) {
+  const e = document.createElement(tag);
+  e.className = className;
+  return e;
+}
+
 function build(parentElement) {
-  const root = document.createElement("div");
-  root.className = "mac-lab-readout";
-  const metrics = document.createElement("div");
-  metrics.className = "mac-lab-metrics";
-  const progress = document.createElement("div");
-  progress.className = "mac-lab-progress";
+  const root = el("div", "mac-lab-readout");
+  const metrics = el("div", "mac-lab-metrics");
+  const progress = el("div", "mac-lab-progress");
   progress.setAttribute("role", "progressbar");
   progress.setAttribute("aria-valuemin", "0");
   progress.setAttribute("aria-valuemax", "100");
-  const text = document.createElement("p");
-  text.className = "mac-lab-progress-text";
-  const track = document.createElement("div");
-  track.className = "mac-lab-progress-track";
-  const bar = document.createElement("div");
-  bar.className = "mac-lab-progress-bar";
+  const text = el("p", "mac-lab-progress-text");
+  const track = el("div", "mac-lab-progress-track");
+  const bar = el("div", "mac-lab-progress-bar");
   track.append(bar);
   progress.append(text, track);
   root.append(metrics, progress);
@@ -31,18 +31,14 @@ function build(parentElement) {
 }
 
 function metricCell() {
-  const cell = document.createElement("div");
-  cell.className = "mac-lab-metric";
-  const label = document.createElement("div");
-  label.className = "mac-lab-metric-label";
+  const cell = el("div", "mac-lab-metric");
+  const label = el("div", "mac-lab-metric-label");
   const name = document.createElement("span");
-  const help = document.createElement("span");
-  help.className = "mac-lab-metric-help";
+  const help = el("span", "mac-lab-metric-help");
   help.textContent = "?";
   help.setAttribute("tabindex", "0");
   label.append(name, help);
-  const value = document.createElement("div");
-  value.className = "mac-lab-metric-value";
+  const value = el("div", "mac-lab-metric-value");
   cell.append(label, value);
   return { cell, name, help, value };
 }
