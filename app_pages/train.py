@@ -217,14 +217,14 @@ def runs_and_buttons():
     seed = ss.get("view_seed") if ss.get("view_seed") in tr.config.seeds else tr.config.seeds[0]
     feed.view = live_feed.View(P.on(), ss.get("grid_view") or "policy", seed, throttled)
     pace = feed.pace()
-    # while training, a click's rerun reuses figures younger than half their period (the click's effect shows
-    # sooner, and the browser keeps the charts it has); paused or finished, every figure is fresh
+    # while training, a rerun reuses figures younger than half their period (a click reuses any it has, see
+    # `tu.live_figure`); paused or finished, every figure is fresh
     fresh = lambda period: 0.5 * period if running else 0.0  # noqa: E731
 
     def draw(key: str, where=None) -> None:
         chart = feed.charts(pace).get(key)
-        fig, stamp = tu.live_figure(chart, fresh(chart.period)) if chart is not None else (None, 0.0)
-        if fig is not None:  # None: a click's rerun under load; the feed draws it
+        if chart is not None:
+            fig, stamp = tu.live_figure(chart, fresh(chart.period))
             LC.chart(fig, key=key, static=static, where=where, stamp=stamp)
 
     @st.fragment

@@ -386,7 +386,7 @@ def _server_markdown(res: dict, seconds: float) -> list[str]:
         "",
         "K students that speak Streamlit's websocket protocol (as the page's frontend does, so their browsers",
         "cost this machine nothing) train paper-10x10 with both methods × 5 seeds at once against one app server,",
-        f"watched for {seconds:g} s. Click-to-effect: click sent → first message that shows the effect; p50 / p95",
+        f"watched for {seconds:g} s. Click-to-effect: click sent → first message (or live-feed answer) that shows the effect; p50 / p95",
         "over students (nearest rank). Other processes' CPU is what the rest of the host took meanwhile.",
         "",
         "| K | Train click-to-effect | Pause click-to-effect | longest readout gap p95 | slowest student "

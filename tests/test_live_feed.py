@@ -4,6 +4,7 @@ runs draw (one code path)."""
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import json
 import types
 
@@ -31,12 +32,19 @@ def _feed(tr, running: bool) -> live_feed.LiveFeed:
 
 
 def _ask(query: str) -> dict:
+    """The route's answer to `query`, on an event loop of its own (in a whole run, a browser test's Playwright
+    may have left one running in this thread)."""
     request = Request({"type": "http", "method": "GET", "path": live_feed.ROUTE, "query_string": query.encode()})
-    return json.loads(asyncio.run(live_feed.feed_route(request)).body)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        response = pool.submit(asyncio.run, live_feed.feed_route(request)).result()
+    return json.loads(response.body)
 
 
 def test_the_route_answers_the_readout_and_each_rebuilt_figure_once(trainer):
     feed = _feed(trainer, running=True)
+    # a chart never built (drawn empty while trainings share the server) waits one period, as a drawn one does
+    assert _ask(f"token={feed.token}&since=0")["figures"] == {}
+    feed.born -= 60.0  # a feed older than every period
     first = _ask(f"token={feed.token}&since=0")
     per_run = live_feed.samples_per_run(trainer)
     assert first["running"] is True and first["period"] == live_feed.PROGRESS_PERIOD
@@ -67,6 +75,7 @@ def test_a_page_and_the_route_share_the_figures(trainer):
     """A figure the route built is the one a run of the page draws (same cache, same stamp): a rerun never sends
     a chart an older figure than the feed has."""
     feed = _feed(trainer, running=True)
+    feed.born -= 60.0
     sent = _ask(f"token={feed.token}&since=0")["figures"]
     (key,) = sent
     figure, stamp = feed.figure(feed.charts()[key], min_age=0.0)

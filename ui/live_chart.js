@@ -81,6 +81,12 @@ export default function (component) {
       }
     };
     window.addEventListener(FIGURES_EVENT, state.onFigures);
+    gd.addEventListener("pointerenter", () => {
+      if (state.isStatic && state.last && !(state.last.config || {}).staticPlot) {
+        state.next = { ...state.last, figure: state.shown, stamp: state.stamp, hover: true };
+        state.draw();
+      }
+    });
   }
   state.name = data.name;
   state.last = data;
@@ -94,9 +100,14 @@ export default function (component) {
         const d = state.next;
         state.next = null;
         const Plotly = await loadPlotly(d.plotly);
-        const config = JSON.stringify(d.config || {});
-        // a rerun of the page sends every chart again: one whose figure and config did not change is left as is
-        if (state.drawn && d.figure === state.figure && config === state.config) continue;
+        let cfg = d.config || {};
+        // a static chart asked for hover (the run paused or ended) stays static until the pointer first enters
+        // it: making a chart interactive is a fresh plot, 100-400 ms of the browser's CPU per chart at every Pause
+        if (!cfg.staticPlot && state.drawn && state.isStatic && !d.hover) cfg = { ...cfg, staticPlot: true };
+        const config = JSON.stringify(cfg);
+        // a rerun of the page sends every chart again: one whose figure and config did not change is left as is,
+        // and so is an interactive one asked to turn static (Train after Pause): its next figure is drawn static
+        if (state.drawn && d.figure === state.figure && (config === state.config || (cfg.staticPlot && !state.isStatic))) continue;
         const fig = JSON.parse(d.figure);
         const layout = fig.layout || {};
         if (layout.title && typeof layout.title.text === "string" && !layout.title.text.startsWith("<b>")) {
@@ -110,7 +121,8 @@ export default function (component) {
         const plot = state.drawn && config === state.config ? Plotly.react : Plotly.newPlot;
         state.config = config;
         state.figure = null;
-        await plot(state.gd, fig.data || [], layout, d.config || {});
+        await plot(state.gd, fig.data || [], layout, cfg);
+        state.isStatic = !!cfg.staticPlot;
         state.error.textContent = "";
         state.figure = d.figure;
         state.stamp = Math.max(state.stamp, d.stamp || 0);

@@ -200,6 +200,7 @@ class LiveFeed:
         self.worker: Worker | None = None
         self.view = View()
         self.token = secrets.token_urlsafe(16)
+        self.born = time.monotonic()
         self._lock = threading.RLock()  # a rebuild by the page and the route at once; a figure reads the table
         feeds()[self.token] = self
 
@@ -326,8 +327,10 @@ class LiveFeed:
             return out
         began, built = time.monotonic(), False
         # the main chart first, then the most overdue: the chart kept longest past its period
-        overdue = lambda c: (c.key == MAIN_CHART, (began - self.cache.get(c.name, (0, 0, -math.inf))[2]) / c.period)  # noqa: E731
+        overdue = lambda c: (c.key == MAIN_CHART, (began - self.cache.get(c.name, (0, 0, self.born))[2]) / c.period)  # noqa: E731
         for chart in sorted(self.charts(pace).values(), key=overdue, reverse=True):
+            if chart.name not in self.cache and began - self.born < chart.period:
+                continue  # a chart never built (drawn empty while trainings share the server) waits one period too
             fig, stamp = self.figure(chart, min_age=chart.period, keep_any=built, blocking=False)
             built = built or stamp >= began
             if fig is not None and stamp > since:

@@ -144,8 +144,9 @@ def is_running() -> bool:
     return w is not None and w.running
 
 
-FIRST_CHUNK_WAIT = 0.5
-"""Seconds a Train waits for the worker's first (small) chunk before the page is drawn."""
+FIRST_CHUNK_WAIT = 0.1
+"""Seconds a Train waits for the worker's first (small) chunk before the page is drawn (the readout's poller asks
+for the numbers 0.2 s after the page is drawn: no longer a wait, and the click's "running" shows sooner)."""
 
 
 def start(cfg: TrainConfig, speed: str) -> None:
@@ -168,7 +169,7 @@ def start(cfg: TrainConfig, speed: str) -> None:
             tr, iterations_per_second(speed), alive=_session_alive(), slots=slots
         ).start()
         feed().worker = w
-        w.first_chunk.wait(FIRST_CHUNK_WAIT)  # the page this click draws then shows the training moving
+        w.first_chunk.wait(FIRST_CHUNK_WAIT)
 
 
 @st.cache_resource(show_spinner=False)
@@ -193,15 +194,25 @@ CLICK_RUN = "click_run"
 timed reruns."""
 
 
-def live_figure(chart: LiveChart, min_age: float = 0.0) -> tuple[str | None, float]:
+EMPTY_FIGURE = "{}"
+"""What a live chart not built yet shows until the feed brings its first figure: an empty plot."""
+
+
+def live_figure(chart: LiveChart, min_age: float = 0.0) -> tuple[str, float]:
     """(plotly JSON, time built) of a live chart's figure for a run of the page, kept as the feed keeps figures: a
-    chart whose data has not moved costs nothing to redraw, and a click's rerun while training reuses figures
-    younger than `min_age`. While more trainings than slots share the server, a click's rerun while training builds
-    no figure: it reuses the one kept, whatever its age, or draws none yet (None), and the feed brings it up to
-    date."""
+    chart whose data has not moved costs nothing to redraw, and a rerun while training reuses figures younger than
+    `min_age`. A click's rerun while training builds no figure the chart already has: it sends the one kept (the
+    chart shows it, or a newer one the feed brought, and draws nothing), so the click's effect costs the browser
+    no chart. A chart with no figure yet is built then, unless more trainings than slots share the server: then it
+    is drawn empty and the feed brings its first figure."""
     f = feed()
-    deferred = st.session_state.get(CLICK_RUN, False) and is_running() and bool(f.pace().sharing)
-    return f.figure(chart, min_age, keep_any=deferred)
+    if st.session_state.get(CLICK_RUN, False) and is_running():
+        kept = f.figure(chart, keep_any=True)
+        if kept[0] is not None:
+            return kept
+        if f.pace().sharing:
+            return EMPTY_FIGURE, 0.0
+    return f.figure(chart, min_age)
 
 
 def download_data(tr: Trainer, *builds):

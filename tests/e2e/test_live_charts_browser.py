@@ -70,7 +70,9 @@ def test_live_charts_are_updated_in_place_while_training(page, app_url, artifact
     assert all(page.evaluate(MARK, list(CHARTS)))
     before = page.evaluate(STATE, list(CHARTS))
     hidden, seen = 0, 0
-    for _ in range(28):  # 7 s: the main chart redraws twice a second, the panels every 2 s, the grids every 3 s
+    # 12 s: the main chart redraws about twice a second, the panels every 5 s, the grids every 10 s
+    # (ui/live_feed.py)
+    for _ in range(48):
         hidden += page.evaluate(HIDDEN)
         seen += page.evaluate(SHOWN)
         time.sleep(0.25)
@@ -99,8 +101,11 @@ def test_live_charts_are_updated_in_place_while_training(page, app_url, artifact
     assert "‖∇J‖" in panel["y"], panel["y"]
     grid = page.evaluate(TEXTS, "grid_mac")
     assert any("policy" in t for t in grid["title"]), grid["title"]
-    # hover comes back once paused (while training the charts are static, as before)
+    # hover comes back once paused, when the pointer enters the chart (while training the charts are static)
     poll(lambda: re.search("paused|finished", progress_label(page)), 60, "the label to say paused")
+    wait_idle(page)
+    assert page.locator(".st-key-chart_J .js-plotly-plot .nsewdrag").count() == 0  # no fresh plot at the Pause
+    page.locator(".st-key-chart_J .mac-lab-live-chart").hover()
     page.locator(".st-key-chart_J .js-plotly-plot .nsewdrag").first.wait_for(state="attached", timeout=30_000)
     still = page.evaluate(STATE, ["chart_J"])
     assert still["chart_J"]["marked"], "pausing built the main chart afresh"

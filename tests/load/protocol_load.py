@@ -120,6 +120,10 @@ async def _run(url: str, pid: int, sessions: int, seconds: float, query: str, wo
         )
     )
     out["train_effect"] = [b - a for a, b in zip(t_train, seen, strict=True)]
+    out["train_drawn"] = [  # click -> the page drawn again (the readout says "running"), before any number moved
+        next((t for t, lb in st.labels if t >= t0 and "running" in lb), t1) - t0
+        for st, t0, t1 in zip(students, t_train, seen, strict=True)
+    ]
     out["waited"] = sum(st.waited(t) is not None for st, t in zip(students, t_train, strict=True))
 
     rss, threads = [], []
@@ -144,6 +148,7 @@ async def _run(url: str, pid: int, sessions: int, seconds: float, query: str, wo
         else:
             rates.append(0.0)
     out["gap"] = gaps
+    out["feed_answer"] = [b - a for st in students for a, b in st.polls if t_watch <= a <= t_end]
     out["samples_per_s"] = rates
 
     meter = CpuMeter(pid).start()
@@ -216,6 +221,8 @@ def protocol_summary(r: dict) -> str:
             f"K = {r['sessions']} protocol-level students (paper-10x10, both methods x 5 seeds each)",
             stats("Train click-to-effect", r["train_effect"])
             + (f"  ({r['waited']} told to wait)" if r["waited"] else ""),
+            stats("  (click -> 'running' drawn)", r["train_drawn"]),
+            stats("the live feed's answer (training)", r["feed_answer"]),
             stats("Pause click-to-effect", r["pause_effect"])
             + (f"  ({r['moved_after_pause']} still moving)" if r["moved_after_pause"] else ""),
             stats("longest readout gap (per student)", r["gap"]),
