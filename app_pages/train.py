@@ -251,7 +251,7 @@ def runs_and_buttons():
                     f"{figures.LABELS[r.method]} seed {r.seed} collapsed at {r.records.collapsed_at:,} samples: its "
                     "exact J fell below 1% of J* (marked × on the chart); a smaller step size usually avoids it."
                 )
-        _, table = feed.table()
+        table = feed.table()
         # -- the verdict: at the samples per run reached, each method's J/J* over seeds, and who is ahead ----
         with st.container(key="verdict"):
             v = verdict.verdict(table, tr.j_star, live_feed.stopped_runs(tr), tr.j_min, running=not tr.done)

@@ -380,12 +380,14 @@ def test_the_table_and_the_main_chart_follow_every_new_record(monkeypatch):
     )
     clock = [100.0]
     feed = _feed(monkeypatch, clock, tr)
-    v1, t1 = feed.table()
-    assert t1 == {"points": 1} and feed.charts()["chart_J"].version == v1
+    from ui.live_feed import records_version
+
+    v1 = records_version(tr)
+    assert feed.table() == {"points": 1} and feed.charts()["chart_J"].version == v1
     run.records.columns["samples"].append(2)  # a new record
     clock[0] += 0.01
-    v2, t2 = feed.table()
-    assert t2 == {"points": 2} and v2 != v1 and feed.charts()["chart_J"].version == v2
+    v2 = records_version(tr)
+    assert feed.table() == {"points": 2} and v2 != v1 and feed.charts()["chart_J"].version == v2
 
 
 # -- the live charts: the core's figures, sent whole to a chart that stays mounted ---------------------------

@@ -149,9 +149,8 @@ def readout(tr: Trainer, running: bool, projector: bool = False, sharing: str = 
     }
 
 
-def _grid_figure(tr: Trainer, method: str, view: View):
-    run = next(r for r in tr.runs if r.method == method and r.seed == view.seed)
-    s, name = run.state, f"{figures.LABELS[method]} (seed {view.seed})"
+def _grid_figure(tr: Trainer, run, view: View):
+    s, name = run.state, f"{figures.LABELS[run.method]} (seed {run.seed})"
     if view.grid_view == "critic value":
         return gridviz.value_figure(tr.mdp, tr.critic_values(s.omega), title=f"{name}: critic V_ω(s)")
     if view.grid_view == "visits":
@@ -234,12 +233,10 @@ class LiveFeed:
         finally:
             self._lock.release()
 
-    def table(self, min_age: float = 0.0) -> tuple[tuple, dict]:
-        """(the records version the table was built at, the trainer's table). A figure drawn from it is keyed by
-        that version: with a `min_age` the table may be older than the records, and a figure keyed by the newer
-        version would then be taken for fresh after the run paused."""
-        version = records_version(self.trainer)
-        return self.cached("table", version, lambda: (version, self.trainer.table()), min_age)[0]
+    def table(self) -> dict:
+        """The trainer's table, rebuilt for every new record (a figure drawn from it is keyed by the records'
+        version, so a figure kept never stands for records it does not hold)."""
+        return self.cached("table", records_version(self.trainer), self.trainer.table)[0]
 
     # -- the live charts ---------------------------------------------------------------------------------------
     def charts(self, pace: Pace | None = None) -> dict[str, LiveChart]:
@@ -257,14 +254,14 @@ class LiveFeed:
                 MAIN_CHART,
                 "J",
                 version,
-                lambda: figures.learning_figure(self.table()[1], tr.j_star, j_min=tr.j_min, stopped=stopped),
+                lambda: figures.learning_figure(self.table(), tr.j_star, j_min=tr.j_min, stopped=stopped),
                 chart_period,
             ),
             LiveChart(
                 "chart_metrics",
                 f"metrics{columns}",
                 version,
-                lambda: figures.metrics_panel(self.table()[1], columns=columns, stopped=stopped),
+                lambda: figures.metrics_panel(self.table(), columns=columns, stopped=stopped),
                 details_period,
             ),
             LiveChart(
@@ -275,15 +272,16 @@ class LiveFeed:
                 details_period,
             ),
         ]
+        runs = {(r.method, r.seed): r for r in tr.runs}
         for m in tr.config.methods:
-            if any(r.method == m and r.seed == view.seed for r in tr.runs):
-                state = next(r for r in tr.runs if r.method == m and r.seed == view.seed).state
+            run = runs.get((m, view.seed))
+            if run is not None:
                 out.append(
                     LiveChart(
                         f"grid_{m}",
                         f"grid_{m}_{view.grid_view}_{view.seed}_{view.throttled}",
-                        (id(tr), state.t),
-                        lambda m=m: _grid_figure(tr, m, view),
+                        (id(tr), run.state.t),
+                        lambda run=run: _grid_figure(tr, run, view),
                         grids_period,
                     )
                 )
