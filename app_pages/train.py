@@ -11,8 +11,8 @@ from mac_core.learning.trainer import record_schedule
 from mac_core.model.features import FEATURES
 from mac_core.presentation import figures, report
 from mac_core.serving import links
+from ui import downloads, live_feed, live_readout, state, step_view, style
 from ui import live_chart as LC
-from ui import live_feed, live_readout, state, step_view, style
 from ui import projector as P
 from ui import training as tu
 from ui import why as why_ui
@@ -150,8 +150,8 @@ if wanted is not None:
         W.caption(f"These settings follow the protocol: **{protocol_of(wanted)}**.")
 
 
-def runs_and_buttons():
-    """The buttons and everything they change."""
+def buttons() -> bool:
+    """The buttons, acting on the session's training; whether its runs had finished before the click."""
     tr = tu.trainer()
     b1, b2, b3, b4 = st.columns(P.BUTTON_ROW if P.on() else 4)
     # -- Train: start, resume, or (after a finished run) a fresh run with the current settings ---------
@@ -187,6 +187,11 @@ def runs_and_buttons():
         help="Drop the runs; the next Train uses the current settings.",
     ):
         tu.reset()
+    return finished
+
+
+def runs(finished: bool) -> None:
+    """Everything the buttons change: notices, the progress readout, the verdict, the live charts, the downloads."""
     tr = tu.trainer()
     grid_line.caption(W.grid_caption(tr.spec if tr is not None else None, spec))
     if config_error:
@@ -204,6 +209,8 @@ def runs_and_buttons():
     step_view.show(tr)  # what the last Step did, in Algorithm 1's lines (gone once the runs move on)
 
     running = tu.is_running()
+    if not running and not finished and tr is not None and tr.done:
+        st.rerun()  # the runs finished within this click (a small budget): the buttons of a finished run
     if running:
         style.quiet_status()  # gone with the next rerun of this column after Pause, Reset or the end
 
@@ -221,8 +228,10 @@ def runs_and_buttons():
     # `tu.live_figure`); paused or finished, every figure is fresh
     fresh = lambda period: 0.5 * period if running else 0.0  # noqa: E731
 
+    charts = feed.charts(pace)
+
     def draw(key: str, where=None) -> None:
-        chart = feed.charts(pace).get(key)
+        chart = charts.get(key)
         if chart is not None:
             fig, stamp = tu.live_figure(chart, fresh(chart.period))
             LC.chart(fig, key=key, static=static, where=where, stamp=stamp)
@@ -230,7 +239,7 @@ def runs_and_buttons():
     @st.fragment
     def live_progress():
         """Progress: samples per run, each method's speed and a progress bar, kept up to date by the page's poller
-        while training; the poller's last answer (the run ended) reruns this fragment, and it the page."""
+        while training; the poller's last answer (the run ended by itself) reruns this fragment, and it the page."""
         now_running = tu.is_running()
         with st.container(key="progress"):
             if ss.get("fresh_run_notice"):
@@ -293,55 +302,32 @@ def runs_and_buttons():
     draw("chart_rollouts")
     grid_views()
 
-    tr = tu.trainer()
-    title = f"MAC Lab: {tr.spec.name or 'custom grid'}" if tr is not None else ""
-    report_pending = tr is not None and tu.report_data(tr, title)[1]
-
-    @st.fragment(run_every=1.0 if report_pending else None)
-    def downloads():
-        """The download buttons; paused or finished, the report is made off the page (`tu.report_data`), and
-        this row polls every second until it is there."""
-        tr = tu.trainer()
-        if tr is None:
-            return
-        d1, d2, d3 = st.columns(3)
-        (csv,) = tu.download_data(tr, lambda tr=tr: tr.results().csv_text())
-        report_file, pending = tu.report_data(tr, title)
-        # on_click="ignore": a download changes nothing on the page, so it does not rerun it (see download_data)
-        d1.download_button(
-            P.label("Download results (CSV)"),
-            csv,
-            "mac_lab_results.csv",
-            "text/csv",
-            on_click="ignore",
-            help="Every recorded point of every run.",
-            key="dl_csv",
-        )
-        d2.download_button(
-            P.label("Download config (JSON)"),
-            tr.config.to_json(),
-            "mac_lab_config.json",
-            "application/json",
-            on_click="ignore",
-            help="Load it with `python -m mac_core train` or share it.",
-            key="dl_config",
-        )
-        # -- the report: one HTML file (opens offline) with the verdict, final numbers, figures, config, command
-        d3.download_button(
-            P.label("Preparing the report…" if pending else "Download report"),
-            report_file or "",
-            "mac_lab_report.html",
-            "text/html",
-            key="download_report",
-            on_click="ignore",
-            disabled=pending,
-            help="One self-contained HTML file (opens offline): the verdict, the final numbers, the "
-            "charts, the config and the `python -m mac_core train` command that reruns it.",
-        )
-        if report_pending and not pending:
-            st.rerun()  # the report is there: redraw the page without this row's polling
-
-    downloads()
+    # the files of the runs as they are at the click, made by the server's route (`ui.downloads`): links, so a
+    # download reruns nothing
+    d1, d2, d3 = st.columns(3)
+    d1.link_button(
+        P.label("Download results (CSV)"),
+        downloads.url(feed, "results"),
+        key="dl_csv",
+        help="Every recorded point of every run, up to the click.",
+    )
+    d2.download_button(
+        P.label("Download config (JSON)"),
+        tr.config.to_json(),
+        "mac_lab_config.json",
+        "application/json",
+        on_click="ignore",
+        help="Load it with `python -m mac_core train` or share it.",
+        key="dl_config",
+    )
+    d3.link_button(
+        P.label("Download report"),
+        downloads.url(feed, "report"),
+        key="download_report",
+        help="One self-contained HTML file (opens offline): the verdict, the final numbers, the charts, the config "
+        "and the `python -m mac_core train` command that reruns it, as the runs are at the click (a few seconds "
+        "to make).",
+    )
 
 
 @st.fragment
@@ -350,7 +336,9 @@ def runs_column():
     browser redraws the settings' widgets). The live charts' own timed redraws run outside `tu.CLICK_RUN`."""
     ss[tu.CLICK_RUN] = True
     try:
-        runs_and_buttons()
+        finished = buttons()
+        with tu.drawing_turns():
+            runs(finished)
     finally:
         ss[tu.CLICK_RUN] = False
 

@@ -27,7 +27,7 @@ def trainer():
 
 def _feed(tr, running: bool) -> live_feed.LiveFeed:
     feed = live_feed.LiveFeed(tr, {}, lambda: TrainingSlots(1))
-    feed.worker = types.SimpleNamespace(running=running)
+    feed.worker = types.SimpleNamespace(running=running, stop_asked=not running)
     return feed
 
 

@@ -66,61 +66,46 @@ def test_train_advances_and_pause_stops(app_path):
     _stop(at)
 
 
-def _downloads(at) -> dict:
-    """Each download button's key -> (a file sent with the page, made at the click, reruns the page)."""
-    return {
-        d.key: (bool(d.proto.url), d.proto.HasField("deferred_file_id"), not d.proto.ignore_rerun)
-        for d in at.download_button
-    }
+def _links(at) -> dict:
+    """Each download link's key -> its URL."""
+    return {e.proto.id.rsplit("-", 1)[-1]: e.proto.url for e in at.get("link_button")}
 
 
-def test_downloads_of_a_paused_run_are_sent_with_the_page(app_path):
-    """Paused, the files go with the page (a click-time file can be collected before the browser fetches it
-    when many sessions are live: a lost click); while training, they are made at the click. No download
-    reruns the page."""
+def test_a_run_that_finishes_within_its_train_click_is_drawn_finished(app_path, monkeypatch):
+    """A budget the first chunk reaches: the click's own run ends it, and the buttons are those of a finished run
+    (no poller would redraw them: the readout was drawn finished)."""
+    from ui import training
+
+    monkeypatch.setattr(training, "FIRST_CHUNK_WAIT", 60.0)
+    at = _open(app_path, {"map": "paper-6x6", "t_max": "8", "seeds": "1", "budget": "1000"})
+    _button(at, "train_start").click().run()
+    assert at.session_state["trainer"].done and not at.session_state["worker"].running
+    assert _button(at, "train_start").label == "Train a fresh run"
+    assert "finished" in at.session_state["live_feed"].snapshot(0.0)["readout"]["text"]
+
+
+def test_downloads_are_links_to_the_route_while_training_and_paused(app_path):
+    """The results and the report are links to the server's download route (`ui.downloads`), under the session's
+    feed token, alike while training and paused: no file is made for the page, no download reruns it. The
+    config goes with the page (a few hundred bytes) and does not rerun it either."""
     at = _open(app_path)
     at.number_input(key="budget").set_value(50_000_000).run()
     _button(at, "train_step").click().run()
-    _report_made(at)
-    assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
+    token = at.session_state["live_feed"].token
+    expected = {
+        "dl_csv": f"/download?token={token}&file=results",
+        "download_report": f"/download?token={token}&file=report",
+    }
+    assert _links(at) == expected
+    (config,) = at.download_button
+    assert config.key == "dl_config" and config.proto.url and config.proto.ignore_rerun
     _button(at, "train_start").click().run()
     assert at.session_state["worker"].running
-    made_at_click = (False, True, False)
-    assert _downloads(at) == {
-        "dl_csv": made_at_click,
-        "dl_config": (True, False, False),
-        "download_report": made_at_click,
-    }
+    assert _links(at) == expected
     _button(at, "train_pause").click().run()
-    _report_made(at)
-    assert _downloads(at) == dict.fromkeys(("dl_csv", "dl_config", "download_report"), (True, False, False))
-    _stop(at)
-
-
-def _report_made(at, timeout: float = 60.0) -> None:
-    """Paused, the report is made off the page (ui.training.report_pool): its button says so and is disabled
-    until it is there. Reruns `at` until the button is "Download report"."""
-    deadline = time.monotonic() + timeout
-    while True:
-        button = next(d for d in at.download_button if d.key == "download_report")
-        if button.proto.label == "Download report":
-            assert not button.proto.disabled
-            return
-        assert button.proto.label == "Preparing the report…" and button.proto.disabled
-        assert time.monotonic() < deadline, "the report was not made"
-        time.sleep(0.5)
-        at.run()
-
-
-def test_a_paused_run_s_report_is_made_off_the_page_and_holds_the_run(app_path):
-    """The report of a paused run comes from the server's report process, for the samples reached."""
-    at = _open(app_path)
-    _button(at, "train_step").click().run()
-    _report_made(at)
-    job = at.session_state["report_job"]
-    html = job[1].result()
-    assert "<html" in html.lower() and "MAC Lab" in html
-    assert job[0][1] == at.session_state["trainer"].samples()
+    assert _links(at) == expected
+    _button(at, "train_reset").click().run()
+    assert _links(at) == {}
     _stop(at)
 
 

@@ -310,7 +310,8 @@ class LiveFeed:
 
     # -- what the route answers --------------------------------------------------------------------------------
     def snapshot(self, since: float) -> dict:
-        """The readout, whether the run still trains, the poller's period, and the figures rebuilt after
+        """The readout, whether the run still trains or has ended by itself (its budget reached, or an error: not
+        stopped by a click of the page, whose own rerun redraws it), the poller's period, and the figures rebuilt after
         `since` (seconds on this server's monotonic clock). At most one figure is rebuilt per answer: the main
         chart when it is due, else the most overdue (longest past its period); and none while another figure is
         being built on this server (the readout never waits for a figure)."""
@@ -318,6 +319,7 @@ class LiveFeed:
         out = {
             "readout": readout(tr, running, self.view.projector, pace.sharing),
             "running": running,
+            "ended": not running and not (self.worker is not None and self.worker.stop_asked),
             "period": pace.progress_period(),
             "figures": {},
         }

@@ -98,7 +98,8 @@ export default function (component) {
       for (const key in figures) s.since = Math.max(s.since, figures[key].stamp);
       if (Object.keys(figures).length) window.dispatchEvent(new CustomEvent(FIGURES_EVENT, { detail: figures }));
       if (!d.running) {
-        setTriggerValue("ended", true); // the page redraws its buttons and stops polling
+        // ended by itself: the page redraws its buttons; stopped by a click, the click's rerun redraws them
+        if (d.ended) setTriggerValue("ended", true);
         return;
       }
       wait = 1000 * d.period;

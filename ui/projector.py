@@ -72,7 +72,6 @@ SHORT = {
     "Download results (CSV)": "Results (CSV)",
     "Download config (JSON)": "Config (JSON)",
     "Download report": "Report (HTML)",
-    "Preparing the report…": "Preparing…",
     "Vanilla AC samples/s": "Vanilla samples/s",
     "Columns": "Cols",
 }

@@ -6,10 +6,7 @@ resets, and by itself when the session has been disconnected for a few seconds (
 
 from __future__ import annotations
 
-import multiprocessing
-import sys
-import types
-from concurrent.futures import ProcessPoolExecutor
+import threading
 from dataclasses import fields
 
 import streamlit as st
@@ -18,12 +15,11 @@ from mac_core import PRESETS
 from mac_core.experiments.protocols import PAPER_EXPERIMENTS, PROTOCOLS, paper_config, protocol_config
 from mac_core.learning.config import FIELD_LABELS, TrainConfig
 from mac_core.learning.trainer import Trainer
-from mac_core.presentation import report
 from mac_core.serving.limits import Limits
 from mac_core.serving.links import DEFAULTS, LINK_FIELDS, config_from_query, link_notice, older_link_notice
 from mac_core.serving.slots import TrainingSlots, Worker
 
-from . import live_feed, step_view
+from . import step_view
 from .live_feed import LiveChart, LiveFeed
 from .state import current_grid, limits, set_grid
 
@@ -145,8 +141,8 @@ def is_running() -> bool:
 
 
 FIRST_CHUNK_WAIT = 0.1
-"""Seconds a Train waits for the worker's first (small) chunk before the page is drawn (the readout's poller asks
-for the numbers 0.2 s after the page is drawn: no longer a wait, and the click's "running" shows sooner)."""
+"""Seconds a Train waits for the worker's first (small) chunk before the page is drawn, when the training has a slot
+of its own (sharing, its first turn comes later: it does not wait; the readout's poller brings the numbers)."""
 
 
 def start(cfg: TrainConfig, speed: str) -> None:
@@ -169,7 +165,18 @@ def start(cfg: TrainConfig, speed: str) -> None:
             tr, iterations_per_second(speed), alive=_session_alive(), slots=slots
         ).start()
         feed().worker = w
-        w.first_chunk.wait(FIRST_CHUNK_WAIT)
+        if slots.trainings <= slots.slots:  # alone on a slot: the first numbers come within moments
+            w.first_chunk.wait(FIRST_CHUNK_WAIT)
+        if tr.done:
+            w.stop()  # finished within the wait (a small budget): the click's own run draws it finished
+
+
+@st.cache_resource(show_spinner=False)
+def drawing_turns() -> threading.Lock:
+    """The server's turns at drawing a Train page's runs (one session's at a time): thirty clicks at once
+    otherwise share the interpreter, and every page comes back at the end, after all thirty; in turns, the first
+    come back first."""
+    return threading.Lock()
 
 
 @st.cache_resource(show_spinner=False)
@@ -182,11 +189,9 @@ def training_slots() -> TrainingSlots:
 
 def cached(name: str, key, build, min_age: float = 0.0):
     """The value `name` built by `build()`, rebuilt only when `key` changes and the value kept is at least
-    `min_age` seconds old: kept in the session's figure cache (its live feed's), dropped on Reset."""
-    f = feed()
-    if f is not None:
-        return f.cached(name, key, build, min_age)[0]
-    return build()
+    `min_age` seconds old: kept in the session's figure cache (its live feed's), dropped on Reset. Only for a
+    session with a trainer."""
+    return feed().cached(name, key, build, min_age)[0]
 
 
 CLICK_RUN = "click_run"
@@ -213,58 +218,6 @@ def live_figure(chart: LiveChart, min_age: float = 0.0) -> tuple[str, float]:
         if f.pace().sharing:
             return EMPTY_FIGURE, 0.0
     return f.figure(chart, min_age)
-
-
-def download_data(tr: Trainer, *builds):
-    """What each download button serves (`builds` make the files' contents): while `tr` trains, the builds
-    themselves, run when a button is clicked, so a file holds every point recorded by then; paused or
-    finished, the contents, made once per new sample count and kept with the page.
-
-    Why both: Streamlit keeps a file made at a click unreferenced until the browser fetches it, and every
-    script run of any session collects such files, so with many live pages a click-time download can vanish
-    first (a 404: the click is lost, silently). A file sent with the page stays until the page's next run.
-    Made at every run while training, the files would cost every redraw of the page (the report ~0.4 s)."""
-    if is_running():
-        return builds
-    key = (live_feed.records_version(tr), tr.samples())
-    return tuple(cached(f"download{i}", key, build) for i, build in enumerate(builds))
-
-
-@st.cache_resource(show_spinner=False)
-def report_pool() -> ProcessPoolExecutor:
-    """One process per server that makes the HTML reports of paused and finished runs, one at a time: a report
-    is ~1.5 s of pure Python (its figures), and thirty students pausing at once made thirty in the server's
-    own interpreter, every page frozen until the last was done. Off in this process it takes the spare core.
-
-    The process is started here, at once: a "spawn" child imports the parent's `__main__`, which during a script
-    run is the app's script (Streamlit's module for it), so `__main__` is a bare module while it starts."""
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    main = sys.modules["__main__"]
-    sys.modules["__main__"] = types.ModuleType("__main__")
-    try:
-        pool.submit(int).result()
-    finally:
-        sys.modules["__main__"] = main
-    return pool
-
-
-def report_data(tr: Trainer, title: str):
-    """(what the report's download button serves, whether it is still being made). While `tr` trains: the
-    build itself, run at the click (see `download_data`). Paused or finished: the file, made once per new
-    sample count by `report_pool`; until it is ready, (None, True), and the page polls (`downloads_period`)."""
-    if is_running():
-        st.session_state.pop("report_job", None)
-        return (lambda: report.report_html(tr.results(), title)), False
-    key = (live_feed.records_version(tr), tr.samples())
-    job = st.session_state.get("report_job")
-    if job is None or job[0] != key:
-        job = st.session_state["report_job"] = (key, report_pool().submit(report.report_html, tr.results(), title))
-    if not job[1].done():
-        return None, True
-    try:
-        return job[1].result(), False
-    except Exception as e:  # the file cannot be made: the page says why, and a new sample count retries
-        return f"The report could not be made: {type(e).__name__}: {e}", False
 
 
 def _session_alive():
@@ -319,7 +272,6 @@ def reset() -> None:
     st.session_state.pop("worker_error", None)
     st.session_state.pop("fresh_run_notice", None)
     st.session_state.pop("figure_cache", None)
-    st.session_state.pop("report_job", None)
     st.session_state.pop(step_view.KEY, None)  # the last Step's record (two copies of every run's state)
 
 

@@ -150,6 +150,11 @@ class Worker:
     def running(self) -> bool:
         return self._thread.is_alive()
 
+    @property
+    def stop_asked(self) -> bool:
+        """Whether `stop` has been called (a Pause, Step or Reset), as against the thread ending by itself."""
+        return self._stop.is_set()
+
     def stop(self, timeout: float | None = None) -> None:
         """Ask the thread to stop and wait for it (at most `timeout` seconds; None: until it has)."""
         self._stop.set()

@@ -42,7 +42,7 @@ if __name__ == "__main__":
 
     HERE = pathlib.Path(__file__).resolve().parent
     sys.path.insert(0, str(HERE))
-    from st_browser import chromium_path, click_at, launch, serve, wait_idle  # noqa: E402
+    from st_browser import chromium_path, click_at, click_to_text, launch, serve, wait_idle  # noqa: E402
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=0, help="port for the app (default: a free one)")
@@ -331,14 +331,11 @@ if __name__ == "__main__":
                 now = "() => performance.now()"
                 train_fx, pause_fx, rerun_cpu, rerun_wall, pause_cpu = [], [], [], [], []
                 for _ in range(args.clicks):
-                    t0 = click_at(page, ".st-key-train_start button")
-                    page.locator(PROGRESS_LABEL, has_text="running").wait_for(timeout=60_000)
-                    train_fx.append((page.evaluate(now) - t0) / 1000)
+                    # click to effect on the page's own clock: the readout says so
+                    train_fx.append(click_to_text(page, ".st-key-train_start button", PROGRESS_LABEL, "running"))
                     time.sleep(2.0)
                     cpu = CpuWindow(proc.pid).start()
-                    t0 = click_at(page, ".st-key-train_pause button")
-                    page.locator(PROGRESS_LABEL, has_text="paused").wait_for(timeout=60_000)
-                    pause_fx.append((page.evaluate(now) - t0) / 1000)
+                    pause_fx.append(click_to_text(page, ".st-key-train_pause button", PROGRESS_LABEL, "paused"))
                     wait_idle(page, settle=0.5)
                     pause_cpu.append(cpu.stop()["chromium"])
                     # a click that reruns the whole page, the training paused: the browser's CPU for it

@@ -242,8 +242,8 @@ PROGRESS_LABEL = ".st-key-progress .mac-lab-progress"
 
 
 def button(page, key: str):
-    """The button with widget key `key` (with a tooltip Streamlit renders it twice: the first)."""
-    return page.locator(f".st-key-{key} button").first
+    """The button (or link button) with widget key `key` (with a tooltip Streamlit renders it twice: the first)."""
+    return page.locator(f".st-key-{key} button, .st-key-{key} a").first
 
 
 def click(page, key: str) -> None:
@@ -273,6 +273,28 @@ def click_at(page, selector: str) -> float:
     timings: a page redrawing when its turn comes has the button back within moments; Playwright's own
     click would wait too, but would not say when it clicked)."""
     return poll(lambda: page.evaluate(CLICK, selector), 60, f"{selector} to click", interval=0.05)
+
+
+CLICK_TO_TEXT = """async ([sel, target, text, timeout]) => {
+    const b = document.querySelector(sel);
+    if (!b) return null;
+    return await new Promise((resolve, reject) => {
+        const t0 = performance.now();
+        const shown = () => [...document.querySelectorAll(target)].some(e => e.textContent.includes(text));
+        const obs = new MutationObserver(() => { if (shown()) { obs.disconnect(); resolve(performance.now() - t0); } });
+        obs.observe(document.body, {subtree: true, childList: true, characterData: true, attributes: true});
+        setTimeout(() => { obs.disconnect(); reject(new Error(`no "${text}" in ${target}`)); }, timeout);
+        b.click();
+    });
+}"""
+
+
+def click_to_text(page, selector: str, target: str, text: str, timeout: float = 60.0) -> float:
+    """Click `selector` as soon as the page shows it and return the seconds until an element matching `target`
+    shows `text`, on the page's own clock (a MutationObserver sees the change when it is made: no polling delay
+    of the test's own)."""
+    ms = poll(lambda: page.evaluate(CLICK_TO_TEXT, [selector, target, text, 1000 * timeout]), timeout, selector, 0.05)
+    return ms / 1000
 
 
 def samples(page) -> int:

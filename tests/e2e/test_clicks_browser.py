@@ -191,9 +191,8 @@ def test_a_browser_closed_mid_run_stops_its_training(browser, page, app_url):
 
 
 def _download(page, key: str) -> str:
-    """The file behind download button `key` of a paused page. The page's run after Pause must have ended
-    first: only then do its buttons serve the paused run's files, sent with the page (while training they
-    are made at the click, which a busy server can lose; see `ui.training.download_data`)."""
+    """The file behind download button (or link) `key` of a paused page, once the page's run after Pause has
+    ended (the config goes with the page; the results come from the server's download route)."""
     wait_idle(page, timeout=60)
     with page.expect_download(timeout=60_000) as dl:
         click(page, key)

@@ -123,7 +123,7 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
     assert page.locator(".st-key-train_start button").first.inner_text().strip() == "Train a fresh run"
 
     with page.expect_download(timeout=120_000) as dl:
-        page.locator(".st-key-download_report button").first.click()
+        page.locator(".st-key-download_report a").first.click()
     path = tmp_path / "report.html"
     dl.value.save_as(path)
     html = path.read_text(encoding="utf-8")
@@ -146,7 +146,8 @@ def test_from_opening_the_app_to_the_live_verdict_and_the_report(small_page, app
 SIZES = [(1280, 720), (1280, 800)]
 
 OVERFLOWING = """() => [...document.querySelectorAll(
-        'button, button *, label, label *, [data-testid="stMetricLabel"], [data-testid="stMetricLabel"] *, '
+        'button, button *, a[data-testid^="stBaseLinkButton"], a[data-testid^="stBaseLinkButton"] *, label, label *, '
+        + '[data-testid="stMetricLabel"], [data-testid="stMetricLabel"] *, '
         + '[data-testid="stSidebarNav"] a, [data-testid="stSidebarNav"] a *, [data-testid="stExpander"] summary *')]
     .filter(e => e.offsetParent !== null && e.innerText && e.innerText.trim() && e.scrollWidth > e.clientWidth + 1)
     .map(e => `${e.innerText.trim().slice(0, 40)} (${e.scrollWidth} px in ${e.clientWidth})`)"""
@@ -212,7 +213,7 @@ def _open_lesson_step(page, app_url, projector: bool) -> None:
     page.locator(".st-key-progress .mac-lab-progress", has_text="finished").wait_for(timeout=300_000)
     for key in ("chart_J", "chart_metrics", "grid_mac", "grid_vanilla"):
         page.locator(f".st-key-{key} .mac-lab-live-chart .main-svg").first.wait_for(timeout=120_000)
-    page.locator(".st-key-dl_csv button").first.wait_for(timeout=60_000)
+    page.locator(".st-key-dl_csv a").first.wait_for(timeout=60_000)
     wait_idle(page, timeout=60)
     page.mouse.move(0, 0)  # no tooltip over the page
     time.sleep(1.0)
@@ -277,7 +278,7 @@ def test_the_train_page_fits_a_projector(browser, app_url, artifacts, size):
         wait_idle(page, timeout=90)
         click(page, "train_start")
         page.locator(".st-key-progress .mac-lab-progress", has_text="finished").wait_for(timeout=120_000)
-        page.locator(".st-key-download_report button:not([disabled])").first.wait_for(timeout=120_000)
+        page.locator(".st-key-download_report a").first.wait_for(timeout=120_000)
         wait_idle(page, timeout=60)
         assert page.evaluate(OVERFLOWING) == []
         assert page.locator(".st-key-train_start button").first.inner_text().strip() == "Train a fresh run"

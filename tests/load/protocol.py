@@ -5,7 +5,7 @@ auth token; the server assigns the session). Like the frontend, a `Student`
 - sends a `BackMsg.rerun_script` (a `ClientState`) to run the page: first with the page's name and no widget
   states, then with the page's script hash (from `new_session`), the query string the server last set
   (`page_info_changed`) and the state of every widget the page has drawn, a button's click as its
-  `trigger_value`;
+  `trigger_value` (a rerun of the fragment that drew the button, as the frontend sends it);
 - keeps one timer per fragment at the interval of the last `auto_rerun` the server sent for it (restarted only
   when the interval changes, cleared by `stop_auto_rerun`), which sends a fragment rerun (`fragment_id`,
   `is_auto_rerun`) with the widgets' states;
@@ -13,8 +13,8 @@ auth token; the server assigns the session). Like the frontend, a `Student`
   (its component's data: the "samples per run" number and the progress bar's text), alerts, exception elements;
 - while the readout's data says the run trains, polls the page's live feed (`ui/live_feed.py`) over HTTP at the
   period it asks, as the readout's script does (`ui/live_readout.js`): each answer's readout is a change of the
-  numbers, each figure one for a chart; when an answer says the run ended, sends the readout's "ended" trigger
-  as a rerun of its fragment.
+  numbers, each figure one for a chart; when an answer says the run ended by itself, sends the readout's
+  "ended" trigger as a rerun of its fragment.
 
 It parses every message and draws nothing: thirty of them cost the host a few percent of a core, so a load test
 measures the server. `tests/load/test_protocol_client.py` checks it against a Chromium page on the same server.
@@ -142,7 +142,7 @@ class Student:
         self._reader: asyncio.Task | None = None
         self._timers: dict[str, asyncio.Task] = {}
         self._widgets: dict[str, WidgetState] = {}  # widget id -> state, in the order drawn
-        self._buttons: dict[str, str] = {}  # button key -> widget id
+        self._buttons: dict[str, tuple[str, str]] = {}  # button key -> (widget id, the fragment that drew it)
         self._page_hash = ""
         self._query = self.query
         self._leaving = False
@@ -179,7 +179,8 @@ class Student:
     async def click(self, key: str) -> float:
         """Press the button with key `key` (as drawn by the last run); the time the message was sent."""
         await self.wait_for_button(key)
-        return await self._rerun(trigger=self._buttons[key])
+        button, fragment_id = self._buttons[key]
+        return await self._rerun(trigger=button, fragment_id=fragment_id)
 
     async def close(self) -> None:
         self._leaving = True
@@ -205,8 +206,16 @@ class Student:
 
     # -- the protocol -------------------------------------------------------------------------------
     async def _rerun(
-        self, first: bool = False, trigger: str = "", fragment_id: str = "", events: tuple[str, list] | None = None
+        self,
+        first: bool = False,
+        trigger: str = "",
+        fragment_id: str = "",
+        events: tuple[str, list] | None = None,
+        auto: bool = False,
     ) -> float:
+        """Send a rerun request with the widgets' states (and `trigger` pressed, or a component's `events`): of the
+        fragment `fragment_id` when given (as the frontend does for a widget drawn in a fragment, and for a
+        fragment's timer, `auto`), else of the whole page."""
         msg = BackMsg()
         cs = msg.rerun_script
         cs.query_string = self._query
@@ -221,7 +230,7 @@ class Student:
             cs.widget_states.widgets.append(WidgetState(id=events[0], json_trigger_value=json.dumps(events[1])))
         if fragment_id:
             cs.fragment_id = fragment_id
-            cs.is_auto_rerun = events is None
+            cs.is_auto_rerun = auto
         ci = cs.context_info
         ci.timezone, ci.timezone_offset, ci.locale = "UTC", 0, "en-US"
         ci.url, ci.is_embedded, ci.color_scheme = f"{self.url}/{self.page}", False, "light"
@@ -237,7 +246,7 @@ class Student:
             t += interval
             await asyncio.sleep(max(0.0, t - time.monotonic()))
             try:
-                await self._rerun(fragment_id=fragment_id)
+                await self._rerun(fragment_id=fragment_id, auto=True)
             except ConnectionClosed:
                 return
 
@@ -316,7 +325,7 @@ class Student:
 
     async def _poll(self, data: dict, events: str, fragment_id: str) -> None:
         """The readout's script: ask the feed every `period` seconds (from the last request's start), draw what it
-        answers; when it says the run ended, send the "ended" trigger and stop."""
+        answers; when it says the run ended by itself, send the "ended" trigger; stop when it no longer trains."""
         if self._http is None:
             self._http = httpx.AsyncClient(timeout=60.0)
         url, since, wait = self.url + data["url"], 0.0, min(data["period"], FIRST_POLL)
@@ -338,7 +347,8 @@ class Student:
                 self.figures.append((now, key))
                 since = max(since, f["stamp"])
             if not answer["running"]:
-                await self._rerun(fragment_id=fragment_id, events=(events, [{"event": "ended", "value": True}]))
+                if answer["ended"]:
+                    await self._rerun(fragment_id=fragment_id, events=(events, [{"event": "ended", "value": True}]))
                 return
             wait = max(0.0, answer["period"] - (time.monotonic() - began))
 
@@ -351,7 +361,8 @@ class Student:
             if ws is not None:
                 self._widgets[inner.id] = ws
         elif kind == "button":
-            self._buttons[el.button.id.rsplit("-", 1)[-1]] = el.button.id
+            # a button drawn in a fragment reruns that fragment alone, as in the browser
+            self._buttons[el.button.id.rsplit("-", 1)[-1]] = (el.button.id, fragment_id)
         elif kind == "bidi_component" and el.bidi_component.component_name == READOUT_COMPONENT:
             self._readout_drawn(el.bidi_component, now, fragment_id)
         elif kind == "alert":

@@ -1,6 +1,6 @@
 """The protocol-level student (protocol.Student) checked against a real Chromium page on the same server: one
 after the other, each opens the Train page, presses Train, is watched, presses Pause. They must send the same
-widget states with the click, be sent the same fragment timers, poll the page's live feed about as often, and see
+widget states with the click (a rerun of the buttons' fragment), be sent the same fragment timers, poll the page's live feed about as often, and see
 the same readout: a number that grows while training and stops at "paused"."""
 
 from __future__ import annotations
@@ -113,7 +113,11 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
             if any(w.trigger_value and w.id.endswith("-train_start") for w in m.rerun_script.widget_states.widgets)
         )
 
-    assert _states(train_click(b_sent)) == _states(train_click([m for _, m in s.sent]))
+    s_train = train_click([m for _, m in s.sent])
+    assert _states(train_click(b_sent)) == _states(s_train)
+    # a rerun of the fragment that drew the button (the buttons' column), not of the whole page
+    assert train_click(b_sent).rerun_script.fragment_id == s_train.rerun_script.fragment_id != ""
+    assert not s_train.rerun_script.is_auto_rerun
     # the same page, query string and fragment timers
     assert {m.rerun_script.page_script_hash for m in b_sent[1:]} == {
         m.rerun_script.page_script_hash for _, m in s.sent[1:]
@@ -122,7 +126,7 @@ def test_the_protocol_student_behaves_as_a_chromium_page():
         (m.auto_rerun.fragment_id, m.auto_rerun.interval) for m in b_recv if m.WhichOneof("type") == "auto_rerun"
     }
     s_timers = {(f, i) for _, f, i in s.auto_rerun_log}
-    # the same timers (the download row's fragment, polling for the report, may sit at another place on the page)
+    # the same timers
     assert sorted(i for _, i in b_timers) == sorted(i for _, i in s_timers)
     assert b_timers & s_timers, (b_timers, s_timers)
     # the live feed, asked at the period it answers (0.2 s alone): the student as the readout's script says, the
