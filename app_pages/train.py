@@ -248,8 +248,7 @@ def runs(finished: bool) -> None:
         if running and not now_running:
             st.rerun()  # the worker finished: redraw the buttons and stop polling
 
-    @st.fragment(run_every=min(10.0, live_feed.VERDICT_PERIOD * pace.charts) if running else None)
-    def live_verdict():
+    def verdict_and_why():
         """The runs stopped early or collapsed, the verdict and why, redrawn every 5 s while training (less
         often under load): each redraw is a rerun, which costs the browser far more than the feed's updates."""
         for r in tr.runs:
@@ -271,6 +270,18 @@ def runs(finished: bool) -> None:
         why_ui.box(tr, table, v)  # why the methods compare so, in its own container under the verdict
         if running and (not tu.is_running() or feed.pace().far_from(pace)):
             st.rerun()  # the run ended, or the server's load changed a lot: redraw at the matching pace
+
+    # two fragments, one with the timer: a fragment drawn again without its timer would keep it in the browser,
+    # while the timed one, not drawn once the run has stopped, is dropped with its timer
+    @st.fragment(run_every=min(10.0, live_feed.VERDICT_PERIOD * pace.charts))
+    def verdict_while_training():
+        verdict_and_why()
+
+    @st.fragment
+    def verdict_when_stopped():
+        verdict_and_why()
+
+    live_verdict = verdict_while_training if running else verdict_when_stopped
 
     @st.fragment
     def grid_views():

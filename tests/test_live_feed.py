@@ -105,3 +105,29 @@ def test_the_registry_holds_feeds_weakly(trainer):
     gc.collect()
     assert token not in live_feed.feeds()
     assert _ask(f"token={token}") == {"gone": True}
+
+
+def test_the_poller_is_told_to_rerun_the_page_only_for_a_run_that_ended_by_itself(trainer):
+    """Stopped by a click (Pause, Step, Reset), the click's own rerun redraws the page: the answer says the run
+    no longer trains but not that it ended, so the poller stops without a second rerun. Ended by itself (the
+    budget, an error), the poller's trigger is what redraws the buttons."""
+    feed = _feed(trainer, running=True)
+    assert _ask(f"token={feed.token}&since=0")["ended"] is False
+    feed.worker = types.SimpleNamespace(running=False, stop_asked=True)
+    answer = _ask(f"token={feed.token}&since=0")
+    assert answer["running"] is False and answer["ended"] is False
+    feed.worker = types.SimpleNamespace(running=False, stop_asked=False)
+    assert _ask(f"token={feed.token}&since=0")["ended"] is True
+
+
+def test_a_worker_says_whether_it_was_stopped_or_ended_by_itself():
+    from mac_core.serving.slots import Worker
+
+    done = Trainer(TrainConfig(map="paper-6x6", t_max=8, seeds=(0,), budget=1_000, record_points=20))
+    w = Worker(done).start()
+    w._thread.join(30)
+    assert not w.running and not w.stop_asked  # the budget reached
+    long = Trainer(TrainConfig(map="paper-6x6", t_max=8, seeds=(0,), budget=10**9, record_points=20))
+    w = Worker(long).start()
+    w.stop()
+    assert not w.running and w.stop_asked

@@ -94,6 +94,53 @@ def test_train_pressed_twice_fast_runs_one_worker(page, app_url):
     click(page, "train_reset")
 
 
+def test_a_pause_reruns_the_page_once_and_a_finished_run_once(page, app_url):
+    """A Pause's own rerun redraws the page; the poller, told the run was stopped rather than ended, adds none,
+    and the verdict's timer goes with the run. A run that reaches its budget is redrawn once more, by the
+    poller's trigger. Counted in the page's websocket messages, in order: the script runs the server reports
+    finished after the click's rerun request."""
+    from streamlit.proto.BackMsg_pb2 import BackMsg
+    from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
+
+    events: list[str] = []
+
+    def received(payload):
+        data = payload if isinstance(payload, bytes) else payload.encode("latin1")
+        if ForwardMsg.FromString(data).WhichOneof("type") == "script_finished":
+            events.append("finished")
+
+    def sent(payload):
+        data = payload if isinstance(payload, bytes) else payload.encode("latin1")
+        msg = BackMsg.FromString(data)
+        if msg.WhichOneof("type") == "rerun_script":
+            widgets = msg.rerun_script.widget_states.widgets
+            events.extend(w.id.rsplit("-", 1)[-1] for w in widgets if w.trigger_value)
+
+    page.on("websocket", lambda ws: (ws.on("framereceived", received), ws.on("framesent", sent)))
+
+    def runs_after(click_key: str) -> int:
+        page.wait_for_timeout(3000)  # (Playwright hands over the frames while it is called)
+        return events[events.index(click_key) :].count("finished")
+
+    _open(page, f"{app_url}/train?{SMALL}")
+    click(page, "train_start")
+    training(page)
+    grows(page)
+    page.wait_for_timeout(1000)  # (the verdict's timer, 5 s, does not fire before the Pause)
+    click(page, "train_pause")
+    _paused(page)
+    assert runs_after("train_pause") == 1, events
+    click(page, "train_reset")
+    wait_idle(page, timeout=60)
+    events.clear()
+    _open(page, f"{app_url}/train?map=paper-6x6&t_max=8&budget=3000000&seeds=1&v={LINK_VERSION}")
+    click(page, "train_start")
+    poll(lambda: "finished" in progress_label(page), 120, "the run to finish")
+    poll(lambda: button(page, "train_start").inner_text().strip() == "Train a fresh run", 30, "the finished buttons")
+    assert 2 <= runs_after("train_start") <= 3, events  # the click's, the trigger's (and at most a verdict's)
+    assert_no_exception(page)
+
+
 def test_reset_during_train_drops_the_runs_and_stops_the_worker(page, app_url):
     _open(page, f"{app_url}/train?{SMALL}")
     click(page, "train_start")
