@@ -39,9 +39,12 @@ html {{ font-size: {16 * CSS_SCALE:.0f}px !important; }}
 [data-testid="stHeader"] {{ height: 2.5rem !important; min-height: 0 !important; }}
 [data-testid="stCaptionContainer"] {{ opacity: 1 !important; }}
 [data-testid="stMetricValue"] > div, .mac-lab-metric-value {{ font-size: 1.75rem !important; }}  /* long numbers fit */
-.stApp button {{ border-width: 2px !important; border-color: #000000; }}
+.stApp button, .stApp a[data-testid^="stBaseLinkButton"] {{ border-width: 2px !important; border-color: #000000; }}
 .stApp button[kind="primary"], .stApp button[kind="primary"] * {{ color: #FFFFFF !important; }}
 [data-testid="stMain"] a {{ color: #0047AB !important; text-decoration: underline; }}
+/* a link drawn as a button (the downloads) reads as the buttons beside it */
+[data-testid="stMain"] a[data-testid^="stBaseLinkButton"], [data-testid="stMain"] a[data-testid^="stBaseLinkButton"] * {{
+  color: #000000 !important; text-decoration: none !important; }}
 /* no label is cut off with an ellipsis: buttons, metric labels, download buttons and the page links wrap */
 .stApp .stMarkdownEllipsis, .stApp .stMarkdownEllipsis *, [data-testid="stSidebarNav"] a span {{
   white-space: normal !important; text-overflow: clip !important; overflow: visible !important;
