@@ -19,6 +19,7 @@ QUIET_STATUS = """<style>
    flicker distracts, its Stop stops a redraw, not the training, and each flash costs the browser a repaint.
    The progress readout says "running" instead. */
 [data-testid="stStatusWidget"] { display: none !important; }
+.st-key-quiet_status { display: none !important; }  /* this style's own element takes no room */
 </style>"""
 
 
@@ -27,5 +28,8 @@ def page_style() -> None:
 
 
 def quiet_status() -> None:
-    """Hide Streamlit's status widget while this rerun's elements stay on the page (`QUIET_STATUS`)."""
-    st.html(QUIET_STATUS)
+    """Hide Streamlit's status widget while this rerun's elements stay on the page (`QUIET_STATUS`). Drawn as an
+    element of the page (a style alone would go to Streamlit's event container, which only a rerun of the whole page
+    clears), so the next rerun of the fragment that drew it takes it away."""
+    with st.container(key="quiet_status"):
+        st.html(QUIET_STATUS + "<span></span>")
