@@ -211,8 +211,7 @@ def runs(finished: bool) -> None:
     running = tu.is_running()
     if not running and not finished and tr is not None and tr.done:
         st.rerun()  # the runs finished within this click (a small budget): the buttons of a finished run
-    if running:
-        style.quiet_status()  # gone with the next rerun of this column after Pause, Reset or the end
+    style.quiet_status(running)  # hidden while training; back with the next rerun after Pause, Reset or the end
 
     throttled = tu.iterations_per_second(ss["speed"]) is not None
     # while training, charts are static images of themselves (no hover layers): cheaper to redraw

@@ -10,6 +10,8 @@ LIVE_CHARTS = """<style>
    container; on a busy browser that measuring lags, and a chart stays blank. Shown at once, plotly sizes the plot
    to its container by itself. (The Train page's live charts are not st.plotly_chart: see ui/live_chart.py.) */
 .stPlotlyChart .js-plotly-plot { visibility: visible !important; }
+/* the Train page's holder of its status style (`quiet_status`) takes no room */
+.st-key-quiet_status { display: none !important; }
 </style>"""
 
 
@@ -19,7 +21,6 @@ QUIET_STATUS = """<style>
    flicker distracts, its Stop stops a redraw, not the training, and each flash costs the browser a repaint.
    The progress readout says "running" instead. */
 [data-testid="stStatusWidget"] { display: none !important; }
-.st-key-quiet_status { display: none !important; }  /* this style's own element takes no room */
 </style>"""
 
 
@@ -27,9 +28,11 @@ def page_style() -> None:
     st.html(LIVE_CHARTS)
 
 
-def quiet_status() -> None:
-    """Hide Streamlit's status widget while this rerun's elements stay on the page (`QUIET_STATUS`). Drawn as an
-    element of the page (a style alone would go to Streamlit's event container, which only a rerun of the whole page
-    clears), so the next rerun of the fragment that drew it takes it away."""
+def quiet_status(on: bool) -> None:
+    """Hide Streamlit's status widget (`QUIET_STATUS`) while `on`. Drawn at every run, at the same place, as an element
+    of the page (a style alone would go to Streamlit's event container, which only a rerun of the whole page
+    clears): the next rerun of the fragment that drew it with `on` false takes the style away, and the elements
+    after it keep their places (a live chart moved to another place would be mounted afresh)."""
     with st.container(key="quiet_status"):
-        st.html(QUIET_STATUS + "<span></span>")
+        if on:
+            st.html(QUIET_STATUS + "<span></span>")
