@@ -28,6 +28,7 @@ from starlette.responses import HTMLResponse, Response
 from mac_core.learning.trainer import Trainer
 from mac_core.presentation import report
 
+from .live_chart import served_path
 from .live_feed import LiveFeed, feeds
 
 ROUTE = "/download"
@@ -44,8 +45,7 @@ GONE = (
 
 def url(feed: LiveFeed, file: str) -> str:
     """The link to `file` (a key of `FILES`) of `feed`'s runs, under the server's base path."""
-    base = st.get_option("server.baseUrlPath").strip("/")
-    return ("/" + base if base else "") + f"{ROUTE}?" + urlencode({"token": feed.token, "file": file})
+    return served_path(f"{ROUTE}?" + urlencode({"token": feed.token, "file": file}))
 
 
 def report_title(tr: Trainer) -> str:

@@ -33,13 +33,18 @@ def _component():
     return components_v2.component("mac_lab_live_plotly", js=_JS, isolate_styles=False)
 
 
+def served_path(path: str) -> str:
+    """`path` (from the server's root, e.g. "/download?…") under the server's base path."""
+    base = st.get_option("server.baseUrlPath").strip("/")
+    return ("/" + base if base else "") + path
+
+
 @functools.cache
 def _plotly_js_url() -> str:
     """Where this server serves plotly.min.js (a path component of the installed plotly package, registered once
     per server process: each registration inspects the calling module's source file, 2 ms a chart)."""
     served = components_v1.declare_component("plotly_js", path=str(PLOTLY_DIR))
-    base = st.get_option("server.baseUrlPath").strip("/")
-    return ("/" + base if base else "") + f"/component/{served.name}/plotly.min.js"
+    return served_path(f"/component/{served.name}/plotly.min.js")
 
 
 def figure_json(fig: go.Figure) -> str:

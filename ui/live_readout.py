@@ -8,9 +8,9 @@ import functools
 import pathlib
 from collections.abc import Callable
 
-import streamlit as st
 import streamlit.components.v2 as components_v2
 
+from .live_chart import served_path
 from .live_feed import ROUTE, LiveFeed, readout
 
 _HERE = pathlib.Path(__file__).parent
@@ -27,8 +27,7 @@ def _component():
 
 def feed_url(feed: LiveFeed) -> str:
     """Where the page's poller asks for `feed` (under the server's base path)."""
-    base = st.get_option("server.baseUrlPath").strip("/")
-    return ("/" + base if base else "") + f"{ROUTE}?token={feed.token}"
+    return served_path(f"{ROUTE}?token={feed.token}")
 
 
 def show(feed: LiveFeed, running: bool, on_ended: Callable[[], None] | None = None) -> None:
